@@ -1,0 +1,73 @@
+"""The ``fdtools`` command line: one Typer app, one module per command group.
+
+Every module in this package that defines ``register(app)`` adds its commands to the app, so a new
+command group is one new file and no edit here.
+"""
+
+from __future__ import annotations
+
+import importlib
+import pkgutil
+import sys
+
+import typer
+
+from fdtools._version import __version__
+from fdtools.errors import FdtoolsError
+
+app = typer.Typer(
+    name="fdtools",
+    help="Speech-driven 3D facial animation: ingest datasets into one zarr store, split, train, sample.",
+    no_args_is_help=True,
+    add_completion=False,
+    rich_markup_mode="rich",
+    pretty_exceptions_enable=False,
+)
+
+
+def _version_callback(value: bool) -> None:
+    if value:
+        typer.echo(f"fdtools {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(False, "--version", callback=_version_callback, is_eager=True, help="Print the version and exit."),
+) -> None:
+    """fdtools command line."""
+
+
+def _register_all() -> None:
+    for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
+        if info.name.startswith("_"):
+            continue
+        module = importlib.import_module(f"{__name__}.{info.name}")
+        register = getattr(module, "register", None)
+        if register is not None:
+            register(app)
+
+
+_register_all()
+
+
+def main() -> None:
+    """Console entry point: run the app, turning fdtools errors into a one-line message and exit 1."""
+    try:
+        app(standalone_mode=False)
+    except FdtoolsError as err:
+        typer.echo(f"error: {err}", err=True)
+        sys.exit(1)
+    except typer.Exit as ex:
+        sys.exit(ex.exit_code)
+    except (typer.Abort, KeyboardInterrupt):
+        typer.echo("aborted", err=True)
+        sys.exit(130)
+    except Exception as err:  # click usage errors and anything unexpected: one line, non-zero
+        import click
+
+        if isinstance(err, click.exceptions.ClickException):
+            err.show()
+            sys.exit(err.exit_code)
+        typer.echo(f"error: {type(err).__name__}: {err}", err=True)
+        sys.exit(1)

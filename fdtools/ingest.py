@@ -1,0 +1,226 @@
+"""Ingest: run a source-format reader over a tree and write one dataset into a store.
+
+The pipeline is the same for every format::
+
+    reader.describe()  ->  reader.items()  ->  reader.load(item) in a process pool  ->  align  ->  write
+
+Workers only parse files; the single writer in this process appends to the store in order, so no
+two processes ever write the same chunk. At most ``2 * workers`` loaded sequences are in flight, so
+memory does not grow with the dataset.
+
+Audio/frame alignment, the one rule for all formats: both streams are cut to their overlap. Audio
+beyond ``T / fps`` seconds is dropped; frames past the end of the audio are dropped. The amounts are
+recorded in each sequence's notes. A mismatch above ``max_mismatch`` seconds (default 0.5 s) is
+still trimmed but raises a warning, listed in the report and the store's provenance.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import multiprocessing
+import sys
+import time
+import warnings
+from collections import deque
+from concurrent.futures import Future, ProcessPoolExecutor
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from fdtools.errors import FdtoolsDataWarning, FormatError, SourceNotFoundError
+from fdtools.formats import get_reader
+from fdtools.formats.base import DatasetDescription, FormatReader, SourceItem, SourceSequence
+from fdtools.store.layout import AUDIO_SAMPLE_RATE
+from fdtools.store.writer import DatasetWriter
+
+DEFAULT_MAX_MISMATCH = 0.5
+
+
+@dataclass
+class IngestReport:
+    """What an ingest did; printed by the CLI (``--json`` gives this as a dict)."""
+
+    store: str
+    dataset: str
+    format: str
+    n_sequences: int = 0
+    n_frames: int = 0
+    n_samples: int = 0
+    skipped: list[dict[str, Any]] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    resumed_from: int = 0
+    seconds: float = 0.0
+    source_bytes: int = 0
+
+    def as_dict(self) -> dict[str, Any]:
+        d = dict(self.__dict__)
+        d["source_mb_per_s"] = self.source_bytes / 1e6 / self.seconds if self.seconds else None
+        d["frames_per_s"] = self.n_frames / self.seconds if self.seconds else None
+        return d
+
+
+def align_audio_and_frames(seq: SourceSequence, max_mismatch: float = DEFAULT_MAX_MISMATCH) -> tuple[SourceSequence, str | None]:
+    """Cut frames and audio to their overlap (see the module docstring). Returns (sequence, warning)."""
+    if seq.audio is None or len(seq.audio) == 0:
+        return replace(seq, notes={**seq.notes, "audio": "none"}), None
+    n_frames, n_samples = len(seq.frames), len(seq.audio)
+    frame_seconds, audio_seconds = n_frames / seq.fps, n_samples / AUDIO_SAMPLE_RATE
+    keep_frames = min(n_frames, int(np.floor(audio_seconds * seq.fps + 1e-6)))
+    keep_samples = min(n_samples, int(round(keep_frames * AUDIO_SAMPLE_RATE / seq.fps)))
+    mismatch = audio_seconds - frame_seconds
+    notes = {**seq.notes, "trimmed_frames": n_frames - keep_frames, "trimmed_samples": n_samples - keep_samples, "audio_minus_frames_s": round(mismatch, 4)}
+    warning = None
+    if abs(mismatch) > max_mismatch:
+        warning = f"{seq.source_file}: audio is {audio_seconds:.2f} s but frames cover {frame_seconds:.2f} s; trimmed to the overlap"
+        notes["alignment_warning"] = warning
+    stamps = seq.timestamps[:keep_frames] if seq.timestamps is not None else None
+    if keep_frames == 0:
+        raise FormatError(seq.source_file, f"audio ({audio_seconds:.3f} s) is shorter than one frame")
+    return replace(seq, frames=seq.frames[:keep_frames], audio=seq.audio[:keep_samples], timestamps=stamps, notes=notes), warning
+
+
+def check_description(desc: DatasetDescription, where: str) -> None:
+    """Fail early when a reader's description is inconsistent (bad template shape, face indices...)."""
+    if desc.kind == "vertex":
+        if not desc.n_vertices:
+            raise FormatError(where, "vertex dataset without a vertex count")
+        for subject, tmpl in desc.templates.items():
+            if np.asarray(tmpl).shape != (desc.n_vertices, 3):
+                raise FormatError(where, f"template of {subject} has shape {np.asarray(tmpl).shape}, expected ({desc.n_vertices}, 3)")
+        if desc.faces is not None and len(desc.faces) and (np.min(desc.faces) < 0 or np.max(desc.faces) >= desc.n_vertices):
+            raise FormatError(where, f"face indices outside 0..{desc.n_vertices - 1}")
+        for rname, region in desc.regions.items():
+            idx = np.asarray(region.indices)
+            if len(idx) and (idx.min() < 0 or idx.max() >= desc.n_vertices):
+                raise FormatError(region.source or where, f"region {rname!r} has indices outside 0..{desc.n_vertices - 1}")
+    else:
+        names = desc.channel_names or []
+        if not names or len(set(names)) != len(names):
+            raise FormatError(where, "rig dataset needs unique channel names")
+        for group, members in desc.channel_groups.items():
+            missing = sorted(set(members) - set(names))
+            if missing:
+                raise FormatError(where, f"channel group {group!r} names unknown channels {missing[:5]}")
+
+
+def _load(reader: FormatReader, item: SourceItem) -> SourceSequence | FormatError:
+    try:
+        return reader.load(item)
+    except FormatError as err:  # returned, not raised, so the parent decides (skip or fail)
+        return err
+
+
+def _resume_key(format_name: str, root: Path, options: dict[str, Any], regions: Path | None, name: str, max_mismatch: float) -> str:
+    doc = {"format": format_name, "root": str(root.resolve()), "options": {k: str(v) for k, v in sorted(options.items())}, "regions": str(regions), "name": name, "max_mismatch": max_mismatch}
+    return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def ingest(
+    format_name: str,
+    source: str | Path,
+    store: str | Path,
+    *,
+    name: str | None = None,
+    options: dict[str, Any] | None = None,
+    regions: str | Path | None = None,
+    workers: int = 1,
+    skip_bad: bool = False,
+    overwrite: bool = False,
+    max_mismatch: float = DEFAULT_MAX_MISMATCH,
+    command: str | None = None,
+    on_progress: Callable[[int, int], None] | None = None,
+) -> IngestReport:
+    """Convert the source tree ``source`` of ``format_name`` into dataset ``name`` of ``store``.
+
+    Raises FormatError (naming the file) on bad input unless ``skip_bad``; nothing is committed to the
+    store unless the whole ingest succeeds. Re-running an interrupted ingest resumes it.
+    """
+    source, store = Path(source), Path(store)
+    if not source.exists():
+        raise SourceNotFoundError(f"{source}: source folder not found")
+    options = dict(options or {})
+    reader = get_reader(format_name)(source, **options)
+    name = name or format_name
+    desc = reader.describe()
+    if regions is not None:
+        from fdtools.formats.regions import load_regions
+
+        if desc.kind != "vertex":
+            raise FormatError(regions, "--regions applies to vertex datasets; rig datasets carry channel groups")
+        desc.regions.update(load_regions(Path(regions), int(desc.n_vertices)))
+    check_description(desc, str(source))
+    items = reader.items()
+    if not items:
+        raise SourceNotFoundError(f"{source}: no {format_name} sequences found")
+    report = IngestReport(store=str(store), dataset=name, format=format_name)
+    provenance = {
+        "command": command or " ".join(sys.argv),
+        "source_root": str(source.resolve()),
+        "source_format": format_name,
+        "options": {k: str(v) for k, v in options.items()},
+        "regions": str(regions) if regions else None,
+        "alignment": {"rule": "trim to overlap", "max_mismatch_s": max_mismatch},
+    }
+    key = _resume_key(format_name, source, options, Path(regions) if regions else None, name, max_mismatch)
+    started = time.monotonic()
+    writer = DatasetWriter(store, name, desc, provenance=provenance, resume_key=key, overwrite=overwrite)
+    done = writer.done_names
+    report.resumed_from = writer.resumed_from
+    todo = [it for it in items if it.name not in done]
+    total, completed = len(items), len(items) - len(todo)
+    if on_progress:
+        on_progress(completed, total)
+
+    def handle(item: SourceItem, result: SourceSequence | FormatError) -> None:
+        nonlocal completed
+        if isinstance(result, FormatError):
+            if not skip_bad:
+                raise result
+            writer.skip(item.name, result.path, result.problem)
+        else:
+            seq, warning = align_audio_and_frames(result, max_mismatch)
+            if warning:
+                report.warnings.append(warning)
+                warnings.warn(warning, FdtoolsDataWarning, stacklevel=2)
+            writer.add(seq)
+        report.source_bytes += sum((source / p).stat().st_size for p in item.paths if (source / p).is_file())
+        completed += 1
+        if on_progress:
+            on_progress(completed, total)
+
+    try:
+        if workers <= 1:
+            for item in todo:
+                handle(item, _load(reader, item))
+        else:
+            context = multiprocessing.get_context("forkserver")
+            with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+                pending: deque[tuple[SourceItem, Future]] = deque()
+                queue = iter(todo)
+                for item in queue:
+                    pending.append((item, pool.submit(_load, reader, item)))
+                    if len(pending) >= 2 * workers:
+                        break
+                while pending:
+                    item, future = pending.popleft()
+                    handle(item, future.result())
+                    nxt = next(queue, None)
+                    if nxt is not None:
+                        pending.append((nxt, pool.submit(_load, reader, nxt)))
+        writer.provenance["warnings"] = report.warnings
+        writer.commit()
+    except BaseException:
+        try:
+            writer.checkpoint()  # what was completely written survives for a resumed run
+        except Exception:
+            pass
+        raise
+    report.n_sequences = len(writer.rows)
+    report.n_frames = sum(r["frame_count"] for r in writer.rows)
+    report.n_samples = sum(r["audio_count"] for r in writer.rows)
+    report.skipped = list(writer.skipped)
+    report.seconds = time.monotonic() - started
+    return report

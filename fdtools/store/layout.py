@@ -1,0 +1,62 @@
+"""Names, chunk shapes and codecs of the store format (v1).
+
+On disk (a zarr v3 directory store)::
+
+    STORE/                         root group; attributes["fdtools"]: format, version, datasets, provenance
+      <dataset>/                   one group per dataset; attributes["fdtools"]: kind, fps, units, ...
+        frames        (N, C) float32   all frames of all sequences, chunked along time
+        audio         (S,)   float32   mono 16 kHz PCM of all sequences
+        timestamps    (N,)   float64   source time of each frame in seconds (NaN where unknown)
+        sequences/    one 1-D array per column of the sequence table (n_seq rows)
+        templates     (n_subj, V, 3) float32   per-subject neutral templates (vertex datasets)
+        faces         (F, 3) int32             triangles (vertex datasets)
+        regions/<r>   (k,) int64               vertex index sets (vertex datasets)
+        stats/<s>     (C,) float64             exact per-channel mean, std, min, max
+        stats_displacement/<s>                 the same over frames - template (vertex datasets)
+        features/<key>/{data (M, D) float32, offsets (n_seq + 1) int64, names (n_seq,) str}
+
+Frame i of a sequence is aligned to audio time i / fps, i.e. sample round(i * 16000 / fps).
+"""
+
+from __future__ import annotations
+
+FORMAT_NAME = "fdtools-store"
+DATASET_FORMAT_NAME = "fdtools-dataset"
+FORMAT_VERSION = 1
+ATTRS_KEY = "fdtools"
+AUDIO_SAMPLE_RATE = 16_000
+
+FRAMES = "frames"
+AUDIO = "audio"
+TIMESTAMPS = "timestamps"
+SEQUENCES = "sequences"
+TEMPLATES = "templates"
+FACES = "faces"
+REGIONS = "regions"
+STATS = "stats"
+STATS_DISPLACEMENT = "stats_displacement"
+FEATURES = "features"
+STAT_NAMES = ("mean", "std", "min", "max")
+
+STRING_COLUMNS = ("name", "subject", "sentence", "labels", "source_file", "source_sha256", "audio_file", "notes")
+INT_COLUMNS = ("frame_offset", "frame_count", "audio_offset", "audio_count", "audio_source_rate")
+FLOAT_COLUMNS = ("fps",)
+TABLE_COLUMNS = STRING_COLUMNS + INT_COLUMNS + FLOAT_COLUMNS
+JSON_COLUMNS = ("labels", "notes")
+
+# Target uncompressed chunk sizes: ~1 MiB of frames, 8 s of audio.
+FRAME_CHUNK_BYTES = 1 << 20
+AUDIO_CHUNK_SAMPLES = 8 * AUDIO_SAMPLE_RATE
+MAX_FRAME_CHUNK_ROWS = 8192
+
+
+def frame_chunk_rows(n_channels: int) -> int:
+    """Rows per frames chunk: about 1 MiB uncompressed, at least one frame."""
+    return max(1, min(MAX_FRAME_CHUNK_ROWS, FRAME_CHUNK_BYTES // (4 * max(1, n_channels))))
+
+
+def default_compressors():
+    """Blosc-LZ4 with byte shuffle: fast enough to write at disk speed, and it helps float data."""
+    from zarr.codecs import BloscCodec
+
+    return (BloscCodec(cname="lz4", clevel=5, shuffle="shuffle"),)

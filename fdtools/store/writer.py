@@ -1,0 +1,386 @@
+"""Streaming, atomic, resumable writing of one dataset into a store.
+
+A dataset is written into a hidden sibling of the store, ``.<store>.<dataset>.partial/``, and only
+moved into the store and listed in the root metadata by :meth:`DatasetWriter.commit`. Until then
+readers and ``validate`` do not see it, and an existing store is never touched. The partial folder
+keeps a journal, rewritten atomically at every checkpoint, of the sequences that are completely
+written; re-running the same ingest resumes after the last checkpoint (anything written after it is
+truncated away), and an ingest with different inputs restarts cleanly.
+
+Memory is bounded by one frames chunk plus the sequence being added, whatever the dataset size.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+import uuid
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import zarr
+
+from fdtools._version import __version__
+from fdtools.errors import StoreError
+from fdtools.formats.base import DatasetDescription, SourceSequence
+from fdtools.store import layout as L
+from fdtools.store._json import to_jsonable, update_zarr_attrs, write_json_atomic
+from fdtools.store.stats import RunningStats
+
+JOURNAL = "journal.json"
+
+
+def now_iso() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
+def partial_path(store: Path, dataset: str) -> Path:
+    return store.parent / f".{store.name}.{dataset}.partial"
+
+
+class _AppendBuffer:
+    """Collects rows for a 1-D or 2-D zarr array and writes them in whole chunks."""
+
+    def __init__(self, array: zarr.Array, chunk_rows: int, written: int) -> None:
+        self.array, self.chunk_rows, self.written = array, chunk_rows, written
+        self.parts: list[np.ndarray] = []
+        self.buffered = 0
+
+    def append(self, rows: np.ndarray) -> None:
+        if len(rows):
+            self.parts.append(rows)
+            self.buffered += len(rows)
+            if self.buffered >= 2 * self.chunk_rows:
+                self.flush(force=False)
+
+    def flush(self, force: bool) -> None:
+        if not self.buffered:
+            return
+        total = self.written + self.buffered
+        end = total if force else (total // self.chunk_rows) * self.chunk_rows
+        if end <= self.written:
+            return
+        data = np.concatenate(self.parts, axis=0)
+        take = end - self.written
+        if self.array.shape[0] < end:
+            self.array.resize((end,) + self.array.shape[1:])
+        self.array[self.written:end] = data[:take]
+        rest = data[take:]
+        self.parts = [rest] if len(rest) else []
+        self.buffered = len(rest)
+        self.written = end
+
+    @property
+    def total(self) -> int:
+        return self.written + self.buffered
+
+
+class DatasetWriter:
+    """Append sequences to a new dataset; commit moves it into the store atomically.
+
+    Use as a context manager: a clean exit commits, an exception leaves the partial folder (with its
+    last checkpoint) for a resumed run and re-raises.
+    """
+
+    def __init__(
+        self,
+        store: str | Path,
+        name: str,
+        description: DatasetDescription,
+        *,
+        provenance: dict[str, Any],
+        resume_key: str = "",
+        overwrite: bool = False,
+        checkpoint_seconds: float = 10.0,
+        compressors: Any = "default",
+    ) -> None:
+        self.store = Path(store)
+        self.name = name
+        self.desc = description
+        self.provenance = dict(provenance)
+        self.resume_key = resume_key
+        self.overwrite = overwrite
+        self.checkpoint_seconds = checkpoint_seconds
+        self.compressors = L.default_compressors() if compressors == "default" else compressors
+        self._check_target()
+        self.path = partial_path(self.store, name)
+        self.n_channels = description.n_channels
+        self.rows: list[dict[str, Any]] = []
+        self.skipped: list[dict[str, Any]] = []
+        self.resumed_from = 0
+        self._last_checkpoint = time.monotonic()
+        self._open_partial()
+
+    # -- setup ---------------------------------------------------------------------------------
+
+    def _check_target(self) -> None:
+        if not self.name or "/" in self.name or self.name.startswith((".", "__")):
+            raise StoreError(f"invalid dataset name {self.name!r}")
+        if self.store.exists():
+            root = self.store / "zarr.json"
+            if not root.is_file():
+                raise StoreError(f"{self.store}: exists and is not an fdtools store")
+            attrs = json.loads(root.read_text()).get("attributes", {}).get(L.ATTRS_KEY, {})
+            if attrs.get("format") != L.FORMAT_NAME:
+                raise StoreError(f"{self.store}: exists and is not an fdtools store")
+            if self.name in attrs.get("datasets", []) and not self.overwrite:
+                raise StoreError(f"{self.store}: dataset {self.name!r} already exists (use --overwrite to replace it)")
+
+    def _open_partial(self) -> None:
+        journal_path = self.path / JOURNAL
+        if journal_path.is_file():
+            journal = json.loads(journal_path.read_text())
+            if journal.get("resume_key") == self.resume_key and self.resume_key:
+                self._resume(journal)
+                return
+            shutil.rmtree(self.path)  # different inputs: restart cleanly
+        elif self.path.exists():
+            shutil.rmtree(self.path)
+        self._create_partial()
+
+    def _create_partial(self) -> None:
+        desc = self.desc
+        group = zarr.open_group(str(self.path), mode="w", zarr_format=3)
+        rows = L.frame_chunk_rows(self.n_channels)
+        frames = group.create_array(L.FRAMES, shape=(0, self.n_channels), chunks=(rows, self.n_channels), dtype="float32", compressors=self.compressors, fill_value=0.0, dimension_names=("frame", "channel"))
+        audio = group.create_array(L.AUDIO, shape=(0,), chunks=(L.AUDIO_CHUNK_SAMPLES,), dtype="float32", compressors=self.compressors, fill_value=0.0, dimension_names=("sample",))
+        stamps = group.create_array(L.TIMESTAMPS, shape=(0,), chunks=(max(rows, 4096),), dtype="float64", compressors=self.compressors, fill_value=float("nan"), dimension_names=("frame",))
+        self.group = group
+        self._frames = _AppendBuffer(frames, rows, 0)
+        self._audio = _AppendBuffer(audio, L.AUDIO_CHUNK_SAMPLES, 0)
+        self._stamps = _AppendBuffer(stamps, stamps.chunks[0], 0)
+        self.stats = RunningStats(self.n_channels)
+        self.disp_stats = RunningStats(self.n_channels) if desc.kind == "vertex" else None
+        self._write_journal()
+
+    def _resume(self, journal: dict[str, Any]) -> None:
+        group = zarr.open_group(str(self.path), mode="r+", zarr_format=3)
+        self.group = group
+        n_frames, n_samples = int(journal["n_frames"]), int(journal["n_samples"])
+        frames, audio, stamps = group[L.FRAMES], group[L.AUDIO], group[L.TIMESTAMPS]
+        frames.resize((n_frames, self.n_channels))  # drop anything written after the checkpoint
+        audio.resize((n_samples,))
+        stamps.resize((n_frames,))
+        self._frames = _AppendBuffer(frames, frames.chunks[0], n_frames)
+        self._audio = _AppendBuffer(audio, audio.chunks[0], n_samples)
+        self._stamps = _AppendBuffer(stamps, stamps.chunks[0], n_frames)
+        self.rows = journal["rows"]
+        self.skipped = journal["skipped"]
+        self.stats = RunningStats.load(self.path / "stats.npz")
+        self.disp_stats = RunningStats.load(self.path / "stats_displacement.npz") if self.desc.kind == "vertex" else None
+        self.resumed_from = len(self.rows) + len(self.skipped)
+
+    # -- appending -----------------------------------------------------------------------------
+
+    @property
+    def done_names(self) -> set[str]:
+        """Names already written or skipped (a resumed ingest does not load them again)."""
+        return {r["name"] for r in self.rows} | {s["name"] for s in self.skipped}
+
+    def add(self, seq: SourceSequence, notes: dict[str, Any] | None = None) -> None:
+        """Append one aligned sequence (frames (T, C) float32, audio at 16 kHz)."""
+        frames = np.ascontiguousarray(seq.frames, dtype=np.float32)
+        if frames.ndim != 2 or frames.shape[1] != self.n_channels:
+            raise StoreError(f"{seq.name}: frames have shape {frames.shape}, expected (T, {self.n_channels})")
+        if frames.shape[0] == 0:
+            raise StoreError(f"{seq.name}: sequence has no frames")
+        if seq.name in self.done_names:
+            raise StoreError(f"{seq.name}: duplicate sequence name in dataset {self.name!r}")
+        audio = np.zeros(0, np.float32) if seq.audio is None else np.ascontiguousarray(seq.audio, dtype=np.float32)
+        row = {
+            "name": seq.name,
+            "subject": seq.subject,
+            "sentence": seq.sentence,
+            "labels": seq.labels,
+            "source_file": seq.source_file,
+            "source_sha256": seq.source_sha256,
+            "audio_file": seq.audio_file,
+            "notes": {**seq.notes, **(notes or {})},
+            "frame_offset": self._frames.total,
+            "frame_count": int(frames.shape[0]),
+            "audio_offset": self._audio.total,
+            "audio_count": int(audio.shape[0]),
+            "audio_source_rate": int(seq.audio_source_rate or 0),
+            "fps": float(seq.fps),
+        }
+        self.stats.update(frames)
+        if self.disp_stats is not None:
+            template = self.desc.templates.get(seq.subject)
+            if template is None:
+                raise StoreError(f"{seq.name}: no template for subject {seq.subject!r}")
+            self.disp_stats.update(frames - np.asarray(template, np.float32).reshape(1, -1))
+        stamps = np.full(frames.shape[0], np.nan) if seq.timestamps is None else np.asarray(seq.timestamps, np.float64)
+        if stamps.shape != (frames.shape[0],):
+            raise StoreError(f"{seq.name}: {stamps.shape[0]} timestamps for {frames.shape[0]} frames")
+        self._frames.append(frames)
+        self._audio.append(audio)
+        self._stamps.append(stamps)
+        self.rows.append(to_jsonable(row))
+        if time.monotonic() - self._last_checkpoint > self.checkpoint_seconds:
+            self.checkpoint()
+
+    def skip(self, name: str, source: str, reason: str) -> None:
+        """Record a sequence that could not be read (``--skip-bad``)."""
+        self.skipped.append({"name": name, "source": source, "reason": reason})
+
+    def checkpoint(self) -> None:
+        """Flush everything and record it in the journal: a resumed run continues from here."""
+        for buf in (self._frames, self._audio, self._stamps):
+            buf.flush(force=True)
+        self.stats.save(self.path / "stats.npz")
+        if self.disp_stats is not None:
+            self.disp_stats.save(self.path / "stats_displacement.npz")
+        self._write_journal()
+        self._last_checkpoint = time.monotonic()
+
+    def _write_journal(self) -> None:
+        # Counts come from the rows, so frames of a half-added sequence are truncated on resume.
+        n_frames = sum(r["frame_count"] for r in self.rows)
+        n_samples = sum(r["audio_count"] for r in self.rows)
+        write_json_atomic(
+            self.path / JOURNAL,
+            {"resume_key": self.resume_key, "n_frames": n_frames, "n_samples": n_samples, "rows": self.rows, "skipped": self.skipped},
+        )
+
+    # -- finishing -----------------------------------------------------------------------------
+
+    def _write_static(self) -> dict[str, Any]:
+        """Write the sequence table, templates, topology, regions and stats; return the dataset attrs."""
+        desc, group = self.desc, self.group
+        n = len(self.rows)
+        seqs = group.require_group(L.SEQUENCES)
+        for col in L.TABLE_COLUMNS:
+            values = [r[col] for r in self.rows]
+            if col in L.JSON_COLUMNS:
+                data = np.array([json.dumps(v, sort_keys=True) for v in values], dtype=object)
+                dtype: Any = str
+            elif col in L.STRING_COLUMNS:
+                data = np.array(["" if v is None else str(v) for v in values], dtype=object)
+                dtype = str
+            elif col in L.INT_COLUMNS:
+                data, dtype = np.array(values, dtype=np.int64), "int64"
+            else:
+                data, dtype = np.array(values, dtype=np.float64), "float64"
+            arr = seqs.create_array(col, shape=(n,), chunks=(max(1, n),), dtype=dtype, overwrite=True)
+            if n:
+                arr[:] = data
+        subjects = sorted({r["subject"] for r in self.rows})
+        attrs: dict[str, Any] = {
+            "format": L.DATASET_FORMAT_NAME,
+            "version": L.FORMAT_VERSION,
+            "name": self.name,
+            "kind": desc.kind,
+            "fps": float(desc.fps),
+            "units": desc.units,
+            "coordinates": desc.coordinates,
+            "normalization": desc.normalization,
+            "source_format": desc.source_format,
+            "n_channels": self.n_channels,
+            "audio_sample_rate": L.AUDIO_SAMPLE_RATE,
+            "n_sequences": n,
+            "n_frames": self._frames.written,
+            "n_samples": self._audio.written,
+            "subjects": subjects,
+            "frame_alignment": "frame i of a sequence is aligned to audio time i / fps",
+            "stats": {"count": self.stats.count, "names": list(L.STAT_NAMES)},
+            "splits": {},
+            "features": {},
+            "complete": True,
+            "provenance": {**self.provenance, "skipped": self.skipped, "fdtools_version": __version__, "created": now_iso()},
+            "extra": desc.extra,
+        }
+        if desc.kind == "vertex":
+            used = [s for s in sorted(desc.templates) if s in set(subjects)] or sorted(desc.templates)
+            tmpl = np.stack([np.asarray(desc.templates[s], np.float32) for s in used]) if used else np.zeros((0, desc.n_vertices, 3), np.float32)
+            arr = group.create_array(L.TEMPLATES, shape=tmpl.shape, chunks=(1,) + tmpl.shape[1:], dtype="float32", overwrite=True, dimension_names=("subject", "vertex", "xyz"))
+            arr[:] = tmpl
+            attrs.update(n_vertices=int(desc.n_vertices), topology_id=desc.topology_id, template_subjects=used)
+            if desc.faces is not None:
+                faces = np.asarray(desc.faces, np.int32)
+                farr = group.create_array(L.FACES, shape=faces.shape, chunks=faces.shape, dtype="int32", overwrite=True)
+                farr[:] = faces
+            regions = group.require_group(L.REGIONS)
+            region_meta = {}
+            for rname, region in sorted(desc.regions.items()):
+                idx = np.asarray(region.indices, np.int64)
+                rarr = regions.create_array(rname, shape=idx.shape, chunks=(max(1, len(idx)),), dtype="int64", overwrite=True)
+                rarr[:] = idx
+                region_meta[rname] = {"count": int(len(idx)), "source": region.source, "threshold": region.threshold}
+            attrs["regions"] = region_meta
+        else:
+            attrs.update(channel_names=list(desc.channel_names or []), channel_groups=desc.channel_groups)
+            if desc.channel_ranges:
+                attrs["channel_ranges"] = {k: list(v) for k, v in desc.channel_ranges.items()}
+        for gname, stats in ((L.STATS, self.stats), (L.STATS_DISPLACEMENT, self.disp_stats)):
+            if stats is None:
+                continue
+            sg = group.require_group(gname)
+            for sname, values in stats.as_arrays().items():
+                sarr = sg.create_array(sname, shape=(self.n_channels,), chunks=(self.n_channels,), dtype="float64", overwrite=True)
+                sarr[:] = values
+        return attrs
+
+    def commit(self) -> Path:
+        """Finish the dataset and move it into the store; returns the store path."""
+        if not self.rows:
+            raise StoreError(f"{self.name}: no sequence could be written" + (f" ({len(self.skipped)} skipped)" if self.skipped else ""))
+        for buf in (self._frames, self._audio, self._stamps):
+            buf.flush(force=True)
+        attrs = self._write_static()
+        self.group.attrs[L.ATTRS_KEY] = to_jsonable(attrs)
+        for leftover in (JOURNAL, "stats.npz", "stats_displacement.npz"):
+            (self.path / leftover).unlink(missing_ok=True)
+        summary = {"dataset": self.name, **{k: attrs["provenance"][k] for k in ("command", "created", "fdtools_version", "source_root") if k in attrs["provenance"]}, "skipped": len(self.skipped)}
+        if not self.store.exists():
+            staging = self.store.parent / f".{self.store.name}.{uuid.uuid4().hex[:8]}.new"
+            root = zarr.open_group(str(staging), mode="w", zarr_format=3)
+            root.attrs[L.ATTRS_KEY] = {"format": L.FORMAT_NAME, "version": L.FORMAT_VERSION, "created": now_iso(), "datasets": [], "provenance": []}
+            os.replace(self.path, staging / self.name)
+            _list_dataset(staging, self.name, summary)
+            try:
+                os.rename(staging, self.store)
+            except OSError:  # someone created the store meanwhile: fall back to adding into it
+                os.replace(staging / self.name, self.path)
+                shutil.rmtree(staging, ignore_errors=True)
+                return self._commit_into_existing(summary)
+            return self.store
+        return self._commit_into_existing(summary)
+
+    def _commit_into_existing(self, summary: dict[str, Any]) -> Path:
+        target = self.store / self.name
+        trash = None
+        if target.exists():
+            listed = self.name in json.loads((self.store / "zarr.json").read_text())["attributes"][L.ATTRS_KEY].get("datasets", [])
+            if listed and not self.overwrite:
+                raise StoreError(f"{self.store}: dataset {self.name!r} already exists (use --overwrite to replace it)")
+            trash = self.store.parent / f".{self.store.name}.{self.name}.{uuid.uuid4().hex[:8]}.old"
+            os.replace(target, trash)  # an unlisted folder is debris of an interrupted commit
+        os.replace(self.path, target)
+        _list_dataset(self.store, self.name, summary)
+        if trash is not None:
+            shutil.rmtree(trash, ignore_errors=True)
+        return self.store
+
+    def __enter__(self) -> "DatasetWriter":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.commit()
+        else:
+            try:
+                self.checkpoint()  # keep what was fully written for a resumed run
+            except Exception:
+                pass
+
+
+def _list_dataset(store: Path, name: str, summary: dict[str, Any]) -> None:
+    def update(attrs: dict) -> dict:
+        datasets = [d for d in attrs.get("datasets", []) if d != name] + [name]
+        return {**attrs, "datasets": datasets, "updated": now_iso(), "provenance": list(attrs.get("provenance", [])) + [summary]}
+
+    update_zarr_attrs(store, L.ATTRS_KEY, update)
