@@ -54,7 +54,7 @@ _register_all()
 def main() -> None:
     """Console entry point: run the app, turning fdtools errors into a one-line message and exit 1."""
     try:
-        app(standalone_mode=False)
+        code = app(standalone_mode=False)
     except FdtoolsError as err:
         typer.echo(f"error: {err}", err=True)
         sys.exit(1)
@@ -63,11 +63,10 @@ def main() -> None:
     except (typer.Abort, KeyboardInterrupt):
         typer.echo("aborted", err=True)
         sys.exit(130)
-    except Exception as err:  # click usage errors and anything unexpected: one line, non-zero
-        import click
-
-        if isinstance(err, click.exceptions.ClickException):
+    except Exception as err:
+        if hasattr(err, "show") and hasattr(err, "exit_code"):  # click usage errors (typer vendors click)
             err.show()
             sys.exit(err.exit_code)
         typer.echo(f"error: {type(err).__name__}: {err}", err=True)
         sys.exit(1)
+    sys.exit(code if isinstance(code, int) else 0)

@@ -58,7 +58,7 @@ def _make_command(format_name: str) -> None:
     params = [
         P("source", P.KEYWORD_ONLY, annotation=Path, default=typer.Argument(..., help=f"Root of the {format_name} source tree.")),
         P("out", P.KEYWORD_ONLY, annotation=Path, default=typer.Option(..., "--out", "-o", help="Store to write (created when missing).")),
-        P("name", P.KEYWORD_ONLY, annotation=str, default=typer.Option(None, "--name", help=f"Dataset name in the store [default: {format_name}].")),
+        P("name", P.KEYWORD_ONLY, annotation=str, default=typer.Option(None, "--name", help=f"Dataset name in the store (default: {format_name}).")),
         P("workers", P.KEYWORD_ONLY, annotation=int, default=typer.Option(1, "--workers", "-j", min=1, help="Parallel reader processes.")),
         P("skip_bad", P.KEYWORD_ONLY, annotation=bool, default=typer.Option(False, "--skip-bad", help="Skip unreadable items (recorded in the store's provenance) instead of failing.")),
         P("regions", P.KEYWORD_ONLY, annotation=Path, default=typer.Option(None, "--regions", help="Folder of region files (lve.txt, fdd.txt, MeshTalk masks) to attach.")),
