@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any, Optional
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from fdtools.cli._common import err_console, fail, out_console, print_json
@@ -85,7 +86,7 @@ def split(
     seed: Optional[int] = typer.Option(None, "--seed", help="Seed of a seeded scheme (random, beat-take; default 0)."),
     ratios: Optional[str] = typer.Option(None, "--ratios", help="train,val,test fractions, e.g. 0.8,0.1,0.1 (random, beat-take)."),
     by: Optional[str] = typer.Option(None, "--by", help="Unit kept whole in one split: subject, sequence or take (random)."),
-    strict: bool = typer.Option(False, "--strict", help="Fail when the scheme names members the dataset lacks (default: warn)."),
+    strict: bool = typer.Option(False, "--strict", help="Fail when the scheme names members the dataset lacks or reports a problem (default: warn)."),
     file: Optional[Path] = typer.Option(None, "--file", "-f", help="Split file (YAML/JSON, schemas/split-file-v1) for --scheme file."),
     param: list[str] = typer.Option([], "--param", "-p", help="Scheme parameter KEY=VALUE (lists comma-separated); repeatable."),
     name: Optional[str] = typer.Option(None, "--name", help="Store the split under this name (default: the scheme's, or the file's name)."),
@@ -137,13 +138,15 @@ def split(
             if close is not None:
                 close()
     except FdtoolsError as err:
-        fail(str(err))
+        fail(escape(str(err)))  # messages quote names, never markup
         return
     for warning in caught:
         if issubclass(warning.category, FdtoolsDataWarning):
-            err_console.print(f"[yellow]warning:[/yellow] {warning.message}", highlight=False, soft_wrap=True)
+            err_console.print(f"[yellow]warning:[/yellow] {escape(str(warning.message))}", highlight=False, soft_wrap=True)
         else:
             warnings.warn_explicit(warning.message, warning.category, warning.filename, warning.lineno)
+    if result.missing and not as_json:
+        err_console.print("the complete lists of missing members: rerun with --json (key \"missing\")", highlight=False)
 
     stored_as = result.notes["stored_as"]
     if as_json:
@@ -163,9 +166,10 @@ def split(
             "splits": result.splits,
         })
         return
-    verb = "would write" if dry_run else "wrote"
+    verb = "would write (dry run)" if dry_run else "wrote"
     seed_text = f", seed {result.seed}" if result.seed is not None else ""
-    table = Table(title=f"{ds.name}: {verb} split {stored_as!r} (scheme {result.scheme}{seed_text})", title_justify="left", header_style="bold")
+    out_console.print(f"{ds.name}: {verb} split {stored_as!r} (scheme {result.scheme}{seed_text})", highlight=False)
+    table = Table(header_style="bold")
     for column in ("split", "members", "windows", "subjects", "hours"):
         table.add_column(column, justify="left" if column == "split" else "right")
     for split_name, info in summary.items():

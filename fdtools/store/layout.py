@@ -44,19 +44,18 @@ FLOAT_COLUMNS = ("fps",)
 TABLE_COLUMNS = STRING_COLUMNS + INT_COLUMNS + FLOAT_COLUMNS
 JSON_COLUMNS = ("labels", "notes")
 
-# Target uncompressed chunk sizes: ~1 MiB of frames, 8 s of audio.
-FRAME_CHUNK_BYTES = 1 << 20
+# Target chunk sizes: ~4 MiB of frames (fewer, larger files write and read faster), 8 s of audio.
+FRAME_CHUNK_BYTES = 4 << 20
 AUDIO_CHUNK_SAMPLES = 8 * AUDIO_SAMPLE_RATE
 MAX_FRAME_CHUNK_ROWS = 8192
 
 
 def frame_chunk_rows(n_channels: int) -> int:
-    """Rows per frames chunk: about 1 MiB uncompressed, at least one frame."""
+    """Rows per frames chunk: about 4 MiB, at least one frame."""
     return max(1, min(MAX_FRAME_CHUNK_ROWS, FRAME_CHUNK_BYTES // (4 * max(1, n_channels))))
 
 
 def default_compressors():
-    """Blosc-LZ4 with byte shuffle: fast enough to write at disk speed, and it helps float data."""
-    from zarr.codecs import BloscCodec
-
-    return (BloscCodec(cname="lz4", clevel=5, shuffle="shuffle"),)
+    """No compression: float mesh and audio data shrink by only ~5 % under Blosc/Zstd (measured in
+    benchmarks/bench_store.py) while compression halves write and window-read throughput."""
+    return None

@@ -25,6 +25,7 @@ from fdtools.store._json import to_jsonable, update_zarr_attrs
 from fdtools.store.writer import now_iso
 
 Mode = Literal["r", "r+"]
+READ_CONCURRENCY = 64  # chunks fetched in parallel for one read
 
 
 def open_store(path: str | Path, mode: Mode = "r") -> "Store":
@@ -381,7 +382,8 @@ class Sequence:
         start, stop = max(0, int(start)), min(self.n_frames, int(stop))
         if stop <= start:
             return np.zeros((0, self.dataset.n_channels), np.float32)
-        return self.dataset._frames[self._f0 + start:self._f0 + stop]
+        with zarr.config.set({"async.concurrency": READ_CONCURRENCY}):
+            return self.dataset._frames[self._f0 + start:self._f0 + stop]
 
     @property
     def vertices(self) -> np.ndarray:

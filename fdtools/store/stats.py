@@ -1,4 +1,9 @@
-"""Exact streaming per-channel statistics, mergeable across sequences (Chan et al. parallel update)."""
+"""Exact streaming per-channel statistics, mergeable across sequences (Chan et al. parallel update).
+
+The writer keeps one :class:`RunningStats` per subject. Merging them gives the dataset statistics,
+and merging them shifted by each subject's template gives the displacement statistics, without a
+second pass over the frames.
+"""
 
 from __future__ import annotations
 
@@ -28,19 +33,34 @@ class RunningStats:
 
     def update(self, block: np.ndarray) -> None:
         """Fold a (T, C) block of frames into the statistics."""
-        block = np.asarray(block, dtype=np.float64)
         n = block.shape[0]
         if n == 0:
             return
-        block_mean = block.mean(axis=0)
-        block_m2 = ((block - block_mean) ** 2).sum(axis=0)
+        deviations = block.astype(np.float64)
+        block_mean = deviations.mean(axis=0)
+        deviations -= block_mean
+        block_m2 = np.einsum("ij,ij->j", deviations, deviations)  # no (T, C) temporary
+        self._merge(n, block_mean, block_m2, block.min(axis=0), block.max(axis=0))
+
+    def _merge(self, n: int, mean: np.ndarray, m2: np.ndarray, minimum: np.ndarray, maximum: np.ndarray) -> None:
         total = self.count + n
-        delta = block_mean - self.mean
+        delta = mean - self.mean
         self.mean = self.mean + delta * (n / total)
-        self.m2 = self.m2 + block_m2 + delta**2 * (self.count * n / total)
+        self.m2 = self.m2 + m2 + delta**2 * (self.count * n / total)
         self.count = total
-        np.minimum(self.minimum, block.min(axis=0), out=self.minimum)
-        np.maximum(self.maximum, block.max(axis=0), out=self.maximum)
+        self.minimum = np.minimum(self.minimum, minimum)
+        self.maximum = np.maximum(self.maximum, maximum)
+
+    def merge(self, other: "RunningStats") -> "RunningStats":
+        """Fold another accumulator into this one (in place); returns self."""
+        if other.count:
+            self._merge(other.count, other.mean, other.m2, other.minimum, other.maximum)
+        return self
+
+    def shifted(self, offset: np.ndarray) -> "RunningStats":
+        """Statistics of the same values minus ``offset`` (std is unchanged)."""
+        offset = np.asarray(offset, np.float64).reshape(-1)
+        return RunningStats(self.n_channels, self.count, self.mean - offset, self.m2.copy(), self.minimum - offset, self.maximum - offset)
 
     @property
     def std(self) -> np.ndarray:
@@ -50,13 +70,21 @@ class RunningStats:
     def as_arrays(self) -> dict[str, np.ndarray]:
         return {"mean": self.mean, "std": self.std, "min": self.minimum, "max": self.maximum}
 
-    def save(self, path: Path) -> None:
-        """Persist the exact state (for resuming an interrupted ingest)."""
-        tmp = path.with_suffix(".tmp.npz")
-        np.savez(tmp, count=np.array(self.count), mean=self.mean, m2=self.m2, minimum=self.minimum, maximum=self.maximum)
-        tmp.replace(path)
 
-    @classmethod
-    def load(cls, path: Path) -> "RunningStats":
-        with np.load(path, allow_pickle=False) as z:
-            return cls(int(z["mean"].shape[0]), int(z["count"]), z["mean"], z["m2"], z["minimum"], z["maximum"])
+def save_stats(path: Path, stats: dict[str, RunningStats]) -> None:
+    """Persist several accumulators exactly (for resuming an interrupted ingest); atomic."""
+    arrays: dict[str, np.ndarray] = {"keys": np.array(list(stats), dtype=str)}
+    for i, s in enumerate(stats.values()):
+        arrays.update({f"{i}_count": np.array(s.count), f"{i}_mean": s.mean, f"{i}_m2": s.m2, f"{i}_min": s.minimum, f"{i}_max": s.maximum})
+    tmp = path.with_name(f".{path.name}.tmp.npz")
+    np.savez(tmp, **arrays)
+    tmp.replace(path)
+
+
+def load_stats(path: Path) -> dict[str, RunningStats]:
+    with np.load(path, allow_pickle=False) as z:
+        keys = [str(k) for k in z["keys"]]
+        return {
+            k: RunningStats(int(z[f"{i}_mean"].shape[0]), int(z[f"{i}_count"]), z[f"{i}_mean"], z[f"{i}_m2"], z[f"{i}_min"], z[f"{i}_max"])
+            for i, k in enumerate(keys)
+        }

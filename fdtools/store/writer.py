@@ -17,6 +17,7 @@ import os
 import shutil
 import time
 import uuid
+from concurrent.futures import Future, ThreadPoolExecutor
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
@@ -29,9 +30,11 @@ from fdtools.errors import StoreError
 from fdtools.formats.base import DatasetDescription, SourceSequence
 from fdtools.store import layout as L
 from fdtools.store._json import to_jsonable, update_zarr_attrs, write_json_atomic
-from fdtools.store.stats import RunningStats
+from fdtools.store.stats import RunningStats, load_stats, save_stats
 
 JOURNAL = "journal.json"
+WRITE_CONCURRENCY = 64  # zarr's default of 10 concurrent chunk writes leaves the disk idle
+STATS_FILE = "subject_stats.npz"
 
 
 def now_iso() -> str:
@@ -43,40 +46,55 @@ def partial_path(store: Path, dataset: str) -> Path:
 
 
 class _AppendBuffer:
-    """Collects rows for a 1-D or 2-D zarr array and writes them in whole chunks."""
+    """Collects rows for a 1-D or 2-D zarr array and writes them in whole chunks.
+
+    Only the ragged tail (less than one chunk) is ever copied into the buffer; the chunk-aligned
+    middle of each appended block is written straight from the caller's array.
+    """
 
     def __init__(self, array: zarr.Array, chunk_rows: int, written: int) -> None:
         self.array, self.chunk_rows, self.written = array, chunk_rows, written
-        self.parts: list[np.ndarray] = []
-        self.buffered = 0
+        self.tail: np.ndarray | None = None
 
-    def append(self, rows: np.ndarray) -> None:
-        if len(rows):
-            self.parts.append(rows)
-            self.buffered += len(rows)
-            if self.buffered >= 2 * self.chunk_rows:
-                self.flush(force=False)
-
-    def flush(self, force: bool) -> None:
-        if not self.buffered:
-            return
-        total = self.written + self.buffered
-        end = total if force else (total // self.chunk_rows) * self.chunk_rows
-        if end <= self.written:
-            return
-        data = np.concatenate(self.parts, axis=0)
-        take = end - self.written
+    def _write(self, rows: np.ndarray) -> None:
+        end = self.written + len(rows)
         if self.array.shape[0] < end:
             self.array.resize((end,) + self.array.shape[1:])
-        self.array[self.written:end] = data[:take]
-        rest = data[take:]
-        self.parts = [rest] if len(rest) else []
-        self.buffered = len(rest)
+        with zarr.config.set({"async.concurrency": WRITE_CONCURRENCY}):
+            self.array[self.written:end] = rows
         self.written = end
+
+    def append(self, rows: np.ndarray) -> None:
+        if not len(rows):
+            return
+        if self.tail is not None:  # complete the pending chunk first
+            need = self.chunk_rows - (self.written % self.chunk_rows) - len(self.tail)
+            head, rows = rows[:need], rows[need:]
+            self.tail = np.concatenate([self.tail, head])
+            if len(self.tail) + self.written % self.chunk_rows < self.chunk_rows:
+                return
+            self._write(self.tail)
+            self.tail = None
+        offset = self.written % self.chunk_rows
+        first = (self.chunk_rows - offset) % self.chunk_rows  # rows up to the next chunk boundary
+        if first and len(rows) >= first:
+            self._write(rows[:first])
+            rows = rows[first:]
+        aligned = (len(rows) // self.chunk_rows) * self.chunk_rows if self.written % self.chunk_rows == 0 else 0
+        if aligned:
+            self._write(rows[:aligned])
+        rest = rows[aligned:]
+        self.tail = np.array(rest) if len(rest) else None
+
+    def flush(self) -> None:
+        """Write the partial tail chunk too (at a checkpoint or the end)."""
+        if self.tail is not None:
+            tail, self.tail = self.tail, None
+            self._write(tail)
 
     @property
     def total(self) -> int:
-        return self.written + self.buffered
+        return self.written + (0 if self.tail is None else len(self.tail))
 
 
 class DatasetWriter:
@@ -113,6 +131,8 @@ class DatasetWriter:
         self.skipped: list[dict[str, Any]] = []
         self.resumed_from = 0
         self._last_checkpoint = time.monotonic()
+        self._stats_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="fdtools-stats")
+        self._stats_job: Future | None = None
         self._open_partial()
 
     # -- setup ---------------------------------------------------------------------------------
@@ -153,8 +173,7 @@ class DatasetWriter:
         self._frames = _AppendBuffer(frames, rows, 0)
         self._audio = _AppendBuffer(audio, L.AUDIO_CHUNK_SAMPLES, 0)
         self._stamps = _AppendBuffer(stamps, stamps.chunks[0], 0)
-        self.stats = RunningStats(self.n_channels)
-        self.disp_stats = RunningStats(self.n_channels) if desc.kind == "vertex" else None
+        self.subject_stats: dict[str, RunningStats] = {}
         self._write_journal()
 
     def _resume(self, journal: dict[str, Any]) -> None:
@@ -170,8 +189,7 @@ class DatasetWriter:
         self._stamps = _AppendBuffer(stamps, stamps.chunks[0], n_frames)
         self.rows = journal["rows"]
         self.skipped = journal["skipped"]
-        self.stats = RunningStats.load(self.path / "stats.npz")
-        self.disp_stats = RunningStats.load(self.path / "stats_displacement.npz") if self.desc.kind == "vertex" else None
+        self.subject_stats = load_stats(self.path / STATS_FILE) if (self.path / STATS_FILE).is_file() else {}
         self.resumed_from = len(self.rows) + len(self.skipped)
 
     # -- appending -----------------------------------------------------------------------------
@@ -207,21 +225,25 @@ class DatasetWriter:
             "audio_source_rate": int(seq.audio_source_rate or 0),
             "fps": float(seq.fps),
         }
-        self.stats.update(frames)
-        if self.disp_stats is not None:
-            template = self.desc.templates.get(seq.subject)
-            if template is None:
-                raise StoreError(f"{seq.name}: no template for subject {seq.subject!r}")
-            self.disp_stats.update(frames - np.asarray(template, np.float32).reshape(1, -1))
+        if self.desc.kind == "vertex" and seq.subject not in self.desc.templates:
+            raise StoreError(f"{seq.name}: no template for subject {seq.subject!r}")
         stamps = np.full(frames.shape[0], np.nan) if seq.timestamps is None else np.asarray(seq.timestamps, np.float64)
         if stamps.shape != (frames.shape[0],):
             raise StoreError(f"{seq.name}: {stamps.shape[0]} timestamps for {frames.shape[0]} frames")
+        self._wait_stats()
+        stats = self.subject_stats.setdefault(seq.subject, RunningStats(self.n_channels))
+        self._stats_job = self._stats_pool.submit(stats.update, frames)  # overlaps with the chunk writes
         self._frames.append(frames)
         self._audio.append(audio)
         self._stamps.append(stamps)
         self.rows.append(to_jsonable(row))
         if time.monotonic() - self._last_checkpoint > self.checkpoint_seconds:
             self.checkpoint()
+
+    def _wait_stats(self) -> None:
+        if self._stats_job is not None:
+            self._stats_job.result()
+            self._stats_job = None
 
     def skip(self, name: str, source: str, reason: str) -> None:
         """Record a sequence that could not be read (``--skip-bad``)."""
@@ -230,10 +252,9 @@ class DatasetWriter:
     def checkpoint(self) -> None:
         """Flush everything and record it in the journal: a resumed run continues from here."""
         for buf in (self._frames, self._audio, self._stamps):
-            buf.flush(force=True)
-        self.stats.save(self.path / "stats.npz")
-        if self.disp_stats is not None:
-            self.disp_stats.save(self.path / "stats_displacement.npz")
+            buf.flush()
+        self._wait_stats()
+        save_stats(self.path / STATS_FILE, self.subject_stats)
         self._write_journal()
         self._last_checkpoint = time.monotonic()
 
@@ -286,7 +307,7 @@ class DatasetWriter:
             "n_samples": self._audio.written,
             "subjects": subjects,
             "frame_alignment": "frame i of a sequence is aligned to audio time i / fps",
-            "stats": {"count": self.stats.count, "names": list(L.STAT_NAMES)},
+            "stats": {"count": 0, "names": list(L.STAT_NAMES)},
             "splits": {},
             "features": {},
             "complete": True,
@@ -315,9 +336,18 @@ class DatasetWriter:
             attrs.update(channel_names=list(desc.channel_names or []), channel_groups=desc.channel_groups)
             if desc.channel_ranges:
                 attrs["channel_ranges"] = {k: list(v) for k, v in desc.channel_ranges.items()}
-        for gname, stats in ((L.STATS, self.stats), (L.STATS_DISPLACEMENT, self.disp_stats)):
-            if stats is None:
-                continue
+        self._wait_stats()
+        total = RunningStats(self.n_channels)
+        for stats in self.subject_stats.values():
+            total.merge(stats)
+        attrs["stats"]["count"] = total.count
+        groups = [(L.STATS, total)]
+        if desc.kind == "vertex":
+            displacement = RunningStats(self.n_channels)
+            for subject, stats in self.subject_stats.items():
+                displacement.merge(stats.shifted(np.asarray(desc.templates[subject], np.float64)))
+            groups.append((L.STATS_DISPLACEMENT, displacement))
+        for gname, stats in groups:
             sg = group.require_group(gname)
             for sname, values in stats.as_arrays().items():
                 sarr = sg.create_array(sname, shape=(self.n_channels,), chunks=(self.n_channels,), dtype="float64", overwrite=True)
@@ -329,10 +359,11 @@ class DatasetWriter:
         if not self.rows:
             raise StoreError(f"{self.name}: no sequence could be written" + (f" ({len(self.skipped)} skipped)" if self.skipped else ""))
         for buf in (self._frames, self._audio, self._stamps):
-            buf.flush(force=True)
+            buf.flush()
         attrs = self._write_static()
         self.group.attrs[L.ATTRS_KEY] = to_jsonable(attrs)
-        for leftover in (JOURNAL, "stats.npz", "stats_displacement.npz"):
+        self._stats_pool.shutdown()
+        for leftover in (JOURNAL, STATS_FILE):
             (self.path / leftover).unlink(missing_ok=True)
         summary = {"dataset": self.name, **{k: attrs["provenance"][k] for k in ("command", "created", "fdtools_version", "source_root") if k in attrs["provenance"]}, "skipped": len(self.skipped)}
         if not self.store.exists():

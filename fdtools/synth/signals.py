@@ -83,6 +83,7 @@ def _resonator(x: np.ndarray, freq: float, bandwidth: float, rate: int) -> np.nd
 
 
 def _smooth(x: np.ndarray, width: int) -> np.ndarray:
+    width = min(width, len(x))  # a kernel longer than the signal would lengthen the output
     if width <= 1:
         return x
     kernel = np.hanning(width + 2)[1:-1]

@@ -1,0 +1,331 @@
+"""Live Link Face (Epic, iPhone) CSV takes: ARKit blendshapes + head/eye rotations per row.
+
+The header is ``Timecode,BlendShapeCount,<52 PascalCase blendshapes>,<9 rotations>`` (63 columns; LLF
+lists ``JawRight`` before ``JawLeft`` and ``MouthRight`` before ``MouthLeft``). Header names are
+matched case-insensitively (``BlendShapeCount`` / ``BlendshapeCount``) and remapped by name; 51, 52
+or 61 value columns are accepted, and the rotation columns may be missing.
+
+Channels: the ARKit blendshapes in Apple order (:data:`fdtools.rigs.arkit.ARKIT_52`), then the nine
+rotations (``headYaw`` ... ``rightEyeRoll``, group ``head_eye_rotation``; option ``rotations=drop``
+leaves them out). The dataset keeps the channels present in *every* CSV of the tree; any channel
+missing from some take is dropped for all and listed in ``extra["dropped_channels"]``.
+
+Timecodes ``HH:MM:SS:FF.mmm`` become seconds as ``h*3600 + m*60 + s + FF.mmm / timecode_fps``
+(option ``timecode_fps``, default 60), taken relative to the first row; the absolute start is kept in
+the notes. The frame rate is inferred from the median timecode step (snapped to a standard rate when
+within 0.5 %) unless option ``fps`` is given: the sample capture steps ``FF`` by 2 on a 60 base, i.e.
+30 fps. A ``.wav`` with the CSV's stem beside it is loaded as the take's audio.
+
+The subject is the name of the folder holding the CSV (or option ``subject``); the sequence name is
+the CSV stem (``S07-001``), or the relative path joined by ``_`` when a stem repeats in the tree.
+"""
+
+from __future__ import annotations
+
+import csv
+import re
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fdtools.audio.io import load_audio_16k
+from fdtools.errors import FdtoolsDataWarning, FormatError, SourceNotFoundError
+from fdtools.formats.base import (
+    DatasetDescription,
+    FormatOption,
+    FormatReader,
+    SourceItem,
+    SourceSequence,
+    check_finite,
+    sha256_file,
+)
+from fdtools.rigs.arkit import ARKIT_52, HEAD_EYE_ROTATIONS, arkit_channel_groups, canonicalize_names
+
+TIMECODE = re.compile(r"^(?P<h>\d+):(?P<m>\d{1,2}):(?P<s>\d{1,2})[:;](?P<ff>\d+(?:\.\d*)?)$")
+STANDARD_RATES = (23.976, 24.0, 25.0, 29.97, 30.0, 48.0, 50.0, 59.94, 60.0, 90.0, 100.0, 120.0, 240.0)
+_COUNT_COLUMNS = ("blendshapecount",)
+_SECONDS_PER_DAY = 86_400.0
+
+
+def parse_timecode(text: str, timecode_fps: float) -> float:
+    """``HH:MM:SS:FF.mmm`` -> seconds since midnight; raises ValueError for anything else."""
+    match = TIMECODE.match(text.strip())
+    if not match:
+        raise ValueError(f"timecode {text!r} is not HH:MM:SS:FF.mmm")
+    return int(match["h"]) * 3600.0 + int(match["m"]) * 60.0 + int(match["s"]) + float(match["ff"]) / timecode_fps
+
+
+def snap_fps(estimate: float) -> float:
+    """The standard frame rate nearest ``estimate`` if within 0.5 %, else ``estimate`` rounded to 3 decimals."""
+    nearest = min(STANDARD_RATES, key=lambda rate: abs(estimate - rate))
+    return nearest if abs(estimate - nearest) <= 0.005 * nearest else round(estimate, 3)
+
+
+def _read_header(path: Path) -> list[str]:
+    try:
+        with open(path, encoding="utf-8-sig", newline="") as fh:
+            return [c.strip() for c in next(csv.reader(fh), [])]
+    except (OSError, UnicodeDecodeError, csv.Error) as err:
+        raise FormatError(path, f"unreadable CSV ({err})") from err
+
+
+def _is_llf_header(header: list[str]) -> bool:
+    return bool(header) and header[0].lower() == "timecode"
+
+
+def header_channels(path: Path, header: list[str]) -> tuple[dict[str, int], int | None]:
+    """Map canonical channel name -> column index, and the BlendShapeCount column (or None).
+
+    Raises FormatError for unknown or repeated column names, or no value column at all.
+    """
+    count_column = next((i for i, name in enumerate(header) if name.lower() in _COUNT_COLUMNS), None)
+    value_columns = [i for i in range(1, len(header)) if i != count_column]
+    canonical, unknown = canonicalize_names([header[i] for i in value_columns], rotations=True)
+    if unknown:
+        raise FormatError(path, f"unknown column name(s) {unknown}")
+    columns: dict[str, int] = {}
+    for i, name in zip(value_columns, canonical):
+        if name in columns:
+            raise FormatError(path, f"column {header[i]!r} repeats {header[columns[name]]!r}")
+        columns[name] = i
+    if not columns:
+        raise FormatError(path, "no blendshape columns")
+    return columns, count_column
+
+
+class LiveLinkReader(FormatReader):
+    """Live Link Face CSV takes (52 ARKit blendshapes + 9 head/eye rotations per row)."""
+
+    name = "livelink"
+    kind = "rig"
+    description = "Live Link Face CSV takes (Timecode, BlendShapeCount, ARKit blendshapes, head/eye rotations)"
+    options = (
+        FormatOption("fps", float, None, "frame rate of the rows; default: inferred from the timecodes"),
+        FormatOption("timecode_fps", float, 60.0, "frame base of the FF timecode field"),
+        FormatOption("rotations", str, "include", "keep the 9 head/eye rotation channels", choices=("include", "drop")),
+        FormatOption("subject", str, None, "subject name for every take; default: the folder holding the CSV"),
+    )
+
+    def __init__(self, root: str | Path, **options: Any) -> None:
+        super().__init__(root, **options)
+        if self.opts["rotations"] not in ("include", "drop"):
+            raise ValueError(f"livelink: rotations must be include or drop, got {self.opts['rotations']!r}")
+        if not float(self.opts["timecode_fps"]) > 0:
+            raise ValueError(f"livelink: timecode_fps must be positive, got {self.opts['timecode_fps']}")
+        if self.opts["fps"] is not None and not float(self.opts["fps"]) > 0:
+            raise ValueError(f"livelink: fps must be positive, got {self.opts['fps']}")
+        self._channels: list[str] | None = None
+        self._dropped: list[str] = []
+
+    @classmethod
+    def detect(cls, root: Path) -> bool:
+        root = Path(root)
+        files = [root] if root.is_file() else sorted(root.rglob("*.csv"))[:20]
+        return any(_is_llf_header(_read_header(p)) for p in files if p.suffix.lower() == ".csv")
+
+    def _base(self) -> Path:
+        return self.root if self.root.is_dir() else self.root.parent
+
+    def _scan(self) -> tuple[list[Path], list[str]]:
+        if self.root.is_file():
+            if not _is_llf_header(_read_header(self.root)):
+                raise FormatError(self.root, "not a Live Link Face CSV (first column is not 'Timecode')")
+            return [self.root], []
+        if not self.root.is_dir():
+            raise SourceNotFoundError(f"{self.root}: Live Link Face CSV or folder not found")
+        takes, ignored = [], []
+        for path in sorted(self.root.rglob("*.csv")):
+            (takes if _is_llf_header(_read_header(path)) else ignored).append(path)
+        return takes, [p.relative_to(self.root).as_posix() for p in ignored]
+
+    def _resolve_channels(self) -> list[str]:
+        """Channels present in every take, in canonical order (ARKit blendshapes, then rotations)."""
+        if self._channels is not None:
+            return self._channels
+        takes, _ = self._scan()
+        if not takes:
+            raise SourceNotFoundError(f"{self.root}: no Live Link Face CSV (header starting with 'Timecode')")
+        wanted = list(ARKIT_52) + (list(HEAD_EYE_ROTATIONS) if self.opts["rotations"] == "include" else [])
+        common = set(wanted)
+        seen: set[str] = set()
+        for path in takes:
+            columns, _ = header_channels(path, _read_header(path))
+            common &= set(columns)
+            seen |= set(columns)
+        self._channels = [n for n in wanted if n in common]
+        self._dropped = [n for n in wanted if n in seen and n not in common]
+        if not self._channels:
+            raise FormatError(self.root, "the takes share no blendshape column")
+        return self._channels
+
+    def describe(self) -> DatasetDescription:
+        names = self._resolve_channels()
+        takes, ignored = self._scan()
+        fps = self.opts["fps"]
+        if fps is None:
+            _, times, _ = self._read_rows(takes[0], names, max_rows=300)
+            fps = self._infer_fps(times) or 0.0
+        return DatasetDescription(
+            kind="rig",
+            fps=float(fps),
+            units="unitless",
+            source_format=self.name,
+            channel_names=names,
+            channel_groups=arkit_channel_groups(names),
+            channel_ranges={n: (0.0, 1.0) for n in names if n not in HEAD_EYE_ROTATIONS},
+            extra={
+                "annotation_type": "arkit_blendshape_weight",
+                "channel_order": "ARKit Apple order, then head/eye rotations",
+                "rotation_units": "UNVERIFIED (radians or normalised)",
+                "dropped_channels": list(self._dropped),
+                "takes_found": len(takes),
+                "ignored_files": ignored[:50],
+                "fps_source": "option" if self.opts["fps"] is not None else f"timecodes of {takes[0].name}",
+            },
+        )
+
+    def items(self) -> list[SourceItem]:
+        takes, _ = self._scan()
+        base = self._base()
+        items = []
+        stems = [p.stem for p in takes]
+        for path in takes:
+            rel = path.relative_to(base)
+            subject = self.opts["subject"] or path.parent.resolve().name or "livelink"
+            # the stem (S07-001) names a take; the relative path does when stems repeat across folders
+            name = path.stem if stems.count(path.stem) == 1 else "_".join(rel.with_suffix("").parts)
+            paths = [rel.as_posix()]
+            wav = path.with_suffix(".wav")
+            if wav.is_file():
+                paths.append(wav.relative_to(base).as_posix())
+            items.append(SourceItem(name=name, subject=subject, paths=tuple(paths)))
+        names = [it.name for it in items]
+        duplicates = sorted({n for n in names if names.count(n) > 1})
+        if duplicates:
+            raise FormatError(self.root, f"several CSVs map to the same sequence name: {duplicates[:5]}")
+        return sorted(items, key=lambda it: it.name)
+
+    def _read_rows(self, path: Path, names: list[str], max_rows: int | None = None) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+        header = _read_header(path)
+        columns, count_column = header_channels(path, header)
+        index = [columns[n] for n in names]
+        tc_fps = float(self.opts["timecode_fps"])
+        values: list[list[float]] = []
+        times: list[float] = []
+        info: dict[str, Any] = {}
+        counts: set[str] = set()
+        try:
+            with open(path, encoding="utf-8-sig", newline="") as fh:
+                reader = csv.reader(fh)
+                next(reader)
+                for number, row in enumerate(reader, start=2):
+                    if not row or all(not c.strip() for c in row):
+                        continue
+                    if len(row) != len(header):
+                        raise FormatError(path, f"line {number}: {len(row)} columns, expected {len(header)}")
+                    try:
+                        times.append(parse_timecode(row[0], tc_fps))
+                    except ValueError as err:
+                        raise FormatError(path, f"line {number}: {err}") from None
+                    try:
+                        values.append([float(row[i]) for i in index])
+                    except ValueError:
+                        bad = next(row[i] for i in index if not _is_float(row[i]))
+                        raise FormatError(path, f"line {number}: {bad!r} is not a number") from None
+                    if count_column is not None:
+                        counts.add(row[count_column].strip())
+                    if max_rows is not None and len(values) >= max_rows:
+                        break
+        except (OSError, UnicodeDecodeError, csv.Error) as err:
+            raise FormatError(path, f"unreadable CSV ({err})") from err
+        if not values:
+            raise FormatError(path, "no data rows")
+        data = np.asarray(values, dtype=np.float32)
+        check_finite(path, data, "channel values")
+        t = np.asarray(times, dtype=np.float64)
+        rolled = np.flatnonzero(np.diff(t) < -_SECONDS_PER_DAY / 2)
+        for i in rolled:  # the take ran past midnight
+            t[i + 1 :] += _SECONDS_PER_DAY
+        info["blendshape_count"] = sorted(counts)
+        info["value_columns"] = len(columns)
+        return data, t, info
+
+    @staticmethod
+    def _infer_fps(times: np.ndarray) -> float | None:
+        steps = np.diff(times)
+        steps = steps[steps > 0]
+        if not steps.size:
+            return None
+        # mean of the typical steps: robust to dropped frames, and averages out the millisecond rounding
+        median = float(np.median(steps))
+        typical = steps[(steps > 0.5 * median) & (steps < 1.5 * median)]
+        return snap_fps(1.0 / float(typical.mean()))
+
+    def load(self, item: SourceItem) -> SourceSequence:
+        names = self._resolve_channels()
+        base = self._base()
+        path = base / item.paths[0]
+        frames, times, info = self._read_rows(path, names)
+        notes: dict[str, Any] = {
+            "timecode_start": _first_timecode(path),
+            "timecode_start_s": float(times[0]),
+            "value_columns": info["value_columns"],
+        }
+        if info["blendshape_count"] and info["blendshape_count"] != [str(info["value_columns"])]:
+            notes["blendshape_count_column"] = info["blendshape_count"]
+        relative = times - times[0]
+        steps = np.diff(relative)
+        if steps.size and (steps <= 0).any():
+            notes["timecode_not_increasing_at"] = np.flatnonzero(steps <= 0)[:20].tolist()
+            warnings.warn(f"{path}: timecodes do not increase at {len(notes['timecode_not_increasing_at'])} row(s)",
+                          FdtoolsDataWarning, stacklevel=2)  # fmt: skip
+        estimate = self._infer_fps(times)
+        notes["fps_from_timecode"] = estimate
+        if self.opts["fps"] is not None:
+            fps = float(self.opts["fps"])
+        elif estimate is not None:
+            fps = estimate
+        else:
+            raise FormatError(path, "cannot infer the frame rate from the timecodes; give --fps")
+        if steps.size:
+            deviation = float(np.abs(relative - np.arange(len(relative)) / fps).max())
+            notes["timecode_max_deviation_s"] = deviation
+            if deviation > 0.5 / fps:
+                notes["timecode_irregular"] = True  # dropped frames or a variable capture rate
+        audio = rate = None
+        audio_file = item.paths[1] if len(item.paths) > 1 else None
+        if audio_file is not None:
+            audio, rate = load_audio_16k(base / audio_file)
+        return SourceSequence(
+            name=item.name,
+            subject=item.subject,
+            frames=np.ascontiguousarray(frames),
+            fps=fps,
+            source_file=item.paths[0],
+            source_sha256=sha256_file(path),
+            sentence=item.name,
+            audio=audio,
+            audio_source_rate=rate,
+            audio_file=audio_file,
+            labels={"take": item.name},
+            timestamps=relative,
+            notes=notes,
+        )
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _first_timecode(path: Path) -> str | None:
+    with open(path, encoding="utf-8-sig", newline="") as fh:
+        reader = csv.reader(fh)
+        next(reader, None)
+        row = next(reader, None)
+    return row[0].strip() if row else None

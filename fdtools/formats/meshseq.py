@@ -1,0 +1,189 @@
+"""Generic per-frame mesh sequences ("my own dataset").
+
+Layout::
+
+    <root>/template.obj|ply                 one template for every subject, and/or
+    <root>/templates/<subject>.obj|ply      one per subject (preferred when present)
+    <root>/<sequence>/<frame>.obj|ply       one mesh per frame; frames sorted by the number in the stem
+    <root>/<sequence>.wav  or  <root>/<sequence>/audio.wav
+
+The subject is taken from the sequence name with ``subject_pattern`` (a regex whose first group,
+or group ``subject``, is the subject; default: everything before the last ``_``; a name that does
+not match is its own subject). Every frame must have the template's vertex count. fps and units
+are options because plain mesh files do not carry them.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fdtools.audio.io import load_audio_16k
+from fdtools.errors import FormatError, SourceNotFoundError
+from fdtools.formats.base import DatasetDescription, FormatOption, FormatReader, SourceItem, SourceSequence, check_finite, sha256_files
+from fdtools.formats.meshes import MESH_SUFFIXES, read_mesh
+
+DEFAULT_SUBJECT_PATTERN = r"^(.+)_[^_]+$"
+_NUMBER_RE = re.compile(r"(\d+)(?!.*\d)")  # the last run of digits in the stem
+_RESERVED = {"templates", "regions"}
+
+
+def frame_files(folder: Path) -> list[tuple[int, Path]]:
+    """(frame number, path) of the mesh files in ``folder``, sorted numerically.
+
+    Raises FormatError when a mesh file's stem has no number or two files share a number.
+    """
+    numbered: dict[int, Path] = {}
+    for path in folder.iterdir():
+        if not path.is_file() or path.suffix.lower() not in MESH_SUFFIXES:
+            continue
+        match = _NUMBER_RE.search(path.stem)
+        if not match:
+            raise FormatError(path, "frame file name has no frame number")
+        number = int(match.group(1))
+        if number in numbered:
+            raise FormatError(path, f"frame number {number} also used by {numbered[number].name}")
+        numbered[number] = path
+    return sorted(numbered.items())
+
+
+class MeshSequenceReader(FormatReader):
+    """Reader for folders of per-frame OBJ/PLY meshes with a wav per sequence."""
+
+    name = "meshseq"
+    kind = "vertex"
+    description = "generic mesh sequences: <root>/<sequence>/<frame>.obj|ply + <sequence>.wav + template.obj|ply"
+    options = (
+        FormatOption("fps", float, 30.0, "frame rate of the mesh sequences"),
+        FormatOption("subject_pattern", str, DEFAULT_SUBJECT_PATTERN, "regex whose first group (or group 'subject') is the subject in a sequence name"),
+        FormatOption("units", str, "unknown", "units of the vertex coordinates (m, mm, ...)"),
+        FormatOption("topology_id", str, "", "name of the mesh topology (default meshseq_<V>)"),
+    )
+
+    def __init__(self, root: str | Path, **options: Any) -> None:
+        super().__init__(root, **options)
+        if not self.root.is_dir():
+            raise SourceNotFoundError(f"{self.root}: mesh-sequence root not found")
+        try:
+            self._pattern = re.compile(self.opts["subject_pattern"])
+        except re.error as err:
+            raise ValueError(f"subject_pattern {self.opts['subject_pattern']!r} is not a valid regex ({err})") from err
+        if float(self.opts["fps"]) <= 0:
+            raise ValueError(f"fps must be positive, got {self.opts['fps']}")
+
+    @classmethod
+    def detect(cls, root: Path) -> bool:
+        root = Path(root)
+        has_template = any((root / f"template{s}").is_file() for s in MESH_SUFFIXES) or (root / "templates").is_dir()
+        return has_template and any(p.is_dir() and p.name not in _RESERVED for p in root.iterdir())
+
+    def subject_of(self, sequence: str) -> str:
+        match = self._pattern.search(sequence)
+        if not match:
+            return sequence
+        if "subject" in match.groupdict():
+            return match.group("subject")
+        return match.group(1) if match.groups() else match.group(0)
+
+    def _template_path(self, subject: str) -> Path:
+        for suffix in MESH_SUFFIXES:
+            candidate = self.root / "templates" / f"{subject}{suffix}"
+            if candidate.is_file():
+                return candidate
+        for suffix in MESH_SUFFIXES:
+            candidate = self.root / f"template{suffix}"
+            if candidate.is_file():
+                return candidate
+        raise FormatError(self.root / "templates" / f"{subject}.obj", f"no template for subject {subject!r} (nor a shared template.obj/.ply)")
+
+    def items(self) -> list[SourceItem]:
+        items = []
+        for folder in sorted(self.root.iterdir()):
+            if not folder.is_dir() or folder.name in _RESERVED or folder.name.startswith("."):
+                continue
+            if not any(p.suffix.lower() in MESH_SUFFIXES for p in folder.iterdir()):
+                continue
+            audio = folder / "audio.wav" if (folder / "audio.wav").is_file() else self.root / f"{folder.name}.wav"
+            items.append(
+                SourceItem(
+                    name=folder.name,
+                    subject=self.subject_of(folder.name),
+                    paths=(folder.relative_to(self.root).as_posix(), audio.relative_to(self.root).as_posix()),
+                )
+            )
+        return items
+
+    def describe(self) -> DatasetDescription:
+        subjects = sorted({item.subject for item in self.items()})
+        if not subjects:
+            raise SourceNotFoundError(f"{self.root}: no sequence folders with .obj/.ply frames")
+        templates: dict[str, np.ndarray] = {}
+        template_files: dict[str, str] = {}
+        faces = None
+        n_vertices = None
+        for subject in subjects:
+            path = self._template_path(subject)
+            vertices, subject_faces = read_mesh(path)
+            check_finite(path, vertices, "template coordinates")
+            if n_vertices is None:
+                n_vertices = len(vertices)
+            elif len(vertices) != n_vertices:
+                raise FormatError(path, f"template has {len(vertices)} vertices, other templates have {n_vertices}")
+            if faces is None:
+                faces = subject_faces
+            templates[subject] = vertices
+            template_files[subject] = path.relative_to(self.root).as_posix()
+        assert n_vertices is not None
+        return DatasetDescription(
+            kind="vertex",
+            fps=float(self.opts["fps"]),
+            units=str(self.opts["units"]),
+            source_format=self.name,
+            n_vertices=n_vertices,
+            faces=faces,
+            topology_id=self.opts["topology_id"] or f"meshseq_{n_vertices}",
+            templates=templates,
+            extra={"template_files": template_files, "subject_pattern": self.opts["subject_pattern"]},
+        )
+
+    def load(self, item: SourceItem) -> SourceSequence:
+        folder = self.root / item.paths[0]
+        template_path = self._template_path(item.subject)
+        n_vertices = len(read_mesh(template_path)[0])
+        numbered = frame_files(folder)
+        if not numbered:
+            raise FormatError(folder, "sequence folder holds no .obj/.ply frames")
+        frames = np.empty((len(numbered), n_vertices, 3), dtype=np.float32)
+        for k, (_, path) in enumerate(numbered):
+            vertices, _ = read_mesh(path)
+            if len(vertices) != n_vertices:
+                raise FormatError(path, f"frame has {len(vertices)} vertices but the template {template_path.name} has {n_vertices}")
+            frames[k] = vertices
+        check_finite(folder, frames, "vertex coordinates")
+        audio_path = self.root / item.paths[1]
+        if not audio_path.is_file():
+            raise FormatError(audio_path, f"audio for {item.name} not found (also looked for {item.paths[0]}/audio.wav)")
+        audio, rate = load_audio_16k(audio_path)
+        numbers = [n for n, _ in numbered]
+        notes: dict[str, Any] = {"frame_ids_first": numbers[0], "frame_ids_last": numbers[-1]}
+        missing = sorted(set(range(numbers[0], numbers[-1] + 1)) - set(numbers))
+        if missing:
+            notes["missing_frame_ids"] = missing
+        return SourceSequence(
+            name=item.name,
+            subject=item.subject,
+            frames=frames.reshape(len(frames), -1),
+            fps=float(self.opts["fps"]),
+            source_file=item.paths[0],
+            source_sha256=sha256_files([p for _, p in numbered]),
+            audio=audio,
+            audio_source_rate=rate,
+            audio_file=item.paths[1],
+            notes=notes,
+        )
+
+
+__all__ = ["MeshSequenceReader", "frame_files"]
