@@ -1,0 +1,27 @@
+"""``fdtools demo``: the embedded default job on synthetic data (what ``make demo`` runs)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from fdtools.cli._common import err_console, print_json
+
+
+def demo(
+    out: Path = typer.Option(Path("demo"), "--out", "-o", help="Folder for the sources, the store and the runs."),
+    train: bool = typer.Option(True, "--train/--no-train", help="Also train the demo pipelines (a few minutes on a CPU)."),
+    epochs: int = typer.Option(None, "--epochs", min=1, help="Override the demo pipelines' epoch count."),
+    json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
+) -> None:
+    """Synthesize BIWI- and BEAT-format data, ingest it into one store, split, validate, train and evaluate."""
+    from fdtools.demo import run_demo
+
+    summary = run_demo(out, train=train, epochs=epochs, log=lambda msg: err_console.print(f"[bold green]demo[/bold green] {msg}", highlight=False))
+    if json_out:
+        print_json(summary)
+
+
+def register(app: typer.Typer) -> None:
+    app.command()(demo)

@@ -1,0 +1,73 @@
+"""The embedded default job: ``fdtools demo`` (what ``make demo`` runs on a fresh machine).
+
+For each demo pipeline (``pipelines/*-demo.yaml``: one vertex and one rig dataset) it runs the
+pipeline's own recipe, so the demo exercises exactly what a user would run by hand::
+
+    synth -> ingest -> split -> info/validate -> train (short) -> sample + lip error vs baseline
+
+Every step is idempotent: a re-run skips the data steps already done and resumes training.
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+from typing import Any, Callable
+
+from fdtools.errors import FdtoolsDataWarning, ValidationError
+
+DEMO_PIPELINES = ("biwi-demo", "beat-demo")
+
+
+def prepare_dataset(doc: dict[str, Any], out: Path, store: Path, log: Callable[[str], None]) -> str:
+    """Synthesize, ingest and split the dataset of pipeline document ``doc``; returns the dataset name."""
+    from fdtools import open_store
+    from fdtools.ingest import ingest
+    from fdtools.splits import split_dataset
+    from fdtools.synth import get_synth
+
+    dataset = doc["dataset"]
+    synth, ingest_spec, split = doc["synth"], doc["ingest"], doc["split"]
+    src = out / "sources" / doc["name"]
+    if not (src / ".fdtools-synth-done").exists():
+        write, defaults = get_synth(synth["format"])
+        summary = write(src, **{**defaults, **synth.get("options", {})})
+        (src / ".fdtools-synth-done").write_text("ok\n")
+        log(f"synth {synth['format']}: {summary.get('sequences', summary.get('takes', '?'))} sequences -> {src}")
+    if not (store.exists() and dataset in open_store(store).datasets):
+        regions = src / "regions" if (src / "regions").is_dir() else None
+        report = ingest(ingest_spec["format"], src, store, name=dataset, options=ingest_spec.get("options", {}), regions=regions, command=f"fdtools demo ({doc['name']})")
+        log(f"ingest {ingest_spec['format']}: {report.n_sequences} sequences, {report.n_frames} frames in {report.seconds:.1f} s")
+    ds = open_store(store, mode="r+")[dataset]
+    scheme = split["scheme"]
+    if scheme not in ds.splits:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FdtoolsDataWarning)
+            result = split_dataset(ds, scheme, params=split.get("params", {}), seed=split.get("seed"))
+        log(f"split {scheme}: " + ", ".join(f"{k}={v}" for k, v in result.counts().items()))
+    return dataset
+
+
+def run_demo(out: str | Path, *, pipelines: tuple[str, ...] = DEMO_PIPELINES, train: bool = True, epochs: int | None = None,
+             log: Callable[[str], None] = print) -> dict[str, Any]:
+    """Run the demo into folder ``out``; returns a JSON-able summary."""
+    from fdtools.pipeline import load_pipeline_document
+    from fdtools.store.info import store_summary
+    from fdtools.store.validate import validate_store
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    store = out / "store.zarr"
+    docs = {name: load_pipeline_document(name) for name in pipelines}
+    datasets = {name: prepare_dataset(doc, out, store, log) for name, doc in docs.items()}
+    problems = validate_store(store)
+    if problems:
+        raise ValidationError(store, problems)
+    summary: dict[str, Any] = {"store": str(store), "datasets": store_summary(store)["datasets"], "valid": True, "runs": {}}
+    log(f"validate {store}: valid ({len(datasets)} datasets)")
+    if train:
+        from fdtools.demo_train import train_and_evaluate
+
+        for name in pipelines:
+            summary["runs"][name] = train_and_evaluate(name, store, out / "runs" / name, dataset=datasets[name], epochs=epochs, log=log)
+    return summary
