@@ -5,7 +5,7 @@ The pipeline is the same for every format::
     reader.describe()  ->  reader.items()  ->  reader.load(item) in a process pool  ->  align  ->  write
 
 Workers only parse files; the single writer in this process appends to the store in order, so no
-two processes ever write the same chunk. At most ``2 * workers`` loaded sequences are in flight, so
+two processes ever write the same chunk. At most ``workers + 1`` loaded sequences are in flight, so
 memory does not grow with the dataset.
 
 Audio/frame alignment, the one rule for all formats: both streams are cut to their overlap. Audio
@@ -113,6 +113,13 @@ def _load(reader: FormatReader, item: SourceItem) -> SourceSequence | FormatErro
         return err
 
 
+def _size_on_disk(path: Path) -> int:
+    """Bytes of a source file, or of the files of a source folder (BIWI frame folders)."""
+    if path.is_file():
+        return path.stat().st_size
+    return sum(p.stat().st_size for p in path.rglob("*") if p.is_file()) if path.is_dir() else 0
+
+
 def _resume_key(format_name: str, root: Path, options: dict[str, Any], regions: Path | None, name: str, max_mismatch: float) -> str:
     doc = {"format": format_name, "root": str(root.resolve()), "options": {k: str(v) for k, v in sorted(options.items())}, "regions": str(regions), "name": name, "max_mismatch": max_mismatch}
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
@@ -186,7 +193,7 @@ def ingest(
                 report.warnings.append(warning)
                 warnings.warn(warning, FdtoolsDataWarning, stacklevel=2)
             writer.add(seq)
-        report.source_bytes += sum((source / p).stat().st_size for p in item.paths if (source / p).is_file())
+        report.source_bytes += sum(_size_on_disk(source / p) for p in item.paths)
         completed += 1
         if on_progress:
             on_progress(completed, total)
@@ -202,7 +209,7 @@ def ingest(
                 queue = iter(todo)
                 for item in queue:
                     pending.append((item, pool.submit(_load, reader, item)))
-                    if len(pending) >= 2 * workers:
+                    if len(pending) >= workers + 1:
                         break
                 while pending:
                     item, future = pending.popleft()

@@ -20,6 +20,7 @@ frame's total surface area on the template's triangles; templates get the same t
 
 from __future__ import annotations
 
+import hashlib
 import re
 import tarfile
 from functools import lru_cache
@@ -38,7 +39,6 @@ from fdtools.formats.base import (
     SourceSequence,
     check_finite,
     sha256_file,
-    sha256_files,
 )
 from fdtools.formats.meshes import read_mesh, surface_area
 from fdtools.formats.safe_pickle import safe_load
@@ -83,7 +83,8 @@ def parse_vl(data: bytes, path: str | Path) -> np.ndarray:
         raise FormatError(path, f".vl header says {n32} vertices ({4 + 12 * n32} bytes expected) but the file has {size} bytes (truncated or corrupt)")
     if count == 0:
         raise FormatError(path, ".vl file holds no vertices")
-    return np.frombuffer(data, dtype="<f4", count=3 * count, offset=offset).reshape(count, 3).astype(np.float32)
+    # A read-only view of ``data`` (no copy on little-endian hosts); callers copy it where they keep it.
+    return np.frombuffer(data, dtype="<f4", count=3 * count, offset=offset).reshape(count, 3).astype(np.float32, copy=False)
 
 
 def read_vl(path: str | Path) -> np.ndarray:
@@ -93,7 +94,7 @@ def read_vl(path: str | Path) -> np.ndarray:
         data = path.read_bytes()
     except OSError as err:
         raise FormatError(path, f"unreadable .vl file ({err})") from err
-    return parse_vl(data, path)
+    return parse_vl(data, path).copy()
 
 
 def write_vl(path: str | Path, vertices: np.ndarray) -> None:
@@ -365,8 +366,15 @@ class BiwiReader(FormatReader):
             ordered = sorted((n, p) for n, p in files if n is not None)
             if not ordered:
                 raise FormatError(source, "sequence folder holds no frame_NNN.vl files")
-            numbered = [(n, read_vl(p), str(p)) for n, p in ordered]
-            digest = sha256_files([p for _, p in ordered])
+            numbered, hasher = [], hashlib.sha256()
+            for n, p in ordered:  # each file is read once: hashed and parsed from the same bytes
+                try:
+                    data = p.read_bytes()
+                except OSError as err:
+                    raise FormatError(p, f"unreadable .vl file ({err})") from err
+                hasher.update(data)
+                numbered.append((n, parse_vl(data, p), str(p)))
+            digest = hasher.hexdigest()
         frames = np.empty((len(numbered), self._n_vertices, 3), dtype=np.float32)
         for k, (_, vertices, where) in enumerate(numbered):
             if len(vertices) != self._n_vertices:

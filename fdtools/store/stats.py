@@ -13,6 +13,9 @@ from pathlib import Path
 import numpy as np
 
 
+BLOCK_ELEMENTS = 1 << 20  # ~8 MiB of float64 per block
+
+
 @dataclass
 class RunningStats:
     """Count, mean, sum of squared deviations, min and max per channel, in float64."""
@@ -31,8 +34,13 @@ class RunningStats:
             self.minimum = np.full(self.n_channels, np.inf)
             self.maximum = np.full(self.n_channels, -np.inf)
 
-    def update(self, block: np.ndarray) -> None:
-        """Fold a (T, C) block of frames into the statistics."""
+    def update(self, frames: np.ndarray) -> None:
+        """Fold (T, C) frames into the statistics, in row blocks so the float64 copy stays small."""
+        rows = max(1, BLOCK_ELEMENTS // max(1, frames.shape[1] if frames.ndim > 1 else 1))
+        for start in range(0, frames.shape[0], rows):
+            self._update_block(frames[start:start + rows])
+
+    def _update_block(self, block: np.ndarray) -> None:
         n = block.shape[0]
         if n == 0:
             return
