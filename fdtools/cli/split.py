@@ -86,7 +86,11 @@ def split(
     seed: Optional[int] = typer.Option(None, "--seed", help="Seed of a seeded scheme (random, beat-take; default 0)."),
     ratios: Optional[str] = typer.Option(None, "--ratios", help="train,val,test fractions, e.g. 0.8,0.1,0.1 (random, beat-take)."),
     by: Optional[str] = typer.Option(None, "--by", help="Unit kept whole in one split: subject, sequence or take (random)."),
-    strict: bool = typer.Option(False, "--strict", help="Fail when the scheme names members the dataset lacks or reports a problem (default: warn)."),
+    strict: bool = typer.Option(
+        False,
+        "--strict",
+        help="Fail when the scheme names members the dataset lacks or reports a problem (default: warn).",
+    ),
     file: Optional[Path] = typer.Option(None, "--file", "-f", help="Split file (YAML/JSON, schemas/split-file-v1) for --scheme file."),
     param: list[str] = typer.Option([], "--param", "-p", help="Scheme parameter KEY=VALUE (lists comma-separated); repeatable."),
     name: Optional[str] = typer.Option(None, "--name", help="Store the split under this name (default: the scheme's, or the file's name)."),
@@ -113,7 +117,11 @@ def split(
         chosen = get_scheme(scheme)
         params: dict[str, Any] = _parse_params(param)
         accepted = {p.name for p in chosen.parameters}
-        for flag, key, value in (("--ratios", "ratios", ratios), ("--by", "by", by), ("--file", "path", None if file is None else str(file))):
+        for flag, key, value in (
+            ("--ratios", "ratios", ratios),
+            ("--by", "by", by),
+            ("--file", "path", None if file is None else str(file)),
+        ):
             if value is None:
                 continue
             if key not in accepted:

@@ -47,8 +47,26 @@ FPS = 60.0
 TAKE_PATTERN = re.compile(r"^(?P<id>\d+)_(?P<name>[A-Za-z]+)_(?P<type>[0-7])_(?P<start>\d+)_(?P<end>\d+)$")
 LANGUAGES = ("en", "zh", "es", "ja")  # type // 2
 EMOTIONS = ("neutral", "happiness", "anger", "sadness", "contempt", "surprise", "fear", "disgust")
-# Last speech id of each emotion block, inclusive (BEAT README).
-_EMOTION_BLOCK_ENDS = (64, 72, 80, 86, 94, 102, 110, 118)
+# Speech take ids of each emotion, inclusive ``(first, last, emotion)`` (BEAT README). FaceDiffuser
+# beat_split.py tests ``a <= id < b`` and so labels the last id of each block neutral; this table does not.
+SPEECH_EMOTION_RANGES: tuple[tuple[int, int, str], ...] = (
+    (1, 64, "neutral"),
+    (65, 72, "happiness"),
+    (73, 80, "anger"),
+    (81, 86, "sadness"),
+    (87, 94, "contempt"),
+    (95, 102, "surprise"),
+    (103, 110, "fear"),
+    (111, 118, "disgust"),
+)
+SPEECH_TAKES = SPEECH_EMOTION_RANGES[-1][1]  # speech ids are 1..118 per speaker
+CONVERSATION_TAKES = 12  # conversation ids are 1..12
+# Speaker names by 1-based speaker id (PantoMatrix BEAT_2022 preprocessing notebook).
+SPEAKER_NAMES: tuple[str, ...] = (
+    "wayne", "scott", "solomon", "lawrence", "stewart", "carla", "sophie", "catherine", "miranda", "kieks",
+    "nidal", "zhao", "lu", "zhang", "carlos", "jorge", "itoi", "daiki", "jaime", "li",
+    "ayana", "luqi", "hailing", "kexin", "goto", "reamey", "yingqing", "tiffnay", "hanieh", "katya",
+)  # fmt: skip
 ANNOTATION_TREE = "beat_annotations_english"
 # More than half a frame between `time` and index / fps is flagged.
 TIME_TOLERANCE_S = 0.5 / FPS
@@ -56,10 +74,8 @@ TIME_TOLERANCE_S = 0.5 / FPS
 
 def emotion_of_take(take_id: int) -> str | None:
     """Emotion of a speech take id (inclusive README ranges); None outside 1..118."""
-    if take_id < 1:
-        return None
-    for label, end in zip(EMOTIONS, _EMOTION_BLOCK_ENDS):
-        if take_id <= end:
+    for first, last, label in SPEECH_EMOTION_RANGES:
+        if first <= take_id <= last:
             return label
     return None
 

@@ -29,7 +29,6 @@ from typing import Any
 
 import numpy as np
 
-from fdtools.audio.io import load_audio_16k
 from fdtools.errors import FormatError, SourceNotFoundError
 from fdtools.formats.base import (
     DatasetDescription,
@@ -40,11 +39,17 @@ from fdtools.formats.base import (
     check_finite,
     sha256_file,
 )
+from fdtools.formats.common import frame_number_notes, load_sequence_audio, open_npy, vertices_option
 from fdtools.formats.meshes import read_mesh, surface_area
 from fdtools.formats.safe_pickle import safe_load
 
 BIWI_VERTICES = 23370
 BIWI_FPS = 25.0
+# Subjects of the corpus: CodeTalker BIWI/data_preprocess/creatDataset_BIWI.m.
+BIWI_SUBJECTS: tuple[str, ...] = (
+    "F1", "F2", "F3", "F4", "F5", "F6", "F7", "F8", "M1", "M2", "M3", "M4", "M5", "M6",
+)  # fmt: skip
+BIWI_SENTENCES_PER_MODE = 40  # 01..40 neutral, e01..e40 emotional
 RAW_UNITS = "unknown (BIWI scanner units)"
 NORMALIZED_UNITS = "unitless (CodeTalker BIWI normalisation: unit total surface area per frame)"
 CODETALKER_RECIPE = {
@@ -80,7 +85,10 @@ def parse_vl(data: bytes, path: str | Path) -> np.ndarray:
     elif size >= 8 and size == 8 + 12 * int(np.frombuffer(data, dtype="<u8", count=1)[0]):
         offset, count = 8, int(np.frombuffer(data, dtype="<u8", count=1)[0])
     else:
-        raise FormatError(path, f".vl header says {n32} vertices ({4 + 12 * n32} bytes expected) but the file has {size} bytes (truncated or corrupt)")
+        raise FormatError(
+            path,
+            f".vl header says {n32} vertices ({4 + 12 * n32} bytes expected) but the file has {size} bytes (truncated or corrupt)",
+        )
     if count == 0:
         raise FormatError(path, ".vl file holds no vertices")
     # A read-only view of ``data`` (no copy on little-endian hosts); callers copy it where they keep it.
@@ -160,9 +168,21 @@ class BiwiReader(FormatReader):
     kind = "vertex"
     description = "BIWI 3D audiovisual corpus: raw faces/*.vl + rigid_scans + audio, or the FaceFormer wav/ + vertices_npy/ layout"
     options = (
-        FormatOption("subset", str, "emotional", "which sequences to read: e01..e40 (the paper's subset), 01..40, or all", ("emotional", "neutral", "all")),
-        FormatOption("normalize", str, "none", "coordinate normalisation of the raw layout: none, or the CodeTalker recipe", ("none", "codetalker")),
-        FormatOption("vertices", int, BIWI_VERTICES, "expected vertex count per frame (23370 for BIWI; smaller only for reduced test meshes)"),
+        FormatOption(
+            "subset",
+            str,
+            "emotional",
+            "which sequences to read: e01..e40 (the paper's subset), 01..40, or all",
+            ("emotional", "neutral", "all"),
+        ),
+        FormatOption(
+            "normalize",
+            str,
+            "none",
+            "coordinate normalisation of the raw layout: none, or the CodeTalker recipe",
+            ("none", "codetalker"),
+        ),
+        vertices_option(BIWI_VERTICES, "BIWI"),
         FormatOption("layout", str, "auto", "source layout: raw release, FaceFormer processed, or detect", ("auto", "raw", "processed")),
     )
 
@@ -274,7 +294,10 @@ class BiwiReader(FormatReader):
         for candidate in (self.root / "rigid_scans" / f"{subject}.obj", self.root / "faces" / f"{subject}.obj"):
             if candidate.is_file():
                 return candidate
-        raise FormatError(self.root / "rigid_scans" / f"{subject}.obj", f"template of subject {subject} not found (also looked for faces/{subject}.obj)")
+        raise FormatError(
+            self.root / "rigid_scans" / f"{subject}.obj",
+            f"template of subject {subject} not found (also looked for faces/{subject}.obj)",
+        )
 
     # --------------------------------------------------------------------- items
 
@@ -316,8 +339,8 @@ class BiwiReader(FormatReader):
             if not subject or parsed is None:
                 continue
             emotional, index = parsed
-            if not emotional and index > 40:  # FaceXHuBERT numbering: 41..80 are e01..e40
-                emotional, index = True, index - 40
+            if not emotional and index > BIWI_SENTENCES_PER_MODE:  # FaceXHuBERT numbering: 41..80 are e01..e40
+                emotional, index = True, index - BIWI_SENTENCES_PER_MODE
             if not self._wanted(emotional):
                 continue
             items.append(
@@ -337,10 +360,7 @@ class BiwiReader(FormatReader):
             frames, source_sha, notes = self._load_raw_frames(item)
         else:
             frames, source_sha, notes = self._load_processed_frames(item)
-        audio_path = self.root / item.paths[1]
-        if not audio_path.is_file():
-            raise FormatError(audio_path, f"audio for {item.name} not found")
-        audio, rate = load_audio_16k(audio_path)
+        audio, rate = load_sequence_audio(self.root, item.paths[1], item.name)
         token = item.hint("token")
         return SourceSequence(
             name=item.name,
@@ -381,11 +401,7 @@ class BiwiReader(FormatReader):
                 raise FormatError(where, f"frame has {len(vertices)} vertices but the template has {self._n_vertices}")
             frames[k] = vertices
         check_finite(source, frames, "vertex coordinates")
-        numbers = [n for n, _, _ in numbered]
-        notes: dict[str, Any] = {"frame_ids_first": numbers[0], "frame_ids_last": numbers[-1]}
-        missing = sorted(set(range(numbers[0], numbers[-1] + 1)) - set(numbers))
-        if missing:
-            notes["missing_frame_ids"] = missing
+        notes = frame_number_notes([n for n, _, _ in numbered])
         if self.opts["normalize"] == "codetalker":
             faces = self._template_faces(item.subject)
             try:
@@ -421,10 +437,7 @@ class BiwiReader(FormatReader):
 
     def _load_processed_frames(self, item: SourceItem) -> tuple[np.ndarray, str, dict[str, Any]]:
         path = self.root / item.paths[0]
-        try:
-            array = np.load(path, mmap_mode="r", allow_pickle=False)
-        except (OSError, ValueError) as err:
-            raise FormatError(path, f"unreadable .npy ({err})") from err
+        array = open_npy(path)
         if array.ndim != 2 or array.shape[1] != 3 * self._n_vertices:
             raise FormatError(path, f"expected shape (T, {3 * self._n_vertices}), got {tuple(array.shape)}")
         if array.shape[0] == 0:
@@ -434,4 +447,16 @@ class BiwiReader(FormatReader):
         return frames.reshape(len(frames), self._n_vertices, 3), sha256_file(path), {"source_dtype": str(array.dtype)}
 
 
-__all__ = ["BiwiReader", "codetalker_normalize", "frame_number", "parse_sequence_token", "parse_vl", "read_vl", "write_vl"]
+__all__ = [
+    "BIWI_FPS",
+    "BIWI_SENTENCES_PER_MODE",
+    "BIWI_SUBJECTS",
+    "BIWI_VERTICES",
+    "BiwiReader",
+    "codetalker_normalize",
+    "frame_number",
+    "parse_sequence_token",
+    "parse_vl",
+    "read_vl",
+    "write_vl",
+]

@@ -47,6 +47,7 @@ FILE_PATTERN = re.compile(r"^head_(?P<actor>\d+)_(?P<start>\d+)-(?P<end>\d+)-v2$
 SESSION_PATTERN = re.compile(r"^Session(?P<n>\d+)$", re.IGNORECASE)
 TAKE_PATTERN = re.compile(r"^Take(?P<n>\d+)$", re.IGNORECASE)
 CONTROLS_FILE, ATTRIBUTES_FILE = "RayControls.txt", "RayControls2.txt"
+MAYA_FPS = 30.0  # UUDaMM exports one CSV row per frame at 30 fps
 
 
 def _is_number(text: str) -> bool:
@@ -124,7 +125,7 @@ class MayaRigReader(FormatReader):
     options = (
         FormatOption("controls", Path, None, "RayControls.txt (control list); default: the one at the tree root"),
         FormatOption("attributes", Path, None, "RayControls2.txt (attributes per control); default: at the tree root"),
-        FormatOption("fps", float, 30.0, "frame rate of the CSV rows"),
+        FormatOption("fps", float, MAYA_FPS, "frame rate of the CSV rows"),
     )
 
     def __init__(self, root: str | Path, **options: Any) -> None:

@@ -21,9 +21,9 @@ from typing import Any
 
 import numpy as np
 
-from fdtools.audio.io import load_audio_16k
 from fdtools.errors import FormatError, SourceNotFoundError
 from fdtools.formats.base import DatasetDescription, FormatOption, FormatReader, SourceItem, SourceSequence, check_finite, sha256_files
+from fdtools.formats.common import frame_number_notes, load_sequence_audio
 from fdtools.formats.meshes import MESH_SUFFIXES, read_mesh
 
 DEFAULT_SUBJECT_PATTERN = r"^(.+)_[^_]+$"
@@ -58,7 +58,12 @@ class MeshSequenceReader(FormatReader):
     description = "generic mesh sequences: <root>/<sequence>/<frame>.obj|ply + <sequence>.wav + template.obj|ply"
     options = (
         FormatOption("fps", float, 30.0, "frame rate of the mesh sequences"),
-        FormatOption("subject_pattern", str, DEFAULT_SUBJECT_PATTERN, "regex whose first group (or group 'subject') is the subject in a sequence name"),
+        FormatOption(
+            "subject_pattern",
+            str,
+            DEFAULT_SUBJECT_PATTERN,
+            "regex whose first group (or group 'subject') is the subject in a sequence name",
+        ),
         FormatOption("units", str, "unknown", "units of the vertex coordinates (m, mm, ...)"),
         FormatOption("topology_id", str, "", "name of the mesh topology (default meshseq_<V>)"),
     )
@@ -97,7 +102,10 @@ class MeshSequenceReader(FormatReader):
             candidate = self.root / f"template{suffix}"
             if candidate.is_file():
                 return candidate
-        raise FormatError(self.root / "templates" / f"{subject}.obj", f"no template for subject {subject!r} (nor a shared template.obj/.ply)")
+        raise FormatError(
+            self.root / "templates" / f"{subject}.obj",
+            f"no template for subject {subject!r} (nor a shared template.obj/.ply)",
+        )
 
     def items(self) -> list[SourceItem]:
         items = []
@@ -163,15 +171,8 @@ class MeshSequenceReader(FormatReader):
                 raise FormatError(path, f"frame has {len(vertices)} vertices but the template {template_path.name} has {n_vertices}")
             frames[k] = vertices
         check_finite(folder, frames, "vertex coordinates")
-        audio_path = self.root / item.paths[1]
-        if not audio_path.is_file():
-            raise FormatError(audio_path, f"audio for {item.name} not found (also looked for {item.paths[0]}/audio.wav)")
-        audio, rate = load_audio_16k(audio_path)
-        numbers = [n for n, _ in numbered]
-        notes: dict[str, Any] = {"frame_ids_first": numbers[0], "frame_ids_last": numbers[-1]}
-        missing = sorted(set(range(numbers[0], numbers[-1] + 1)) - set(numbers))
-        if missing:
-            notes["missing_frame_ids"] = missing
+        audio, rate = load_sequence_audio(self.root, item.paths[1], item.name, also_looked_for=f"{item.paths[0]}/audio.wav")
+        notes = frame_number_notes([n for n, _ in numbered])
         return SourceSequence(
             name=item.name,
             subject=item.subject,

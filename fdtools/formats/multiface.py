@@ -37,9 +37,9 @@ from typing import Any
 
 import numpy as np
 
-from fdtools.audio.io import load_audio_16k
 from fdtools.errors import FormatError, SourceNotFoundError
 from fdtools.formats.base import DatasetDescription, FormatOption, FormatReader, SourceItem, SourceSequence, check_finite, sha256_files
+from fdtools.formats.common import load_sequence_audio, vertices_option
 from fdtools.formats.meshes import read_obj
 
 MULTIFACE_VERTICES = 7306
@@ -48,29 +48,66 @@ MULTIFACE_FPS = 30.0
 SAMPLES_PER_FRAME = 1600  # at 48 kHz (facebookresearch/multiface#31)
 NEUTRAL_SEGMENT = "E001_Neutral_Eyes_Open"
 
-# The 13 entities of multiface download_config.json.
-ENTITIES = ("002645310", "002643814", "002539136", "7889059", "002757580", "2183941", "5372021", "8870559", "6674443", "5067077", "002914589", "6795937", "002421669")
-
-# The 50 sentences in FaceDiffuser id order (01..50: sorted by their upper-case form), formats.md §3.4.
-SENTENCES = (
-    "SEN_alfalfa_is_healthy_for_you", "SEN_allow_each_child_to_have_an_ice_pop", "SEN_all_your_wishful_thinking_wont_change_that",
-    "SEN_and_you_think_you_have_language_problems", "SEN_approach_your_interview_with_statuesque_composure", "SEN_are_you_looking_for_employment",
-    "SEN_as_she_drove_she_thought_about_her_plan", "SEN_a_good_morrow_to_you_my_boy", "SEN_a_voice_spoke_near-at-hand",
-    "SEN_both_figures_would_go_higher_in_later_years", "SEN_boy_youre_stirrin_early_a_sleepy_voice_said", "SEN_by_eating_yogurt_you_may_live_longer",
-    "SEN_cliff_was_soothed_by_the_luxurious_massage", "SEN_did_Shawn_catch_that_big_goose_without_help", "SEN_do_they_make_class_biased_decisions",
-    "SEN_drop_five_forms_in_the_box_before_you_go_out", "SEN_george_is_paranoid_about_a_future_gas_shortage", "SEN_go_change_your_shoes_before_you_turn_around",
-    "SEN_greg_buys_fresh_milk_each_weekday_morning", "SEN_have_you_got_our_keys_handy", "SEN_however_a_boys_lively_eyes_might_rove",
-    "SEN_how_do_oysters_make_pearls", "SEN_how_long_would_it_be_occupied", "SEN_how_ya_gonna_keep_em_down_on_the_farm",
-    "SEN_id_rather_not_buy_these_shoes_than_be_overcharged", "SEN_if_dark_came_they_would_lose_her", "SEN_im_going_to_search_this_house",
-    "SEN_its_healthier_to_cook_without_sugar", "SEN_jeffs_toy_go_cart_never_worked", "SEN_more_he_could_take_at_leisure",
-    "SEN_nobody_else_showed_pleasure", "SEN_oh_we_managed_she_said", "SEN_she_always_jokes_about_too_much_garlic_in_his_food",
-    "SEN_take_charge_of_choosing_her_bridesmaids_gowns", "SEN_thank_you_she_said_dusting_herself_off", "SEN_then_he_thought_me_more_perverse_than_ever",
-    "SEN_theyre_going_to_louse_me_up_good", "SEN_theyve_never_met_you_know", "SEN_they_all_like_long_hot_showers",
-    "SEN_they_are_both_trend_following_methods", "SEN_they_enjoy_it_when_I_audition", "SEN_they_had_slapped_their_thighs",
-    "SEN_they_werent_as_well_paid_as_they_should_have_been", "SEN_the_small_boy_put_the_worm_on_the_hook", "SEN_when_she_awoke_she_was_the_ship",
-    "SEN_why_buy_oil_when_you_always_use_mine", "SEN_why_charge_money_for_such_garbage", "SEN_why_put_such_a_high_value_on_being_top_dog",
-    "SEN_with_each_song_he_gave_verbal_footnotes", "SEN_youre_boiling_milk_aint_you",
+# The 13 entities in facebookresearch/multiface download_config.json order.
+ENTITIES: tuple[str, ...] = (
+    "002645310", "002643814", "002539136", "7889059", "002757580", "2183941", "5372021",
+    "8870559", "6674443", "5067077", "002914589", "6795937", "002421669",
 )  # fmt: skip
+
+# The 50 sentences in FaceDiffuser's id order: id = position + 1 (FaceDiffuser
+# data/multiface/preprocess.py sorts the names case-insensitively by their upper-case form), formats.md §3.4.
+SENTENCES: tuple[str, ...] = (
+    "SEN_alfalfa_is_healthy_for_you",
+    "SEN_allow_each_child_to_have_an_ice_pop",
+    "SEN_all_your_wishful_thinking_wont_change_that",
+    "SEN_and_you_think_you_have_language_problems",
+    "SEN_approach_your_interview_with_statuesque_composure",
+    "SEN_are_you_looking_for_employment",
+    "SEN_as_she_drove_she_thought_about_her_plan",
+    "SEN_a_good_morrow_to_you_my_boy",
+    "SEN_a_voice_spoke_near-at-hand",
+    "SEN_both_figures_would_go_higher_in_later_years",
+    "SEN_boy_youre_stirrin_early_a_sleepy_voice_said",
+    "SEN_by_eating_yogurt_you_may_live_longer",
+    "SEN_cliff_was_soothed_by_the_luxurious_massage",
+    "SEN_did_Shawn_catch_that_big_goose_without_help",
+    "SEN_do_they_make_class_biased_decisions",
+    "SEN_drop_five_forms_in_the_box_before_you_go_out",
+    "SEN_george_is_paranoid_about_a_future_gas_shortage",
+    "SEN_go_change_your_shoes_before_you_turn_around",
+    "SEN_greg_buys_fresh_milk_each_weekday_morning",
+    "SEN_have_you_got_our_keys_handy",
+    "SEN_however_a_boys_lively_eyes_might_rove",
+    "SEN_how_do_oysters_make_pearls",
+    "SEN_how_long_would_it_be_occupied",
+    "SEN_how_ya_gonna_keep_em_down_on_the_farm",
+    "SEN_id_rather_not_buy_these_shoes_than_be_overcharged",
+    "SEN_if_dark_came_they_would_lose_her",
+    "SEN_im_going_to_search_this_house",
+    "SEN_its_healthier_to_cook_without_sugar",
+    "SEN_jeffs_toy_go_cart_never_worked",
+    "SEN_more_he_could_take_at_leisure",
+    "SEN_nobody_else_showed_pleasure",
+    "SEN_oh_we_managed_she_said",
+    "SEN_she_always_jokes_about_too_much_garlic_in_his_food",
+    "SEN_take_charge_of_choosing_her_bridesmaids_gowns",
+    "SEN_thank_you_she_said_dusting_herself_off",
+    "SEN_then_he_thought_me_more_perverse_than_ever",
+    "SEN_theyre_going_to_louse_me_up_good",
+    "SEN_theyve_never_met_you_know",
+    "SEN_they_all_like_long_hot_showers",
+    "SEN_they_are_both_trend_following_methods",
+    "SEN_they_enjoy_it_when_I_audition",
+    "SEN_they_had_slapped_their_thighs",
+    "SEN_they_werent_as_well_paid_as_they_should_have_been",
+    "SEN_the_small_boy_put_the_worm_on_the_hook",
+    "SEN_when_she_awoke_she_was_the_ship",
+    "SEN_why_buy_oil_when_you_always_use_mine",
+    "SEN_why_charge_money_for_such_garbage",
+    "SEN_why_put_such_a_high_value_on_being_top_dog",
+    "SEN_with_each_song_he_gave_verbal_footnotes",
+    "SEN_youre_boiling_milk_aint_you",
+)
 SENTENCE_IDS = {name: k + 1 for k, name in enumerate(SENTENCES)}
 
 _ENTITY_RE = re.compile(r"^m--\d+--\d+--([^-]+)--GHS$")
@@ -208,11 +245,27 @@ class MultifaceReader(FormatReader):
     kind = "vertex"
     description = "Multiface: m--*--<entity>--GHS/tracked_mesh/SEN_*/<frame>.bin + audio/SEN_*.wav (30 fps, mm)"
     options = (
-        FormatOption("topology", str, "multiface_7306", "keep the raw 7306-vertex topology or convert to MeshTalk's 6172", ("multiface_7306", "meshtalk_6172")),
+        FormatOption(
+            "topology",
+            str,
+            "multiface_7306",
+            "keep the raw 7306-vertex topology or convert to MeshTalk's 6172",
+            ("multiface_7306", "meshtalk_6172"),
+        ),
         FormatOption("meshtalk_template", Path, None, "MeshTalk face_template.obj (6172 vertices): kept vertex ids are matched to it"),
-        FormatOption("meshtalk_indices", Path, None, "text file with the 1134 ignored or 6172 kept vertex ids (takes precedence over the template)"),
-        FormatOption("vertices", int, MULTIFACE_VERTICES, "vertex count of the raw meshes (7306; smaller only for reduced test meshes)"),
-        FormatOption("fill_gaps", bool, True, "fill dropped frames by linear interpolation (else keep only captured frames; timestamps show the gaps)"),
+        FormatOption(
+            "meshtalk_indices",
+            Path,
+            None,
+            "text file with the 1134 ignored or 6172 kept vertex ids (takes precedence over the template)",
+        ),
+        vertices_option(MULTIFACE_VERTICES, "the raw Multiface meshes"),
+        FormatOption(
+            "fill_gaps",
+            bool,
+            True,
+            "fill dropped frames by linear interpolation (else keep only captured frames; timestamps show the gaps)",
+        ),
     )
 
     def __init__(self, root: str | Path, **options: Any) -> None:
@@ -375,10 +428,7 @@ class MultifaceReader(FormatReader):
         if gaps and self.opts["fill_gaps"]:
             meshes, ids = _fill_gaps(meshes, ids)
             notes["interpolated_frame_ids"] = [int(i) for g in gaps for i in range(g["after"] + 1, g["before"])]
-        audio_path = self.root / item.paths[1]
-        if not audio_path.is_file():
-            raise FormatError(audio_path, f"audio for {item.name} not found")
-        audio, rate = load_audio_16k(audio_path)
+        audio, rate = load_sequence_audio(self.root, item.paths[1], item.name)
         sentence = item.hint("sentence")
         return SourceSequence(
             name=item.name,
@@ -424,4 +474,16 @@ def _kept_from_index_file(path: str, n_raw: int, n_kept: int | None) -> np.ndarr
     return kept
 
 
-__all__ = ["ENTITIES", "MultifaceReader", "SENTENCES", "entity_of", "list_frames", "match_ordered_subset", "read_bin"]
+__all__ = [
+    "ENTITIES",
+    "MESHTALK_VERTICES",
+    "MULTIFACE_FPS",
+    "MULTIFACE_VERTICES",
+    "MultifaceReader",
+    "SENTENCES",
+    "SENTENCE_IDS",
+    "entity_of",
+    "list_frames",
+    "match_ordered_subset",
+    "read_bin",
+]

@@ -168,4 +168,13 @@ def _check_bounds(path: Path, values: np.ndarray, n_vertices: int) -> None:
         raise FormatError(path, f"{len(bad)} vertex indices outside 0..{n_vertices - 1} (e.g. {int(bad[0])})")
 
 
-__all__ = ["INDEX_FILES", "SOFT_MASK_FILES", "load_regions", "read_mask_weights", "read_region_file", "read_soft_mask", "write_region_file", "write_soft_mask"]
+__all__ = [
+    "INDEX_FILES",
+    "SOFT_MASK_FILES",
+    "load_regions",
+    "read_mask_weights",
+    "read_region_file",
+    "read_soft_mask",
+    "write_region_file",
+    "write_soft_mask",
+]

@@ -54,7 +54,10 @@ class _RestrictedUnpickler(pickle.Unpickler):
         module = _compat_pickle.IMPORT_MAPPING.get(module, module)
         if (module, name) in ALLOWED_GLOBALS:
             return super().find_class(module, name)
-        raise UnsafePickleError(self._source, f"pickle asks for global {module}.{name}, which is not allowed (only numpy arrays and builtin containers are)")
+        raise UnsafePickleError(
+            self._source,
+            f"pickle asks for global {module}.{name}, which is not allowed (only numpy arrays and builtin containers are)",
+        )
 
     def persistent_load(self, pid: Any) -> Any:
         raise UnsafePickleError(self._source, "pickle uses persistent ids, which are not allowed")
@@ -89,7 +92,17 @@ def _load(fh: IO[bytes], name: str) -> Any:
         return _RestrictedUnpickler(fh, name).load()
     except UnsafePickleError:
         raise
-    except (pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError, IndexError, KeyError, UnicodeDecodeError, MemoryError) as err:
+    except (
+        pickle.UnpicklingError,
+        EOFError,
+        ValueError,
+        TypeError,
+        AttributeError,
+        IndexError,
+        KeyError,
+        UnicodeDecodeError,
+        MemoryError,
+    ) as err:
         raise FormatError(name, f"not a readable pickle ({type(err).__name__}: {err})") from err
 
 

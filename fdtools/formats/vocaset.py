@@ -27,11 +27,29 @@ import numpy as np
 from fdtools.audio.io import resample, to_float_pcm
 from fdtools.errors import FormatError, SourceNotFoundError
 from fdtools.formats.base import DatasetDescription, FormatOption, FormatReader, SourceItem, SourceSequence, check_finite
+from fdtools.formats.common import open_npy, vertices_option
 from fdtools.formats.meshes import read_mesh
 from fdtools.formats.safe_pickle import safe_load
 
 FLAME_VERTICES = 5023
 VOCASET_FPS = 60.0
+VOCASET_SENTENCES = 40  # sentence01..sentence40 per subject
+# The 12 subjects in the voca/FaceFormer split order: 8 train, 2 val, 2 test (formats.md §2.2;
+# TimoBolkart/voca config_parser.py, FaceFormer main.py defaults, CodeTalker config/vocaset/stage2.yaml).
+VOCASET_SUBJECTS: tuple[str, ...] = (
+    "FaceTalk_170728_03272_TA",
+    "FaceTalk_170904_00128_TA",
+    "FaceTalk_170725_00137_TA",
+    "FaceTalk_170915_00223_TA",
+    "FaceTalk_170811_03274_TA",
+    "FaceTalk_170913_03279_TA",
+    "FaceTalk_170904_03276_TA",
+    "FaceTalk_170912_03278_TA",
+    "FaceTalk_170811_03275_TA",
+    "FaceTalk_170908_03277_TA",
+    "FaceTalk_170809_00138_TA",
+    "FaceTalk_170731_00024_TA",
+)
 FILES = ("data_verts.npy", "subj_seq_to_idx.pkl", "raw_audio_fixed.pkl", "templates.pkl")
 
 
@@ -54,7 +72,7 @@ class VocasetReader(FormatReader):
     kind = "vertex"
     description = "VOCASET: data_verts.npy + subj_seq_to_idx.pkl + raw_audio_fixed.pkl + templates.pkl (FLAME, 60 fps, metres)"
     options = (
-        FormatOption("vertices", int, FLAME_VERTICES, "expected vertex count per frame (5023 for FLAME; smaller only for reduced test meshes)"),
+        vertices_option(FLAME_VERTICES, "FLAME"),
         FormatOption("flame_ply", Path, None, "FLAME_sample.ply giving the triangles (default: searched in the tree)"),
     )
 
@@ -87,17 +105,18 @@ class VocasetReader(FormatReader):
 
     def _verts(self) -> np.ndarray:
         path = self.root / "data_verts.npy"
-        try:
-            verts = np.load(path, mmap_mode="r", allow_pickle=False)
-        except (OSError, ValueError) as err:
-            raise FormatError(path, f"unreadable .npy ({err})") from err
+        verts = open_npy(path)
         if verts.ndim != 3 or verts.shape[1:] != (self._n_vertices, 3):
             raise FormatError(path, f"expected shape (N, {self._n_vertices}, 3), got {tuple(verts.shape)}")
         return verts
 
     def _faces(self) -> tuple[np.ndarray | None, str | None]:
         option = self.opts["flame_ply"]
-        candidates = [Path(option)] if option else [self.root / "templates" / "FLAME_sample.ply", self.root / "template" / "FLAME_sample.ply", self.root / "FLAME_sample.ply"]
+        candidates = [Path(option)] if option else [
+            self.root / "templates" / "FLAME_sample.ply",
+            self.root / "template" / "FLAME_sample.ply",
+            self.root / "FLAME_sample.ply",
+        ]
         for candidate in candidates:
             if candidate.is_file():
                 vertices, faces = read_mesh(candidate, need_faces=True)
@@ -141,7 +160,12 @@ class VocasetReader(FormatReader):
             faces=faces,
             topology_id=f"flame_{self._n_vertices}",
             templates=templates,
-            extra={"skipped": self._skipped(), "faces_from": faces_from, "total_frames": int(verts.shape[0]), "data_verts_dtype": str(verts.dtype)},
+            extra={
+                "skipped": self._skipped(),
+                "faces_from": faces_from,
+                "total_frames": int(verts.shape[0]),
+                "data_verts_dtype": str(verts.dtype),
+            },
         )
 
     def _skipped(self) -> list[dict[str, str]]:
@@ -230,4 +254,4 @@ def _sentence_index(sentence: str) -> int | None:
     return int(digits) if digits else None
 
 
-__all__ = ["VocasetReader"]
+__all__ = ["FLAME_VERTICES", "VOCASET_FPS", "VOCASET_SENTENCES", "VOCASET_SUBJECTS", "VocasetReader"]

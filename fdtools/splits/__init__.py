@@ -8,7 +8,7 @@
     result.counts()  # {'train': 192, 'val': 24, 'test_a': 24, 'test_b': 32}
 
 A split member is a sequence name or a window of one, ``NAME@START:STOP`` in seconds (either bound
-may be empty); see :mod:`fdtools.splits.schemes` for the syntax and :func:`member_frame_range` /
+may be empty); see :mod:`fdtools.splits.members` for the syntax and :func:`member_frame_range` /
 :func:`member_sample_range` for reading a window out of a whole take.
 """
 

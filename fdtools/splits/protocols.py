@@ -2,18 +2,21 @@
 
 Every list here is copied from the repository or paper cited next to it (see the fdtools reference
 ``formats.md`` §1.7, §2.2, §3.4–3.5, §4.1 and §4.5 for the revisions read). The scheme functions in
-:mod:`fdtools.splits.schemes` turn these constants into sequence lists; nothing here reads data.
-Sentence ranges are inclusive ``(first, last)`` pairs.
+:mod:`fdtools.splits.published` turn these constants into sequence lists; nothing here reads data.
+Sentence ranges are inclusive ``(first, last)`` pairs. What describes a dataset itself (its subjects,
+sentences, emotion ranges) lives in its reader module under :mod:`fdtools.formats` and is re-exported here.
 """
 
 from __future__ import annotations
 
+# Dataset facts, defined once by their readers and re-exported here for the split protocols.
+from fdtools.formats.beat import SPEECH_EMOTION_RANGES, emotion_of_take
+from fdtools.formats.biwi import BIWI_SENTENCES_PER_MODE, BIWI_SUBJECTS
+from fdtools.formats.multiface import ENTITIES as MULTIFACE_ENTITIES
+from fdtools.formats.multiface import SENTENCES as MULTIFACE_SENTENCES
+from fdtools.formats.vocaset import VOCASET_SUBJECTS
+
 # --- BIWI ------------------------------------------------------------------------------------------
-# Subjects of the corpus: CodeTalker BIWI/data_preprocess/creatDataset_BIWI.m.
-BIWI_SUBJECTS: tuple[str, ...] = (
-    "F1", "F2", "F3", "F4", "F5", "F6", "F7", "F8", "M1", "M2", "M3", "M4", "M5", "M6",
-)  # fmt: skip
-BIWI_SENTENCES_PER_MODE = 40  # 01..40 neutral, e01..e40 emotional
 
 # FaceFormer / CodeTalker / FaceDiffuser protocol over the emotional sentences only.
 # Subjects: FaceFormer README + main.py, CodeTalker config/BIWI/stage2.yaml; ranges: FaceFormer
@@ -39,19 +42,11 @@ FACEXHUBERT_SENTENCE_RANGES: dict[str, tuple[int, int]] = {
 
 # --- VOCASET ---------------------------------------------------------------------------------------
 # TimoBolkart/voca config_parser.py (same lists in FaceFormer main.py defaults and CodeTalker
-# config/vocaset/stage2.yaml); sentence ranges from FaceFormer data_loader.py.
-VOCASET_TRAIN_SUBJECTS: tuple[str, ...] = (
-    "FaceTalk_170728_03272_TA",
-    "FaceTalk_170904_00128_TA",
-    "FaceTalk_170725_00137_TA",
-    "FaceTalk_170915_00223_TA",
-    "FaceTalk_170811_03274_TA",
-    "FaceTalk_170913_03279_TA",
-    "FaceTalk_170904_03276_TA",
-    "FaceTalk_170912_03278_TA",
-)
-VOCASET_VAL_SUBJECTS: tuple[str, ...] = ("FaceTalk_170811_03275_TA", "FaceTalk_170908_03277_TA")
-VOCASET_TEST_SUBJECTS: tuple[str, ...] = ("FaceTalk_170809_00138_TA", "FaceTalk_170731_00024_TA")
+# config/vocaset/stage2.yaml): VOCASET_SUBJECTS is in that split order, 8 train, 2 val, 2 test.
+# Sentence ranges from FaceFormer data_loader.py.
+VOCASET_TRAIN_SUBJECTS: tuple[str, ...] = VOCASET_SUBJECTS[:8]
+VOCASET_VAL_SUBJECTS: tuple[str, ...] = VOCASET_SUBJECTS[8:10]
+VOCASET_TEST_SUBJECTS: tuple[str, ...] = VOCASET_SUBJECTS[10:12]
 VOCASET_SENTENCE_RANGES: dict[str, tuple[int, int]] = {
     "train": (1, 40),
     "val": (21, 40),
@@ -59,69 +54,12 @@ VOCASET_SENTENCE_RANGES: dict[str, tuple[int, int]] = {
 }
 
 # --- Multiface -------------------------------------------------------------------------------------
-# The 13 entities in facebookresearch/multiface download_config.json order. FaceDiffuser calls its
-# subjects "1".."13"; which entity is which id is UNVERIFIED (its preprocess.py numbers subjects with
-# a running counter, probably in directory-listing order). fdtools maps id i to the i-th entity of
-# this list by default; the ``entity_order`` parameter of the ``multiface`` scheme overrides it.
-MULTIFACE_ENTITIES: tuple[str, ...] = (
-    "002645310", "002643814", "002539136", "7889059", "002757580", "2183941", "5372021",
-    "8870559", "6674443", "5067077", "002914589", "6795937", "002421669",
-)  # fmt: skip
-
-# The 50 sentences in FaceDiffuser's id order: id = position + 1 (FaceDiffuser
-# data/multiface/preprocess.py sorts the names case-insensitively by their upper-case form).
-MULTIFACE_SENTENCES: tuple[str, ...] = (
-    "SEN_alfalfa_is_healthy_for_you",
-    "SEN_allow_each_child_to_have_an_ice_pop",
-    "SEN_all_your_wishful_thinking_wont_change_that",
-    "SEN_and_you_think_you_have_language_problems",
-    "SEN_approach_your_interview_with_statuesque_composure",
-    "SEN_are_you_looking_for_employment",
-    "SEN_as_she_drove_she_thought_about_her_plan",
-    "SEN_a_good_morrow_to_you_my_boy",
-    "SEN_a_voice_spoke_near-at-hand",
-    "SEN_both_figures_would_go_higher_in_later_years",
-    "SEN_boy_youre_stirrin_early_a_sleepy_voice_said",
-    "SEN_by_eating_yogurt_you_may_live_longer",
-    "SEN_cliff_was_soothed_by_the_luxurious_massage",
-    "SEN_did_Shawn_catch_that_big_goose_without_help",
-    "SEN_do_they_make_class_biased_decisions",
-    "SEN_drop_five_forms_in_the_box_before_you_go_out",
-    "SEN_george_is_paranoid_about_a_future_gas_shortage",
-    "SEN_go_change_your_shoes_before_you_turn_around",
-    "SEN_greg_buys_fresh_milk_each_weekday_morning",
-    "SEN_have_you_got_our_keys_handy",
-    "SEN_however_a_boys_lively_eyes_might_rove",
-    "SEN_how_do_oysters_make_pearls",
-    "SEN_how_long_would_it_be_occupied",
-    "SEN_how_ya_gonna_keep_em_down_on_the_farm",
-    "SEN_id_rather_not_buy_these_shoes_than_be_overcharged",
-    "SEN_if_dark_came_they_would_lose_her",
-    "SEN_im_going_to_search_this_house",
-    "SEN_its_healthier_to_cook_without_sugar",
-    "SEN_jeffs_toy_go_cart_never_worked",
-    "SEN_more_he_could_take_at_leisure",
-    "SEN_nobody_else_showed_pleasure",
-    "SEN_oh_we_managed_she_said",
-    "SEN_she_always_jokes_about_too_much_garlic_in_his_food",
-    "SEN_take_charge_of_choosing_her_bridesmaids_gowns",
-    "SEN_thank_you_she_said_dusting_herself_off",
-    "SEN_then_he_thought_me_more_perverse_than_ever",
-    "SEN_theyre_going_to_louse_me_up_good",
-    "SEN_theyve_never_met_you_know",
-    "SEN_they_all_like_long_hot_showers",
-    "SEN_they_are_both_trend_following_methods",
-    "SEN_they_enjoy_it_when_I_audition",
-    "SEN_they_had_slapped_their_thighs",
-    "SEN_they_werent_as_well_paid_as_they_should_have_been",
-    "SEN_the_small_boy_put_the_worm_on_the_hook",
-    "SEN_when_she_awoke_she_was_the_ship",
-    "SEN_why_buy_oil_when_you_always_use_mine",
-    "SEN_why_charge_money_for_such_garbage",
-    "SEN_why_put_such_a_high_value_on_being_top_dog",
-    "SEN_with_each_song_he_gave_verbal_footnotes",
-    "SEN_youre_boiling_milk_aint_you",
-)
+# MULTIFACE_ENTITIES: the 13 entities in download_config.json order (fdtools.formats.multiface).
+# FaceDiffuser calls its subjects "1".."13"; which entity is which id is UNVERIFIED (its
+# preprocess.py numbers subjects with a running counter, probably in directory-listing order).
+# fdtools maps id i to the i-th entity of that list by default; the ``entity_order`` parameter of
+# the ``multiface`` scheme overrides it. MULTIFACE_SENTENCES: the 50 sentences in FaceDiffuser's id
+# order, id = position + 1.
 
 # FaceDiffuser split (README predict example for the subject lists, data_loader.py for the ranges).
 MULTIFACE_SEEN_IDS: tuple[int, ...] = (2, 3, 6, 7, 9, 10, 11, 12, 13)
@@ -139,9 +77,12 @@ MULTIFACE_SENTENCE_RANGES: dict[str, tuple[int, int]] = {
 BEAT_SPEECH_TYPE = 0
 BEAT_CONVERSATION_TYPE = 1
 BEAT_FOUR_HOUR_SPEAKERS: tuple[int, ...] = (1, 2, 3, 4, 6, 7, 8, 9, 11, 21)
-BEAT_ONE_HOUR_SPEAKERS: tuple[int, ...] = (5, 10, 12, 13, 14, 15, 16, 17, 18, 19, 20, 22, 23, 24, 25, 26, 27, 28, 29, 30)
+BEAT_ONE_HOUR_SPEAKERS: tuple[int, ...] = (
+    5, 10, 12, 13, 14, 15, 16, 17, 18, 19, 20, 22, 23, 24, 25, 26, 27, 28, 29, 30,
+)  # fmt: skip
 
-_EMOTION_FIRST_IDS = (65, 73, 81, 87, 95, 103, 111)  # the first id of each emotional block
+# The first id of each emotional block: 65, 73, 81, 87, 95, 103, 111.
+_EMOTION_FIRST_IDS = tuple(first for first, _, emotion in SPEECH_EMOTION_RANGES if emotion != "neutral")
 
 
 def _ids(*ranges: tuple[int, int] | int) -> tuple[int, ...]:
@@ -173,25 +114,44 @@ BEAT_ONE_HOUR_HALVED: dict[int, tuple[int, ...]] = {0: _EMOTION_FIRST_IDS, 1: (1
 BEAT_HALF_CUT_SECONDS: dict[int, float] = {0: 30.0, 1: 300.0}
 BEAT_HALF_SPLITS = {"a": "test", "b": "val"}
 
-# Speech emotion by take id, inclusive ranges (BEAT README). FaceDiffuser beat_split.py tests
-# ``a <= id < b`` and so labels the last id of each block neutral; this table does not.
-BEAT_EMOTION_RANGES: tuple[tuple[int, int, str], ...] = (
-    (0, 64, "neutral"),
-    (65, 72, "happiness"),
-    (73, 80, "anger"),
-    (81, 86, "sadness"),
-    (87, 94, "contempt"),
-    (95, 102, "surprise"),
-    (103, 110, "fear"),
-    (111, 118, "disgust"),
-)
+# Speech emotion by take id, inclusive ranges (BEAT README; defined in fdtools.formats.beat).
+BEAT_EMOTION_RANGES: tuple[tuple[int, int, str], ...] = SPEECH_EMOTION_RANGES
 
 
 def beat_emotion_for_id(take_type: int, take_id: int) -> str | None:
     """Emotion of a BEAT take id per the README (conversations are neutral); None when out of range."""
     if take_type % 2 == 1:
         return "neutral"
-    for first, last, emotion in BEAT_EMOTION_RANGES:
-        if first <= take_id <= last:
-            return emotion
-    return None
+    return emotion_of_take(take_id)
+
+
+__all__ = [
+    "BEAT_CONVERSATION_TYPE",
+    "BEAT_EMOTION_RANGES",
+    "BEAT_EXTRA_TRAIN",
+    "BEAT_FOUR_HOUR_SPEAKERS",
+    "BEAT_FOUR_HOUR_SPLIT",
+    "BEAT_HALF_CUT_SECONDS",
+    "BEAT_HALF_SPLITS",
+    "BEAT_ONE_HOUR_HALVED",
+    "BEAT_ONE_HOUR_SPEAKERS",
+    "BEAT_ONE_HOUR_SPLIT",
+    "BEAT_SPEECH_TYPE",
+    "BIWI_SEEN_SUBJECTS",
+    "BIWI_SENTENCES_PER_MODE",
+    "BIWI_SENTENCE_RANGES",
+    "BIWI_SUBJECTS",
+    "BIWI_UNSEEN_SUBJECTS",
+    "FACEXHUBERT_SENTENCE_RANGES",
+    "MULTIFACE_ENTITIES",
+    "MULTIFACE_SEEN_IDS",
+    "MULTIFACE_SENTENCES",
+    "MULTIFACE_SENTENCE_RANGES",
+    "MULTIFACE_UNSEEN_IDS",
+    "VOCASET_SENTENCE_RANGES",
+    "VOCASET_SUBJECTS",
+    "VOCASET_TEST_SUBJECTS",
+    "VOCASET_TRAIN_SUBJECTS",
+    "VOCASET_VAL_SUBJECTS",
+    "beat_emotion_for_id",
+]

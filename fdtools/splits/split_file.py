@@ -33,7 +33,9 @@ import yaml
 from fdtools._resources import validate_against
 from fdtools.errors import SplitError
 from fdtools.formats.base import sha256_file
-from fdtools.splits.schemes import SchemeOutcome, natural_key, parse_member
+from fdtools.splits.members import parse_member
+from fdtools.splits.registry import SchemeOutcome
+from fdtools.splits.rows import natural_key
 
 SCHEMA = "split-file-v1"
 MAX_FILE_BYTES = 64 << 20  # a split file lists names; anything larger is not one
@@ -78,7 +80,11 @@ _StrictSafeLoader.yaml_implicit_resolvers = {
     for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
 }
 _StrictSafeLoader.add_implicit_resolver(_INT, re.compile(r"^[-+]?(?:0|[1-9][0-9]*)$"), list("-+0123456789"))
-_StrictSafeLoader.add_implicit_resolver(_FLOAT, re.compile(r"^[-+]?(?:[0-9]+\.[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?$"), list("-+.0123456789"))
+_StrictSafeLoader.add_implicit_resolver(
+    _FLOAT,
+    re.compile(r"^[-+]?(?:[0-9]+\.[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?$"),
+    list("-+.0123456789"),
+)
 _StrictSafeLoader.add_implicit_resolver(_BOOL, re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"), list("tTfF"))
 _StrictSafeLoader.add_constructor("tag:yaml.org,2002:map", _StrictSafeLoader.construct_mapping)
 

@@ -23,41 +23,34 @@ from typing import Any
 import numpy as np
 
 from fdtools.audio.io import write_wav
+from fdtools.formats.beat import FPS as BEAT_FPS
+from fdtools.formats.beat import CONVERSATION_TAKES, SPEAKER_NAMES, SPEECH_TAKES, emotion_of_take
 from fdtools.rigs.arkit import F51_ORDER
 from fdtools.synth.rig_model import RigStyle, arkit_weights
 from fdtools.synth.signals import SpeakerStyle, perform
 
-FPS = 60
+FPS = BEAT_FPS
 SAMPLE_RATE = 16_000
-# Speaker names by 1-based id (PantoMatrix BEAT_2022 preprocessing notebook).
-SPEAKER_NAMES = (
-    "wayne", "scott", "solomon", "lawrence", "stewart", "carla", "sophie", "catherine", "miranda", "kieks",
-    "nidal", "zhao", "lu", "zhang", "carlos", "jorge", "itoi", "daiki", "jaime", "li",
-    "ayana", "luqi", "hailing", "kexin", "goto", "reamey", "yingqing", "tiffnay", "hanieh", "katya",
-)  # fmt: skip
-EMOTIONS = ("neutral", "happiness", "anger", "sadness", "contempt", "surprise", "fear", "disgust")
 # Emotion-block boundaries first, so even a few takes per speaker cover several labels.
 _TAKE_PREFERENCE = (64, 65, 72, 73, 118, 1, 80, 81, 86, 87, 94, 95, 102, 103, 110, 111, 9, 57)
 
-DEFAULTS = dict(subjects=30, sentences=118, seconds=60.0, vertices=None, seed=0)
+DEFAULTS = dict(subjects=len(SPEAKER_NAMES), sentences=SPEECH_TAKES, seconds=60.0, vertices=None, seed=0)
 
 
 def take_ids(count: int) -> list[int]:
     """``count`` distinct speech ids in 1..118, boundary ids first, returned sorted."""
-    if not 1 <= count <= 118:
-        raise ValueError(f"BEAT has 1..118 speech takes per speaker, got {count}")
-    order = list(_TAKE_PREFERENCE) + [i for i in range(1, 119) if i not in _TAKE_PREFERENCE]
+    if not 1 <= count <= SPEECH_TAKES:
+        raise ValueError(f"BEAT has 1..{SPEECH_TAKES} speech takes per speaker, got {count}")
+    order = list(_TAKE_PREFERENCE) + [i for i in range(1, SPEECH_TAKES + 1) if i not in _TAKE_PREFERENCE]
     return sorted(order[:count])
 
 
 def emotion_of_speech_id(take: int) -> str:
     """Emotion of an English speech take id by the README's inclusive ranges."""
-    bounds = ((64, "neutral"), (72, "happiness"), (80, "anger"), (86, "sadness"), (94, "contempt"),
-              (102, "surprise"), (110, "fear"), (118, "disgust"))  # fmt: skip
-    for upper, emotion in bounds:
-        if take <= upper:
-            return emotion
-    raise ValueError(f"speech id {take} is outside 1..118")
+    emotion = emotion_of_take(take)
+    if emotion is None:
+        raise ValueError(f"speech id {take} is outside 1..{SPEECH_TAKES}")
+    return emotion
 
 
 def _textgrid(duration: float, words: list[tuple[float, float, str]]) -> str:
@@ -111,8 +104,8 @@ def write(
     """
     if not 1 <= subjects <= len(SPEAKER_NAMES):
         raise ValueError(f"BEAT has 1..{len(SPEAKER_NAMES)} speakers, got {subjects}")
-    if not 0 <= conversation_takes <= 12:
-        raise ValueError(f"BEAT has 0..12 conversation takes per speaker, got {conversation_takes}")
+    if not 0 <= conversation_takes <= CONVERSATION_TAKES:
+        raise ValueError(f"BEAT has 0..{CONVERSATION_TAKES} conversation takes per speaker, got {conversation_takes}")
     out = Path(out)
     rng = np.random.default_rng(seed)
     written: list[str] = []

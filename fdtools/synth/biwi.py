@@ -26,16 +26,16 @@ from pathlib import Path
 import numpy as np
 
 from fdtools.audio.io import write_wav
-from fdtools.formats.biwi import codetalker_normalize, write_vl
+from fdtools.formats.biwi import BIWI_FPS, BIWI_SENTENCES_PER_MODE, BIWI_SUBJECTS, BIWI_VERTICES, codetalker_normalize, write_vl
 from fdtools.formats.meshes import write_obj, write_ply
 from fdtools.formats.regions import write_region_file
 from fdtools.synth.face_model import FaceModel, face_model_for
 from fdtools.synth.signals import SpeakerStyle, perform
 
-SUBJECTS = ("F1", "F2", "F3", "F4", "F5", "F6", "F7", "F8", "M1", "M2", "M3", "M4", "M5", "M6")
-FPS = 25.0
+SUBJECTS = BIWI_SUBJECTS
+FPS = BIWI_FPS
 AUDIO_RATE = 44_100
-N_VERTICES = 23370
+N_VERTICES = BIWI_VERTICES
 # Real topology, a small number of sequences: the full corpus (1120 sequences) would be ~40 GB of .vl.
 DEFAULTS = dict(subjects=2, sentences=3, seconds=3.0, vertices=N_VERTICES, seed=0)
 
@@ -58,11 +58,18 @@ def _to_raw(model: FaceModel, vertices: np.ndarray) -> np.ndarray:
     return (vertices * scale * np.array([1.0, -1.0, -1.0]) + RAW_OFFSET).astype(np.float32)
 
 
-def _sequences(subjects: int, sentences: int, seconds: float, vertices: int | None, seed: int, emotional_only: bool) -> tuple[FaceModel, str, list[str], Iterator[_Sequence]]:
+def _sequences(
+    subjects: int,
+    sentences: int,
+    seconds: float,
+    vertices: int | None,
+    seed: int,
+    emotional_only: bool,
+) -> tuple[FaceModel, str, list[str], Iterator[_Sequence]]:
     if not 1 <= subjects <= len(SUBJECTS):
         raise ValueError(f"subjects must be 1..{len(SUBJECTS)}, got {subjects}")
-    if not 1 <= sentences <= 40:
-        raise ValueError(f"sentences must be 1..40, got {sentences}")
+    if not 1 <= sentences <= BIWI_SENTENCES_PER_MODE:
+        raise ValueError(f"sentences must be 1..{BIWI_SENTENCES_PER_MODE}, got {sentences}")
     model, base = face_model_for("biwi", vertices, N_VERTICES)
     names = list(SUBJECTS[:subjects])
 
@@ -88,6 +95,22 @@ def _write_regions(out: Path, model: FaceModel) -> None:
     write_region_file(out / "regions" / "fdd.txt", model.upper_face, ", ")
 
 
+def _summary(out: Path, layout: str, model: FaceModel, base: str, names: list[str], n_sequences: int, n_frames: int) -> dict:
+    return {
+        "format": "biwi",
+        "layout": layout,
+        "root": str(out),
+        "subjects": names,
+        "sequences": n_sequences,
+        "frames": n_frames,
+        "vertices": model.n_vertices,
+        "base_mesh": base,
+        "fps": FPS,
+        "audio_rate": AUDIO_RATE,
+        "regions": str(out / "regions"),
+    }
+
+
 def write(out: Path, *, subjects: int, sentences: int, seconds: float, vertices: int | None, seed: int) -> dict:
     """Write a raw BIWI tree (neutral and emotional sequences) under ``out``; returns a summary."""
     out = Path(out)
@@ -108,19 +131,7 @@ def write(out: Path, *, subjects: int, sentences: int, seconds: float, vertices:
         n_sequences += 1
         n_frames += len(seq.frames)
     _write_regions(out, model)
-    return {
-        "format": "biwi",
-        "layout": "raw",
-        "root": str(out),
-        "subjects": names,
-        "sequences": n_sequences,
-        "frames": n_frames,
-        "vertices": model.n_vertices,
-        "base_mesh": base,
-        "fps": FPS,
-        "audio_rate": AUDIO_RATE,
-        "regions": str(out / "regions"),
-    }
+    return _summary(out, "raw", model, base, names, n_sequences, n_frames)
 
 
 def write_processed(out: Path, *, subjects: int, sentences: int, seconds: float, vertices: int | None, seed: int) -> dict:
@@ -143,16 +154,4 @@ def write_processed(out: Path, *, subjects: int, sentences: int, seconds: float,
     first = next(iter(templates.values()))
     write_ply(out / "templates" / "BIWI.ply", first, model.faces)
     _write_regions(out, model)
-    return {
-        "format": "biwi",
-        "layout": "processed",
-        "root": str(out),
-        "subjects": names,
-        "sequences": n_sequences,
-        "frames": n_frames,
-        "vertices": model.n_vertices,
-        "base_mesh": base,
-        "fps": FPS,
-        "audio_rate": AUDIO_RATE,
-        "regions": str(out / "regions"),
-    }
+    return _summary(out, "processed", model, base, names, n_sequences, n_frames)

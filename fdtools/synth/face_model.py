@@ -224,7 +224,12 @@ def procedural_face_model(n_vertices: int) -> FaceModel:
     return build_face_model(vertices, faces, mouth_center=center, mouth_width=0.25 * height, front_sign=1.0)
 
 
-def real_face_model(topology_file: Path, region_dir: Path | None, *, index_separator_files: tuple[str, str] = ("lve.txt", "fdd.txt")) -> FaceModel:
+def real_face_model(
+    topology_file: Path,
+    region_dir: Path | None,
+    *,
+    index_separator_files: tuple[str, str] = ("lve.txt", "fdd.txt"),
+) -> FaceModel:
     """A face model on a real topology file, using its published lip/upper-face regions when present."""
     from fdtools.formats.meshes import read_mesh
     from fdtools.formats.regions import read_region_file
@@ -263,4 +268,12 @@ def face_model_for(dataset: str, n_vertices: int | None, default_vertices: int) 
     return procedural_face_model(count), "procedural"
 
 
-__all__ = ["FaceModel", "build_face_model", "face_model_for", "procedural_face", "procedural_face_model", "real_face_model", "shared_data_dir"]
+__all__ = [
+    "FaceModel",
+    "build_face_model",
+    "face_model_for",
+    "procedural_face",
+    "procedural_face_model",
+    "real_face_model",
+    "shared_data_dir",
+]

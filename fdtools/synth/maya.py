@@ -20,11 +20,12 @@ from typing import Any
 import numpy as np
 
 from fdtools.audio.io import write_wav
+from fdtools.formats.maya import MAYA_FPS
 from fdtools.rigs.ray import EOF_MARKER, synthetic_ray_rig, write_ray_controls
 from fdtools.synth.rig_model import RigStyle, ray_channels
 from fdtools.synth.signals import SpeakerStyle, perform
 
-FPS = 30
+FPS = MAYA_FPS
 SAMPLE_RATE = 48_000
 TAKES_PER_SESSION = 10
 # FaceDiffuser's UUDaMM set: 2 actors x 2537 ten-second sequences.

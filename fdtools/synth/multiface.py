@@ -25,12 +25,20 @@ from pathlib import Path
 import numpy as np
 
 from fdtools.audio.io import write_wav
-from fdtools.formats.multiface import ENTITIES, MESHTALK_VERTICES, MULTIFACE_VERTICES, NEUTRAL_SEGMENT, SAMPLES_PER_FRAME, SENTENCES
+from fdtools.formats.multiface import (
+    ENTITIES,
+    MESHTALK_VERTICES,
+    MULTIFACE_FPS,
+    MULTIFACE_VERTICES,
+    NEUTRAL_SEGMENT,
+    SAMPLES_PER_FRAME,
+    SENTENCES,
+)
 from fdtools.formats.regions import write_region_file, write_soft_mask
 from fdtools.synth.face_model import FaceModel, build_face_model, face_model_for
 from fdtools.synth.signals import SpeakerStyle, perform
 
-FPS = 30.0
+FPS = MULTIFACE_FPS
 AUDIO_RATE = 48_000
 MM = 1000.0  # the face model is in metres; Multiface is in millimetres
 # Sentence order of the demo: the sentences of formats.md §3.4 as listed in download_config.json is
@@ -158,9 +166,20 @@ def _write_meshtalk_assets(folder: Path, model: FaceModel, uv: np.ndarray, neutr
     folder.mkdir(parents=True, exist_ok=True)
     _write_obj_text(folder / "face_template.obj", template, _obj_tail(uv[kept], faces))
     write_region_file(folder / "ignored_vertices.txt", ignored, ", ")
-    reduced = build_face_model(model.vertices[kept], faces, mouth_center=model.mouth_center, mouth_width=model.mouth_width, front_sign=model.front_sign)
+    reduced = build_face_model(
+        model.vertices[kept],
+        faces,
+        mouth_center=model.mouth_center,
+        mouth_width=model.mouth_width,
+        front_sign=model.front_sign,
+    )
     weights = reduced.mask_weights()
-    for file_name, key in (("weighted_mouth_mask.txt", "mouth"), ("forehead_mask.txt", "forehead"), ("neck_mask.txt", "neck"), ("weighted_eye_mask.txt", "eyes")):
+    for file_name, key in (
+        ("weighted_mouth_mask.txt", "mouth"),
+        ("forehead_mask.txt", "forehead"),
+        ("neck_mask.txt", "neck"),
+        ("weighted_eye_mask.txt", "eyes"),
+    ):
         write_soft_mask(folder / "regions" / file_name, weights[key])
     write_region_file(folder / "regions" / "lve.txt", np.flatnonzero(weights["mouth"] > 0.5), ", ")
     write_region_file(folder / "regions" / "fdd.txt", np.flatnonzero(weights["forehead"] > 0.1), ", ")

@@ -16,28 +16,16 @@ from pathlib import Path
 import numpy as np
 
 from fdtools.formats.meshes import write_ply
+from fdtools.formats.vocaset import FLAME_VERTICES, VOCASET_FPS, VOCASET_SENTENCES, VOCASET_SUBJECTS
 from fdtools.formats.regions import write_region_file
 from fdtools.synth.face_model import face_model_for
 from fdtools.synth.signals import SpeakerStyle, perform
 
 # The 12 subjects in the voca/FaceFormer split order: 8 train, 2 val, 2 test (formats.md §2.2).
-SUBJECTS = (
-    "FaceTalk_170728_03272_TA",
-    "FaceTalk_170904_00128_TA",
-    "FaceTalk_170725_00137_TA",
-    "FaceTalk_170915_00223_TA",
-    "FaceTalk_170811_03274_TA",
-    "FaceTalk_170913_03279_TA",
-    "FaceTalk_170904_03276_TA",
-    "FaceTalk_170912_03278_TA",
-    "FaceTalk_170811_03275_TA",
-    "FaceTalk_170908_03277_TA",
-    "FaceTalk_170809_00138_TA",
-    "FaceTalk_170731_00024_TA",
-)
-FPS = 60.0
+SUBJECTS = VOCASET_SUBJECTS
+FPS = VOCASET_FPS
 AUDIO_RATE = 22_000
-N_VERTICES = 5023
+N_VERTICES = FLAME_VERTICES
 DEFAULTS = dict(subjects=2, sentences=3, seconds=3.0, vertices=N_VERTICES, seed=0)
 
 
@@ -45,8 +33,8 @@ def write(out: Path, *, subjects: int, sentences: int, seconds: float, vertices:
     """Write a VOCASET-layout tree under ``out``; returns a summary of what was written."""
     if not 1 <= subjects <= len(SUBJECTS):
         raise ValueError(f"subjects must be 1..{len(SUBJECTS)}, got {subjects}")
-    if not 1 <= sentences <= 40:
-        raise ValueError(f"sentences must be 1..40, got {sentences}")
+    if not 1 <= sentences <= VOCASET_SENTENCES:
+        raise ValueError(f"sentences must be 1..{VOCASET_SENTENCES}, got {sentences}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     model, base = face_model_for("vocaset", vertices, N_VERTICES)
