@@ -1,0 +1,152 @@
+"""Proof that FaceDiffuser learns: synth -> ingest -> split -> train -> sample -> lip error.
+
+For one vertex dataset (synthetic BIWI, reduced mesh, ``biwi-demo``) and one rig dataset (synthetic
+BEAT, ``beat-demo``) this script runs the whole path through the ``fdtools`` command line and the
+sampler, and prints the lip error on the held-out test split against the neutral baselines:
+
+* vertex: LVE (mean over frames of the max squared L2 over lip vertices) of the prediction vs the
+  subject template repeated over time;
+* rig: LBE (mean per-frame L2 over mouth channels) vs the training-set mean pose and vs zeros.
+
+Target: >= 30 % below the baseline(s) with a training run of at most 5 minutes on 2 CPU cores.
+Usage: ``python benchmarks/bench_learns.py [--work DIR] [--only beat|biwi] [--threads 2]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def fdtools(*args: str) -> None:
+    cmd = [sys.executable, "-c", "from fdtools.cli import main; main()", *args]
+    subprocess.run(cmd, check=True, cwd=REPO, stdout=subprocess.DEVNULL)
+
+
+def prepare(work: Path, pipeline_name: str) -> tuple[Path, object]:
+    from fdtools.pipeline import load_pipeline
+
+    pipe = load_pipeline(pipeline_name)
+    src, store = work / f"{pipe.name}-src", work / f"{pipe.name}.zarr"
+    synth = pipe.synth
+    opts = [f"--{k}={v}" for k, v in synth["options"].items()]
+    fdtools("synth", synth["format"], str(src), *opts)
+    ingest_opts = [f"--{k.replace('_', '-')}={v}" for k, v in pipe.ingest.get("options", {}).items()]
+    if (src / "regions").is_dir():
+        ingest_opts += ["--regions", str(src / "regions")]
+    fdtools("ingest", pipe.ingest["format"], str(src), "--out", str(store), *ingest_opts)
+    split_opts = [f"--{k}={v}" for k, v in pipe.split.params.items()]
+    fdtools("split", str(store), "--scheme", pipe.split.scheme, *split_opts)
+    return store, pipe
+
+
+SAMPLERS = (("ddim", 20), ("ddpm", None))  # DDIM with 20 respaced steps; ancestral DDPM over every training step
+
+
+def _baselines(ds, pipe, gts: list, templates: list, stride: int) -> dict:
+    if ds.kind == "vertex":
+        return {"template": [np.repeat(t.reshape(1, -1), len(g), axis=0) for t, g in zip(templates, gts)]}
+    total, count = 0.0, 0  # the training-set mean pose, streamed sequence by sequence
+    for name in ds.splits[pipe.split.scheme][pipe.split.train]:
+        frames = ds.sequence(name).frames[::stride].astype(np.float64)
+        total, count = total + frames.sum(axis=0), count + len(frames)
+    mean_pose = total / count
+    return {"mean_pose": [np.repeat(mean_pose[None], len(g), axis=0) for g in gts], "zeros": [np.zeros_like(g) for g in gts]}
+
+
+def evaluate(store: Path, pipe, run_dir: Path) -> dict:
+    import fdtools as fdt
+    from fdtools.metrics import rig as rig_metrics
+    from fdtools.metrics import vertex as vertex_metrics
+    from fdtools.sample import generate, load_run
+
+    run = load_run(run_dir, "best")
+    ds = fdt.open_store(store)[pipe.dataset]
+    test = ds.splits[pipe.split.scheme][pipe.split.test]
+    stride = int(run.meta["frame_stride"])
+    seqs = [ds.sequence(name) for name in test]
+    gts = [s.frames[::stride] for s in seqs]
+    templates = [s.template for s in seqs]
+    if ds.kind == "vertex":
+        lips = ds.regions["lips"]
+        metric, name = (lambda p: vertex_metrics.lve(p, gts, lips)), "LVE"
+    else:
+        mouth = ds.region_channels("mouth")
+        metric, name = (lambda p: rig_metrics.lbe(p, gts, mouth)), "LBE"
+    result: dict = {"test_sequences": len(test), "metric": name, "units": ds.units}
+    for base, frames in _baselines(ds, pipe, gts, templates, stride).items():
+        result[f"{name}_{base}_baseline"] = metric(frames)
+    for scheduler, steps in SAMPLERS:
+        started = time.perf_counter()
+        preds = [generate(run, s.audio, n_frames=len(g), subject=s.subject if s.subject in run.train_subjects else None,
+                          template=s.template, scheduler=scheduler, steps=steps, seed=0) for s, g in zip(seqs, gts)]
+        label = f"{scheduler}{steps or run.checkpoint['scheduler']['num_train_timesteps']}"
+        value = metric(preds)
+        result[f"{name}_{label}"] = value
+        result[f"sampling_seconds_{label}"] = round(time.perf_counter() - started, 1)
+        for key in [k for k in result if k.endswith("_baseline")]:
+            result[f"improvement_{label}_vs_{key[len(name) + 1:-len('_baseline')]}"] = 1 - value / result[key]
+    return result
+
+
+def bench(work: Path, pipeline_name: str, overrides: list[str]) -> dict:
+    from fdtools.pipeline import load_pipeline
+    from fdtools.train.loop import train
+
+    store, pipe = prepare(work, pipeline_name)
+    pipe = load_pipeline(pipeline_name, overrides)
+    run_dir = work / f"{pipe.name}-run"
+    started = time.perf_counter()
+    summary = train(pipe, store, run_dir)
+    train_s = time.perf_counter() - started
+    result = {"pipeline": pipe.name, "train_seconds": round(train_s, 1), "epochs": pipe.train.epochs,
+              "best_epoch": summary["best"]["epoch"], "best_val_loss": summary["best"]["value"]}
+    result.update(evaluate(store, pipe, run_dir))
+    return result
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--work", type=Path, default=None, help="working folder (default: a temporary one, removed afterwards)")
+    parser.add_argument("--only", choices=["beat", "biwi"], default=None)
+    parser.add_argument("--threads", type=int, default=2, help="torch CPU threads (the target is 2 cores)")
+    parser.add_argument("overrides", nargs="*", help="pipeline overrides applied to both runs")
+    args = parser.parse_args()
+    import torch
+
+    torch.set_num_threads(args.threads)
+    work = args.work or Path(tempfile.mkdtemp(prefix="fdtools-bench-learns-"))
+    work.mkdir(parents=True, exist_ok=True)
+    results = []
+    try:
+        for name in (["biwi-demo"] if args.only != "beat" else []) + (["beat-demo"] if args.only != "biwi" else []):
+            result = bench(work, name, args.overrides)
+            results.append(result)
+            print(json.dumps(result, indent=2), flush=True)
+    finally:
+        if args.work is None:
+            shutil.rmtree(work, ignore_errors=True)
+    print("\nsummary")
+    for r in results:
+        name = r["metric"]
+        for key, value in r.items():
+            if key.startswith(f"{name}_") and not key.endswith("_baseline"):
+                label = key[len(name) + 1:]
+                against = ", ".join(f"{100 * r[k]:.1f}% below {k.split('_vs_')[1]}" for k in r if k.startswith(f"improvement_{label}_vs_"))
+                print(f"  {r['pipeline']} [{label}]: {name} {value:.4g} ({against}); baselines "
+                      + ", ".join(f"{k[len(name) + 1:-9]} {r[k]:.4g}" for k in r if k.endswith("_baseline"))
+                      + f"; trained {r['train_seconds']} s")
+
+
+if __name__ == "__main__":
+    main()

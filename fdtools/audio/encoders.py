@@ -1,0 +1,240 @@
+"""Speech encoders: a registry of audio -> 50 Hz feature extractors, split into a frozen and a trainable part.
+
+Every encoder turns 16 kHz mono audio into frames at 50 Hz (stride 320 samples, receptive field 400).
+It has two parts:
+
+* the *frozen front end* (``frozen_features``): deterministic, no trainable weights, so its output can
+  be cached in the store once (``fdtools features``) and never recomputed while training or sampling;
+* the *trainable head* (``forward_frozen``): runs on those cached features inside the model.
+
+``forward_audio`` runs both on raw audio (used by fine-tuned encoders during training, and by the
+sampler, which encodes each utterance once and never per denoising step).
+
+Registered names (``get_encoder(spec)``):
+
+``logmel``
+    Offline default, needs no weights: an 80-bin log-mel spectrogram (front end) and a small trainable
+    Conv1d stack at 50 Hz (head).
+``hubert[:<hub id or local directory>]``
+    HuBERT via transformers (default ``facebook/hubert-base-ls960``). ``freeze="paper"`` freezes the CNN
+    feature encoder, the feature projection and transformer layers 0-1, as the paper does, and
+    fine-tunes the rest (not cacheable); ``freeze="all"`` freezes everything (cacheable front end,
+    identity head).
+``wav2vec2[:<hub id or local directory>]``
+    wav2vec 2.0 (the paper's ablation, default ``facebook/wav2vec2-base-960h``), same options.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from fdtools.audio.align import ENCODER_HOP, ENCODER_RATE_HZ, ENCODER_RECEPTIVE_FIELD, encoder_frame_count
+from fdtools.errors import ConfigError
+
+FREEZE_MODES = ("paper", "all", "none")
+DEFAULT_SOURCES = {"hubert": "facebook/hubert-base-ls960", "wav2vec2": "facebook/wav2vec2-base-960h"}
+
+
+class AudioEncoder(nn.Module):
+    """Base class: frozen front end (cacheable) + trainable head, both at ``rate_hz``."""
+
+    rate_hz: float = ENCODER_RATE_HZ
+    #: the front end's output width (what is cached)
+    frozen_dim: int
+    #: the head's output width (what the model consumes)
+    dim: int
+    #: True when everything that touches raw audio is frozen, so features can be cached
+    cacheable: bool
+
+    def __init__(self, spec: str) -> None:
+        super().__init__()
+        self.spec = spec
+
+    def signature(self) -> dict[str, Any]:
+        """JSON-able identity of the frozen front end; a cache is valid only for an equal signature."""
+        return {"encoder": self.spec, "frozen_dim": self.frozen_dim, "rate_hz": self.rate_hz}
+
+    @torch.no_grad()
+    def frozen_features(self, audio: np.ndarray | torch.Tensor) -> np.ndarray:
+        """Front-end features ``(A, frozen_dim)`` float32 of one mono 16 kHz utterance."""
+        if not self.cacheable:
+            raise ConfigError(f"encoder {self.spec!r} is fine-tuned (freeze != 'all'); its features cannot be cached")
+        wave = torch.as_tensor(np.asarray(audio, dtype=np.float32)).to(self._device())
+        return self.frontend(wave.unsqueeze(0))[0].float().cpu().numpy()
+
+    def frontend(self, audio: torch.Tensor) -> torch.Tensor:
+        """Front end on a batch ``(B, S)`` -> ``(B, A, frozen_dim)``."""
+        raise NotImplementedError
+
+    def forward_frozen(self, features: torch.Tensor) -> torch.Tensor:
+        """Trainable head on front-end features ``(B, N, frozen_dim)`` -> ``(B, N, dim)``."""
+        raise NotImplementedError
+
+    def forward_audio(self, audio: torch.Tensor) -> torch.Tensor:
+        """Both parts on raw audio ``(B, S)`` -> ``(B, A, dim)``."""
+        if self.cacheable:
+            with torch.no_grad():
+                feats = self.frontend(audio)
+            return self.forward_frozen(feats)
+        return self.forward_frozen(self.frontend(audio))
+
+    def _device(self) -> torch.device:
+        for tensor in list(self.parameters()) + list(self.buffers()):
+            return tensor.device
+        return torch.device("cpu")
+
+
+class LogMelEncoder(AudioEncoder):
+    """Offline encoder: log-mel front end + trainable Conv1d head (no pretrained weights)."""
+
+    cacheable = True
+
+    def __init__(self, spec: str = "logmel", n_mels: int = 80, dim: int = 128, kernel_size: int = 5, layers: int = 2) -> None:
+        super().__init__(spec)
+        import librosa
+
+        self.n_mels, self.frozen_dim, self.dim = int(n_mels), int(n_mels), int(dim)
+        self.n_fft = 512
+        mel = librosa.filters.mel(sr=16000, n_fft=self.n_fft, n_mels=self.n_mels, fmin=0.0, fmax=8000.0)
+        self.register_buffer("mel_filters", torch.from_numpy(mel.astype(np.float32)), persistent=False)
+        window = torch.hann_window(ENCODER_RECEPTIVE_FIELD)
+        self.register_buffer("window", window, persistent=False)
+        blocks: list[nn.Module] = []
+        width = self.n_mels
+        for _ in range(layers):
+            blocks += [nn.Conv1d(width, self.dim, kernel_size, padding=kernel_size // 2), nn.GELU()]
+            width = self.dim
+        self.head = nn.Sequential(*blocks)
+
+    def signature(self) -> dict[str, Any]:
+        return {**super().signature(), "n_mels": self.n_mels, "n_fft": self.n_fft, "hop": ENCODER_HOP, "win": ENCODER_RECEPTIVE_FIELD, "version": 1}
+
+    def frontend(self, audio: torch.Tensor) -> torch.Tensor:
+        audio = audio.float()
+        if audio.shape[-1] < ENCODER_RECEPTIVE_FIELD:
+            return audio.new_zeros(audio.shape[0], 0, self.frozen_dim)
+        spec = torch.stft(
+            audio, n_fft=self.n_fft, hop_length=ENCODER_HOP, win_length=ENCODER_RECEPTIVE_FIELD,
+            window=self.window, center=False, return_complex=True,
+        )
+        power = spec.abs() ** 2  # (B, F, A)
+        mel = torch.matmul(self.mel_filters, power)
+        # fixed log compression and scaling (no per-utterance statistics, so windows match whole clips)
+        feats = (torch.log10(mel + 1e-8) + 4.0) / 4.0
+        n = encoder_frame_count(audio.shape[-1])
+        return feats[..., :n].transpose(1, 2).contiguous()
+
+    def forward_frozen(self, features: torch.Tensor) -> torch.Tensor:
+        return self.head(features.transpose(1, 2)).transpose(1, 2)
+
+
+class HFSpeechEncoder(AudioEncoder):
+    """HuBERT or wav2vec 2.0 from transformers, loaded from a hub id or a local directory."""
+
+    def __init__(self, spec: str, family: str, source: str, freeze: str = "paper", spec_augment: bool = False, normalize_audio: bool = True) -> None:
+        super().__init__(spec)
+        if freeze not in FREEZE_MODES:
+            raise ConfigError(f"audio.freeze must be one of {', '.join(FREEZE_MODES)}, got {freeze!r}")
+        self.family, self.source, self.freeze = family, source, freeze
+        self.normalize_audio = bool(normalize_audio)
+        self.backbone = _load_backbone(family, source)
+        # SpecAugment time masking is active in train() mode in the reference; off by default here.
+        self.backbone.config.apply_spec_augment = bool(spec_augment)
+        self.spec_augment = bool(spec_augment)
+        self.frozen_dim = self.dim = int(self.backbone.config.hidden_size)
+        self.cacheable = freeze == "all"
+        self._weights_digest = _weights_digest(source)
+        if freeze == "all":
+            self.backbone.requires_grad_(False)
+        elif freeze == "paper":
+            self.backbone.feature_extractor.requires_grad_(False)
+            self.backbone.feature_projection.requires_grad_(False)
+            for layer in self.backbone.encoder.layers[:2]:
+                layer.requires_grad_(False)
+
+    def signature(self) -> dict[str, Any]:
+        return {**super().signature(), "family": self.family, "source": self.source, "freeze": self.freeze, "weights": self._weights_digest}
+
+    def train(self, mode: bool = True) -> "HFSpeechEncoder":
+        super().train(mode)
+        if self.freeze == "all":
+            self.backbone.eval()  # a frozen encoder never applies dropout / masking
+        return self
+
+    def frontend(self, audio: torch.Tensor) -> torch.Tensor:
+        if self.freeze != "all":
+            return audio  # the whole backbone is the (partly trainable) head
+        return self._run_backbone(audio)
+
+    def forward_frozen(self, features: torch.Tensor) -> torch.Tensor:
+        if self.freeze == "all":
+            return features
+        return self._run_backbone(features)
+
+    def _run_backbone(self, audio: torch.Tensor) -> torch.Tensor:
+        audio = audio.float()
+        if self.normalize_audio:  # what the Wav2Vec2FeatureExtractor does with do_normalize=True
+            audio = (audio - audio.mean(dim=-1, keepdim=True)) / torch.sqrt(audio.var(dim=-1, keepdim=True) + 1e-7)
+        if audio.shape[-1] < ENCODER_RECEPTIVE_FIELD:
+            return audio.new_zeros(audio.shape[0], 0, self.frozen_dim)
+        return self.backbone(audio).last_hidden_state
+
+
+def _load_backbone(family: str, source: str) -> nn.Module:
+    import transformers
+
+    cls = {"hubert": transformers.HubertModel, "wav2vec2": transformers.Wav2Vec2Model}[family]
+    local = Path(source).expanduser().is_dir()
+    try:
+        model = cls.from_pretrained(str(Path(source).expanduser()) if local else source, local_files_only=local)
+    except Exception as err:  # OSError, ValueError from the hub client
+        where = "directory" if local else "hub id"
+        raise ConfigError(f"cannot load {family} weights from {where} {source!r} ({type(err).__name__}: {err}); "
+                          "pass a local directory written by save_pretrained, or use the offline 'logmel' encoder") from err
+    return model
+
+
+def _weights_digest(source: str) -> str:
+    """A hash of a local checkpoint's files, or the hub id (hub downloads are pinned by the hub cache)."""
+    path = Path(source).expanduser()
+    if not path.is_dir():
+        return source
+    from fdtools.formats.base import sha256_files
+
+    files = sorted(p for p in path.iterdir() if p.is_file() and p.suffix in (".json", ".bin", ".safetensors"))
+    return sha256_files(files) if files else source
+
+
+ENCODERS = ("logmel", "hubert", "wav2vec2")
+
+
+def parse_encoder_spec(spec: str) -> tuple[str, str | None]:
+    """Split ``"hubert:facebook/hubert-base-ls960"`` into (family, source)."""
+    family, _, source = spec.partition(":")
+    family = family.strip().lower()
+    if family not in ENCODERS:
+        raise ConfigError(f"unknown audio encoder {spec!r}; known: {', '.join(ENCODERS)} (e.g. 'hubert:<hub id or dir>')")
+    if family == "logmel" and source:
+        raise ConfigError(f"the logmel encoder takes no source, got {spec!r}")
+    return family, (source or None)
+
+
+def get_encoder(spec: str, **options: Any) -> AudioEncoder:
+    """Build the encoder named by ``spec`` with its options (see the module docstring).
+
+    Options: ``logmel``: n_mels, dim, kernel_size, layers. ``hubert``/``wav2vec2``: freeze,
+    spec_augment, normalize_audio. Unknown options raise ConfigError.
+    """
+    family, source = parse_encoder_spec(spec)
+    try:
+        if family == "logmel":
+            return LogMelEncoder(spec="logmel", **options)
+        source = source or DEFAULT_SOURCES[family]
+        return HFSpeechEncoder(spec=f"{family}:{source}", family=family, source=source, **options)
+    except TypeError as err:
+        raise ConfigError(f"bad options for audio encoder {spec!r}: {err}") from err

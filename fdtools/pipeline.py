@@ -1,0 +1,208 @@
+"""Pipelines: declarative training recipes (``pipelines/*.yaml``) resolved to dataclasses.
+
+A pipeline names the dataset and how it is ingested and split, the audio encoder, the model,
+the diffusion schedule, training and sampling. Files are read with ``yaml.safe_load``, validated
+against ``schemas/pipeline-v1.schema.json``, then command-line overrides such as
+``model.gru_dim=128 train.epochs=3 audio.encoder=hubert:/models/hubert`` are applied (values are
+parsed as YAML scalars, so ``null``, ``true``, ``1e-4`` and ``[1, 2]`` work) and the result is checked
+again. ``load_pipeline`` returns a :class:`Pipeline`; ``Pipeline.to_dict()`` is what checkpoints keep.
+"""
+
+from __future__ import annotations
+
+import copy
+import re
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from fdtools._resources import PIPELINE_DIR, validate_against
+from fdtools.errors import ConfigError, SourceNotFoundError
+from fdtools.model.config import ModelConfig
+from fdtools.train.config import TrainConfig
+
+SCHEMA = "pipeline-v1"
+_FLOAT_RE = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
+SAMPLERS = ("ddpm", "ddim")
+
+
+@dataclass
+class SplitSpec:
+    """Which stored split scheme to use and which of its splits train / validate / test."""
+
+    scheme: str
+    train: str = "train"
+    val: str | None = "val"
+    test: str | None = "test"
+    params: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class AudioSpec:
+    """The speech encoder: ``logmel`` | ``hubert[:src]`` | ``wav2vec2[:src]`` and its options."""
+
+    encoder: str = "logmel"
+    options: dict[str, Any] = field(default_factory=dict)
+    # use (and create when missing) a feature cache in the store for frozen front ends
+    cache: bool = True
+
+
+@dataclass
+class SampleConfig:
+    """Sampling defaults (the sampler and ``fdtools sample`` may override them)."""
+
+    scheduler: str = "ddpm"
+    steps: int | None = None  # None = every training step
+    eta: float = 0.0  # DDIM only
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.scheduler not in SAMPLERS:
+            raise ConfigError(f"sample.scheduler must be one of {', '.join(SAMPLERS)}, got {self.scheduler!r}")
+        if self.steps is not None and self.steps < 1:
+            raise ConfigError(f"sample.steps must be >= 1 or null, got {self.steps}")
+
+
+@dataclass
+class Pipeline:
+    """A resolved pipeline."""
+
+    name: str
+    dataset: str | None
+    split: SplitSpec
+    audio: AudioSpec
+    model: ModelConfig
+    diffusion: dict[str, Any]
+    train: TrainConfig
+    sample: SampleConfig
+    description: str = ""
+    ingest: dict[str, Any] = field(default_factory=dict)
+    synth: dict[str, Any] | None = None
+    source: str | None = None  # the file it was loaded from
+
+    def to_dict(self) -> dict[str, Any]:
+        doc = asdict(self)
+        doc["version"] = 1
+        return doc
+
+    @classmethod
+    def from_dict(cls, doc: dict[str, Any]) -> "Pipeline":
+        doc = {k: v for k, v in doc.items() if k != "version"}
+        try:
+            return cls(
+                name=doc["name"],
+                dataset=doc.get("dataset"),
+                description=doc.get("description", ""),
+                ingest=dict(doc.get("ingest") or {}),
+                synth=doc.get("synth"),
+                split=SplitSpec(**doc["split"]),
+                audio=AudioSpec(**(doc.get("audio") or {})),
+                model=ModelConfig.from_dict(dict(doc.get("model") or {})),
+                diffusion=_diffusion_config(doc.get("diffusion") or {}),
+                train=TrainConfig.from_dict(dict(doc.get("train") or {})),
+                sample=SampleConfig(**(doc.get("sample") or {})),
+                source=doc.get("source"),
+            )
+        except TypeError as err:
+            raise ConfigError(f"pipeline {doc.get('name', '?')}: {err}") from err
+
+
+def _diffusion_config(doc: dict[str, Any]) -> dict[str, Any]:
+    defaults = {"num_train_timesteps": 1000, "beta_schedule": "cosine", "prediction_type": "sample", "variance_type": "fixed_small",
+                "beta_start": None, "beta_end": None, "clip_sample": None}
+    unknown = sorted(set(doc) - set(defaults))
+    if unknown:
+        raise ConfigError(f"unknown diffusion option(s): {', '.join(unknown)}")
+    return {**defaults, **doc}
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """``"model.gru_dim=128"`` -> (["model", "gru_dim"], 128)."""
+    key, sep, raw = text.partition("=")
+    if not sep or not key.strip():
+        raise ConfigError(f"override {text!r}: expected section.key=value")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else None
+    except yaml.YAMLError as err:
+        raise ConfigError(f"override {text!r}: value is not valid YAML ({err})") from err
+    # "hubert: /dir" reads as a mapping in YAML; only an explicit {...} is meant as one
+    if isinstance(value, dict) and not raw.strip().startswith("{"):
+        value = raw
+    # YAML 1.1 reads "1e-4" as a string; numbers written that way are meant as numbers
+    if isinstance(value, str) and _FLOAT_RE.fullmatch(value.strip()):
+        value = float(value)
+    return key.strip().split("."), value
+
+
+def apply_overrides(doc: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
+    """A copy of ``doc`` with each ``a.b.c=value`` override set (sections are created as needed)."""
+    doc = copy.deepcopy(doc)
+    for text in overrides:
+        path, value = parse_override(text)
+        node = doc
+        for part in path[:-1]:
+            child = node.get(part)
+            if child is None:
+                child = node[part] = {}
+            if not isinstance(child, dict):
+                raise ConfigError(f"override {text!r}: {part!r} is not a section")
+            node = child
+        node[path[-1]] = value
+    return doc
+
+
+def resolve_pipeline_path(name_or_path: str | Path) -> Path:
+    """A file path, or the name of a bundled pipeline (``biwi``, ``beat-demo``)."""
+    path = Path(name_or_path)
+    if path.is_file():
+        return path
+    bundled = PIPELINE_DIR / f"{name_or_path}.yaml"
+    if bundled.is_file():
+        return bundled
+    known = ", ".join(sorted(p.stem for p in PIPELINE_DIR.glob("*.yaml")))
+    raise SourceNotFoundError(f"{name_or_path}: pipeline file not found (bundled pipelines: {known})")
+
+
+def load_pipeline_document(path: str | Path) -> dict[str, Any]:
+    path = resolve_pipeline_path(path)
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        raise ConfigError(f"{path}: not valid YAML ({err})") from err
+    if not isinstance(doc, dict):
+        raise ConfigError(f"{path}: a pipeline must be a mapping, got {type(doc).__name__}")
+    return doc
+
+
+def validate_document(doc: dict[str, Any], where: str) -> None:
+    problems = validate_against(SCHEMA, doc)
+    if problems:
+        raise ConfigError(f"{where}: " + "; ".join(problems))
+
+
+def load_pipeline(path: str | Path, overrides: list[str] | None = None) -> Pipeline:
+    """Read, validate, override and resolve a pipeline file (or a bundled pipeline name)."""
+    resolved = resolve_pipeline_path(path)
+    doc = load_pipeline_document(resolved)
+    validate_document(doc, str(resolved))
+    if overrides:
+        doc = apply_overrides(doc, overrides)
+        validate_document(doc, f"{resolved} (after overrides)")
+    doc["source"] = str(resolved)
+    return Pipeline.from_dict(doc)
+
+
+def pipeline_from_dict(doc: dict[str, Any]) -> Pipeline:
+    """Rebuild a pipeline saved in a checkpoint (validated again)."""
+    doc = dict(doc)
+    validate_document({k: v for k, v in doc.items() if k != "source"}, doc.get("name", "pipeline"))
+    return Pipeline.from_dict(doc)
+
+
+def bundled_pipelines() -> list[str]:
+    return sorted(p.stem for p in PIPELINE_DIR.glob("*.yaml"))
+
+
+__all__ = ["AudioSpec", "Pipeline", "SampleConfig", "SplitSpec", "apply_overrides", "bundled_pipelines", "load_pipeline", "parse_override", "pipeline_from_dict"]

@@ -1,0 +1,109 @@
+"""Run-directory checkpoints: atomic writes, ``weights_only`` loading, everything sampling needs.
+
+A checkpoint is a plain dict of JSON-able values and tensors (loadable with
+``torch.load(weights_only=True)``, so a checkpoint file cannot execute code):
+
+``format``/``version``, ``epoch``, ``global_step``, ``best`` ({"metric", "value", "epoch"}),
+``pipeline`` (the fully resolved pipeline as a dict), ``model_config``, ``scheduler`` (the diffusion
+config), ``encoder`` ({"spec", "options", "signature"}), ``data`` (store path and fingerprint,
+dataset name and fingerprint, kind, fps, units, channel names, topology id, training subjects and
+their templates, split), ``model`` (state dict; a fully frozen pretrained encoder is left out and
+reloaded from its source), ``optimizer``, ``rng`` (torch CPU and diffusion-generator states).
+
+Run directory layout: ``RUN/last.pt``, ``RUN/best.pt``, ``RUN/metrics.jsonl``, ``RUN/pipeline.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from fdtools.errors import FormatError, SourceNotFoundError
+
+CHECKPOINT_FORMAT = "fdtools-checkpoint"
+CHECKPOINT_VERSION = 1
+LAST = "last.pt"
+BEST = "best.pt"
+METRICS = "metrics.jsonl"
+PIPELINE = "pipeline.json"
+
+
+def atomic_torch_save(obj: Any, path: str | Path) -> None:
+    """torch.save to a temporary file in the same folder, then os.replace (never a half-written file)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            torch.save(obj, handle)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    with os.fdopen(fd, "w") as handle:
+        handle.write(text)
+    os.replace(tmp, path)
+
+
+def load_checkpoint(path: str | Path) -> dict[str, Any]:
+    """Load a checkpoint safely (weights_only=True); FormatError naming the file on any problem."""
+    path = Path(path)
+    if not path.is_file():
+        raise SourceNotFoundError(f"{path}: checkpoint not found")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # pickle errors, truncated files, disallowed globals
+        raise FormatError(path, f"not a loadable fdtools checkpoint ({type(err).__name__}: {err})") from err
+    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
+        raise FormatError(path, "not an fdtools checkpoint (missing format marker)")
+    if int(ckpt.get("version", 0)) > CHECKPOINT_VERSION:
+        raise FormatError(path, f"checkpoint version {ckpt.get('version')} is newer than this fdtools ({CHECKPOINT_VERSION})")
+    return ckpt
+
+
+def find_checkpoint(run_dir: str | Path, which: str = "best") -> Path:
+    """``RUN/best.pt`` or ``RUN/last.pt`` (``which`` may also be a file path)."""
+    candidate = Path(which)
+    if candidate.suffix == ".pt" and candidate.is_file():
+        return candidate
+    run_dir = Path(run_dir)
+    if which not in ("best", "last"):
+        raise SourceNotFoundError(f"{which}: expected 'best', 'last' or a checkpoint file")
+    path = run_dir / (BEST if which == "best" else LAST)
+    if not path.is_file() and which == "best" and (run_dir / LAST).is_file():
+        path = run_dir / LAST
+    if not path.is_file():
+        raise SourceNotFoundError(f"{run_dir}: no checkpoint ({BEST} / {LAST}); is this a training run directory?")
+    return path
+
+
+def append_metrics(run_dir: str | Path, record: dict[str, Any]) -> None:
+    with open(Path(run_dir) / METRICS, "a") as handle:
+        handle.write(json.dumps(record, sort_keys=True) + "\n")
+        handle.flush()
+
+
+def read_metrics(run_dir: str | Path) -> list[dict[str, Any]]:
+    path = Path(run_dir) / METRICS
+    if not path.is_file():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def truncate_metrics(run_dir: str | Path, last_epoch: int) -> None:
+    """Drop records past ``last_epoch`` (a resumed run rewrites the epochs it repeats)."""
+    records = [r for r in read_metrics(run_dir) if int(r.get("epoch", -1)) <= last_epoch]
+    atomic_write_text(Path(run_dir) / METRICS, "".join(json.dumps(r, sort_keys=True) + "\n" for r in records))

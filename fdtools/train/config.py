@@ -1,0 +1,76 @@
+"""``TrainConfig``: optimisation, data windows, validation and checkpointing of ``fdtools train``."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+from fdtools.errors import ConfigError
+
+LOSSES = ("huber", "mse", "l1")
+AMP_MODES = ("auto", "off", "bf16", "fp16")
+
+
+@dataclass
+class TrainConfig:
+    """How to train one FaceDiffuser model (reference values in the comments)."""
+
+    # passes over the training split (reference: 50 -> 51 passes for vertex data, paper: 100 for rigs)
+    epochs: int = 50
+    # sequences (random windows) per optimizer step (reference: 1)
+    batch_size: int = 8
+    # Adam (reference: Adam, lr 1e-4, no weight decay, no clipping)
+    lr: float = 1e-4
+    weight_decay: float = 0.0
+    grad_clip: float | None = None
+    # random training windows in motion frames; None trains on whole sequences (reference)
+    window_frames: int | None = 150
+    # loss on x0 in model space: "huber" (reference: HuberLoss, delta 1), "mse", "l1"
+    loss: str = "huber"
+    huber_delta: float = 1.0
+    # run-wide seed: model init, window choice, diffusion t and noise
+    seed: int = 0
+    # DataLoader worker processes (each opens the store itself)
+    num_workers: int = 0
+    # validation loss at these many fixed, evenly spaced timesteps with fixed noise seeds
+    val_timesteps: int = 4
+    # frames per validation sequence (its first window, fixed)
+    val_max_frames: int = 300
+    # the training subject that conditions sequences of unseen subjects (None: the first one)
+    unseen_subject: str | None = None
+    # motion frame rate to train at; None = the dataset's native fps. Must divide it (VOCASET 60 -> 30)
+    motion_fps: float | None = None
+    # mixed precision (torch.autocast) on CUDA: "auto" = "fp16" with a GradScaler, "bf16", "off";
+    # the CPU always runs float32
+    amp: str = "auto"
+    # "auto" (cuda when available), "cpu", "cuda", "cuda:1", ...
+    device: str = "auto"
+    # stop an epoch after this many optimizer steps (None: the whole split); for quick demos
+    max_steps_per_epoch: int | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("epochs", "batch_size", "val_timesteps", "val_max_frames"):
+            if int(getattr(self, name)) < 1:
+                raise ConfigError(f"train.{name} must be >= 1, got {getattr(self, name)}")
+        if self.window_frames is not None and self.window_frames < 2:
+            raise ConfigError(f"train.window_frames must be >= 2 or null, got {self.window_frames}")
+        if self.lr <= 0:
+            raise ConfigError(f"train.lr must be positive, got {self.lr}")
+        if self.loss not in LOSSES:
+            raise ConfigError(f"train.loss must be one of {', '.join(LOSSES)}, got {self.loss!r}")
+        if self.amp not in AMP_MODES:
+            raise ConfigError(f"train.amp must be one of {', '.join(AMP_MODES)}, got {self.amp!r}")
+        if self.num_workers < 0:
+            raise ConfigError(f"train.num_workers must be >= 0, got {self.num_workers}")
+        if self.motion_fps is not None and self.motion_fps <= 0:
+            raise ConfigError(f"train.motion_fps must be positive, got {self.motion_fps}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "TrainConfig":
+        unknown = sorted(set(data) - {f.name for f in fields(cls)})
+        if unknown:
+            raise ConfigError(f"unknown train option(s): {', '.join(unknown)}")
+        return cls(**data)

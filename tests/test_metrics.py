@@ -1,0 +1,55 @@
+"""Vertex (MVE, LVE, FDD) and rig (MBE, LBE, FDD) metrics on hand-checkable arrays."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fdtools.metrics import rig, vertex
+
+
+def test_mve_is_frame_weighted_mean_l2():
+    gt = [np.zeros((2, 2, 3)), np.zeros((1, 2, 3))]
+    pred = [np.zeros((2, 2, 3)), np.zeros((1, 2, 3))]
+    pred[0][0, 0] = [3, 4, 0]  # error 5 at one vertex of one frame
+    pred[1][0, 1] = [0, 0, 1]  # error 1
+    # 6 (frame, vertex) pairs in total
+    assert vertex.mve(pred, gt) == pytest.approx(6 / 6)
+
+
+def test_lve_is_mean_over_frames_of_max_squared_lip_error():
+    gt = np.zeros((2, 3, 3))
+    pred = np.zeros((2, 3, 3))
+    pred[0, 0] = [1, 0, 0]  # lip vertex, sq error 1
+    pred[0, 1] = [0, 2, 0]  # lip vertex, sq error 4 (the max in frame 0)
+    pred[1, 2] = [9, 0, 0]  # not a lip vertex: ignored
+    assert vertex.lve([pred], [gt], np.array([0, 1])) == pytest.approx((4 + 0) / 2)
+    # flat (T, 3V) input gives the same value; lengths are cut to the shorter sequence
+    assert vertex.lve([pred.reshape(2, -1)], [np.concatenate([gt, gt])], np.array([0, 1])) == pytest.approx(2.0)
+
+
+def test_vertex_fdd_compares_upper_face_motion_std():
+    template = np.zeros((2, 3))
+    gt = np.zeros((4, 2, 3))
+    gt[:, 0, 0] = [0, 1, 0, 1]  # squared displacement 0,1,0,1 -> std 0.5
+    pred = np.zeros((4, 2, 3))
+    assert vertex.fdd([pred], [gt], [template], np.array([0])) == pytest.approx(0.5)
+    assert vertex.abs_fdd([gt], [pred], [template], np.array([0])) == pytest.approx(0.5)
+
+
+def test_rig_mbe_and_lbe_are_sequence_weighted_mean_l2():
+    gt = [np.zeros((2, 3)), np.zeros((4, 3))]
+    pred = [np.array([[3.0, 4.0, 0.0], [0.0, 0.0, 0.0]]), np.zeros((4, 3))]
+    # sequence 1: per-frame L2 5 and 0 -> 2.5; sequence 2: 0 -> mean over sequences 1.25
+    assert rig.mbe(pred, gt) == pytest.approx(1.25)
+    # mouth = channel 1 only: sequence 1 per-frame 4, 0 -> 2; sequence 2: 0
+    assert rig.lbe(pred, gt, np.array([1])) == pytest.approx(1.0)
+
+
+def test_rig_fdd_and_input_checks():
+    gt = [np.array([[0.0], [1.0], [0.0], [1.0]])]
+    assert rig.fdd([np.zeros((4, 1))], gt, np.array([0])) == pytest.approx(0.5)
+    with pytest.raises(ValueError):
+        rig.mbe([np.zeros((2, 3))], [])
+    with pytest.raises(ValueError):
+        vertex.lve([np.zeros((2, 2, 3))], [np.zeros((2, 2, 3))], np.array([], dtype=int))
