@@ -53,53 +53,8 @@ def prepare(work: Path, pipeline_name: str) -> tuple[Path, object]:
 SAMPLERS = (("ddim", 20), ("ddpm", None))  # DDIM with 20 respaced steps; ancestral DDPM over every training step
 
 
-def _baselines(ds, pipe, gts: list, templates: list, stride: int) -> dict:
-    if ds.kind == "vertex":
-        return {"template": [np.repeat(t.reshape(1, -1), len(g), axis=0) for t, g in zip(templates, gts)]}
-    total, count = 0.0, 0  # the training-set mean pose, streamed sequence by sequence
-    for name in ds.splits[pipe.split.scheme][pipe.split.train]:
-        frames = ds.sequence(name).frames[::stride].astype(np.float64)
-        total, count = total + frames.sum(axis=0), count + len(frames)
-    mean_pose = total / count
-    return {"mean_pose": [np.repeat(mean_pose[None], len(g), axis=0) for g in gts], "zeros": [np.zeros_like(g) for g in gts]}
-
-
-def evaluate(store: Path, pipe, run_dir: Path) -> dict:
-    import fdtools as fdt
-    from fdtools.metrics import rig as rig_metrics
-    from fdtools.metrics import vertex as vertex_metrics
-    from fdtools.sample import generate, load_run
-
-    run = load_run(run_dir, "best")
-    ds = fdt.open_store(store)[pipe.dataset]
-    test = ds.splits[pipe.split.scheme][pipe.split.test]
-    stride = int(run.meta["frame_stride"])
-    seqs = [ds.sequence(name) for name in test]
-    gts = [s.frames[::stride] for s in seqs]
-    templates = [s.template for s in seqs]
-    if ds.kind == "vertex":
-        lips = ds.regions["lips"]
-        metric, name = (lambda p: vertex_metrics.lve(p, gts, lips)), "LVE"
-    else:
-        mouth = ds.region_channels("mouth")
-        metric, name = (lambda p: rig_metrics.lbe(p, gts, mouth)), "LBE"
-    result: dict = {"test_sequences": len(test), "metric": name, "units": ds.units}
-    for base, frames in _baselines(ds, pipe, gts, templates, stride).items():
-        result[f"{name}_{base}_baseline"] = metric(frames)
-    for scheduler, steps in SAMPLERS:
-        started = time.perf_counter()
-        preds = [generate(run, s.audio, n_frames=len(g), subject=s.subject if s.subject in run.train_subjects else None,
-                          template=s.template, scheduler=scheduler, steps=steps, seed=0) for s, g in zip(seqs, gts)]
-        label = f"{scheduler}{steps or run.checkpoint['scheduler']['num_train_timesteps']}"
-        value = metric(preds)
-        result[f"{name}_{label}"] = value
-        result[f"sampling_seconds_{label}"] = round(time.perf_counter() - started, 1)
-        for key in [k for k in result if k.endswith("_baseline")]:
-            result[f"improvement_{label}_vs_{key[len(name) + 1:-len('_baseline')]}"] = 1 - value / result[key]
-    return result
-
-
 def bench(work: Path, pipeline_name: str, overrides: list[str]) -> dict:
+    from fdtools.metrics.lip_error import evaluate_lip_error
     from fdtools.pipeline import load_pipeline
     from fdtools.train.loop import train
 
@@ -111,7 +66,7 @@ def bench(work: Path, pipeline_name: str, overrides: list[str]) -> dict:
     train_s = time.perf_counter() - started
     result = {"pipeline": pipe.name, "train_seconds": round(train_s, 1), "epochs": pipe.train.epochs,
               "best_epoch": summary["best"]["epoch"], "best_val_loss": summary["best"]["value"]}
-    result.update(evaluate(store, pipe, run_dir))
+    result.update(evaluate_lip_error(store, run_dir, pipe, samplers=SAMPLERS))
     return result
 
 

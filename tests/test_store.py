@@ -217,3 +217,19 @@ def test_packed_store_reads_the_same(tmp_path):
         with pytest.raises(StoreError, match="read-only"):
             fdtools.open_store(packed, mode="r+")
     assert validate_store(packed) == []
+
+
+def test_stats_over_a_subset_of_sequences(tmp_path):
+    store_path = tmp_path / "s.zarr"
+    desc = vertex_description()
+    seqs = write_toy(store_path, "v", desc, n=6)
+    ds = fdtools.open_store(store_path)["v"]
+    subset = [s for s in seqs if s.name in ds.sequences[:4]]
+    stats = ds.compute_stats(ds.sequences[:4])
+    frames = np.concatenate([s.frames for s in subset]).astype(np.float64)
+    np.testing.assert_allclose(stats["mean"], frames.mean(0), rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(stats["std"], frames.std(0), rtol=1e-10)
+    assert stats["count"] == len(frames)
+    disp = ds.compute_stats(ds.sequences[:4], displacement=True)
+    expected = np.concatenate([s.frames - desc.templates[s.subject].reshape(1, -1) for s in subset]).astype(np.float64)
+    np.testing.assert_allclose(disp["mean"], expected.mean(0), rtol=1e-6, atol=1e-6)

@@ -33,6 +33,7 @@ from fdtools.splits.schemes import (
     parse_member,
     register_scheme,
 )
+from fdtools.splits.members import member_name
 from fdtools.splits.split_file import SplitFile, load_split_file
 
 if TYPE_CHECKING:
@@ -54,6 +55,7 @@ __all__ = [
     "make_split",
     "member_frame_range",
     "member_sample_range",
+    "member_name",
     "parse_member",
     "register_scheme",
     "split_dataset",

@@ -62,6 +62,11 @@ def parse_member(entry: str) -> Member:
     return Member(name, start, stop)
 
 
+def member_name(member: str) -> str:
+    """The sequence name of a split member (``NAME`` or ``NAME@START:STOP``)."""
+    return parse_member(member).name
+
+
 def format_member(name: str, start: float | None = None, stop: float | None = None) -> str:
     """Inverse of :func:`parse_member`: ``NAME`` or ``NAME@START:STOP`` with compact numbers."""
     if start is None and stop is None:

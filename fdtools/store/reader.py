@@ -216,6 +216,24 @@ class Dataset:
         """The same statistics over frames minus the subject template (vertex datasets)."""
         return self._read_stats(L.STATS_DISPLACEMENT)
 
+    def compute_stats(self, names: Iterable[str], *, displacement: bool = False) -> dict[str, Any]:
+        """Exact per-channel stats over the given sequences only (e.g. a training split), streamed.
+
+        ``displacement=True`` gives the statistics of frames minus the subject template.
+        """
+        from fdtools.store.stats import RunningStats
+
+        stats = RunningStats(self.n_channels)
+        for name in dict.fromkeys(names):  # each sequence once, in order
+            seq = self.sequence(name)
+            rows = max(1, (16 << 20) // (4 * self.n_channels))
+            offset = seq.template.reshape(1, -1) if displacement and seq.template is not None else 0.0
+            for start in range(0, seq.n_frames, rows):  # ~16 MiB at a time, whatever the take length
+                stats.update(seq.read_frames(start, start + rows) - offset)
+        if not stats.count:
+            raise StoreError(f"{self.name}: no frames to compute statistics over")
+        return {**stats.as_arrays(), "count": stats.count}
+
     @property
     def splits(self) -> dict[str, dict[str, list[str]]]:
         return {scheme: {k: list(v) for k, v in info["splits"].items()} for scheme, info in self.attrs.get("splits", {}).items()}

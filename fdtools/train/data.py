@@ -23,14 +23,9 @@ import torch.nn.functional as F
 
 from fdtools.audio.align import ENCODER_HOP, ENCODER_RECEPTIVE_FIELD, align_features, aligned_frame_count, encoder_frame_count, frames_per_motion_frame
 from fdtools.errors import ConfigError, SplitError
-from fdtools.splits import member_frame_range, parse_member
+from fdtools.splits import member_frame_range, member_name, parse_member
 
 SAMPLE_RATE = 16_000
-
-
-def member_name(member: str) -> str:
-    """The sequence name of a split member (``NAME`` or ``NAME@START:STOP``)."""
-    return parse_member(member).name
 
 
 def frame_stride(native_fps: float, motion_fps: float | None) -> int:

@@ -67,12 +67,20 @@ def masked_loss(pred: torch.Tensor, target: torch.Tensor, mask: torch.Tensor, ki
     return (elem * weights).sum() / (weights.sum() * elem.shape[-1]).clamp(min=1)
 
 
-def normalization_stats(ds: Any, target: str, normalize: str, std_floor: float) -> tuple[np.ndarray, np.ndarray]:
-    """Per-channel (mean, std) of the training target from the store statistics."""
+def normalization_stats(ds: Any, target: str, normalize: str, std_floor: float, train_members: list[str] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Per-channel (mean, std) of the training target over the training sequences only.
+
+    Statistics of held-out sequences must not leak into the model, so they are streamed from the
+    training split's takes (whole takes, also for windowed members); without members, the store's
+    all-frames statistics are used.
+    """
     c = ds.n_channels
     if normalize == "none":
         return np.zeros(c, np.float32), np.ones(c, np.float32)
-    stats = ds.stats_displacement if target == "displacement" else ds.stats
+    if train_members:
+        stats = ds.compute_stats([member_name(m) for m in train_members], displacement=target == "displacement")
+    else:
+        stats = ds.stats_displacement if target == "displacement" else ds.stats
     if not stats:
         raise StoreError(f"{ds.name}: the store has no {'displacement ' if target == 'displacement' else ''}statistics to standardise with")
     mean, std = np.asarray(stats["mean"], np.float64), np.asarray(stats["std"], np.float64)
@@ -158,7 +166,7 @@ class Trainer:
             )
         self.model_cfg = model_cfg
         self.model = FaceDiffuser(model_cfg, encoder).to(self.device)
-        mean, std = normalization_stats(ds, model_cfg.resolved_target, model_cfg.normalize, model_cfg.std_floor)
+        mean, std = normalization_stats(ds, model_cfg.resolved_target, model_cfg.normalize, model_cfg.std_floor, self.train_members)
         self.model.set_normalization(torch.from_numpy(mean), torch.from_numpy(std))
         self.scheduler = DDPMScheduler.from_config(pipeline.diffusion)
         self.step_module: nn.Module = DenoiserStep(self.model)
