@@ -1,4 +1,7 @@
-"""Locations of the JSON Schemas and pipeline files that ship with the repository."""
+"""Locations of the JSON Schemas and pipeline files at the repository root (schemas/, pipelines/).
+
+fdtools is installed editable from its checkout (`make install`), so both folders sit beside the package.
+"""
 
 from __future__ import annotations
 
