@@ -34,7 +34,6 @@ from fdtools.store.stats import RunningStats, load_stats, save_stats
 
 JOURNAL = "journal.json"
 WRITE_CONCURRENCY = 64  # zarr's default of 10 concurrent chunk writes leaves the disk idle
-STATS_FILE = "subject_stats.npz"
 
 
 def now_iso() -> str:
@@ -174,6 +173,7 @@ class DatasetWriter:
         self._audio = _AppendBuffer(audio, L.AUDIO_CHUNK_SAMPLES, 0)
         self._stamps = _AppendBuffer(stamps, stamps.chunks[0], 0)
         self.subject_stats: dict[str, RunningStats] = {}
+        self._names: set[str] = set()
         self._write_journal()
 
     def _resume(self, journal: dict[str, Any]) -> None:
@@ -189,15 +189,20 @@ class DatasetWriter:
         self._stamps = _AppendBuffer(stamps, stamps.chunks[0], n_frames)
         self.rows = journal["rows"]
         self.skipped = journal["skipped"]
-        self.subject_stats = load_stats(self.path / STATS_FILE) if (self.path / STATS_FILE).is_file() else {}
+        stats_file = journal.get("stats_file")
+        self.subject_stats = load_stats(self.path / stats_file) if stats_file else {}
+        self._names = self._names_from_rows()
         self.resumed_from = len(self.rows) + len(self.skipped)
 
     # -- appending -----------------------------------------------------------------------------
 
+    def _names_from_rows(self) -> set[str]:
+        return {r["name"] for r in self.rows} | {s["name"] for s in self.skipped}
+
     @property
     def done_names(self) -> set[str]:
         """Names already written or skipped (a resumed ingest does not load them again)."""
-        return {r["name"] for r in self.rows} | {s["name"] for s in self.skipped}
+        return set(self._names)
 
     def add(self, seq: SourceSequence, notes: dict[str, Any] | None = None) -> None:
         """Append one aligned sequence (frames (T, C) float32, audio at 16 kHz)."""
@@ -206,7 +211,7 @@ class DatasetWriter:
             raise StoreError(f"{seq.name}: frames have shape {frames.shape}, expected (T, {self.n_channels})")
         if frames.shape[0] == 0:
             raise StoreError(f"{seq.name}: sequence has no frames")
-        if seq.name in self.done_names:
+        if seq.name in self._names:
             raise StoreError(f"{seq.name}: duplicate sequence name in dataset {self.name!r}")
         audio = np.zeros(0, np.float32) if seq.audio is None else np.ascontiguousarray(seq.audio, dtype=np.float32)
         row = {
@@ -237,6 +242,7 @@ class DatasetWriter:
         self._audio.append(audio)
         self._stamps.append(stamps)
         self.rows.append(to_jsonable(row))
+        self._names.add(seq.name)
         if time.monotonic() - self._last_checkpoint > self.checkpoint_seconds:
             self.checkpoint()
 
@@ -248,23 +254,31 @@ class DatasetWriter:
     def skip(self, name: str, source: str, reason: str) -> None:
         """Record a sequence that could not be read (``--skip-bad``)."""
         self.skipped.append({"name": name, "source": source, "reason": reason})
+        self._names.add(name)
 
     def checkpoint(self) -> None:
         """Flush everything and record it in the journal: a resumed run continues from here."""
         for buf in (self._frames, self._audio, self._stamps):
             buf.flush()
         self._wait_stats()
-        save_stats(self.path / STATS_FILE, self.subject_stats)
-        self._write_journal()
+        # The stats file is named by its row count and referenced from the journal, so a crash
+        # between the two writes can never pair statistics with the wrong set of rows.
+        stats_file = f"subject_stats.{len(self.rows)}.npz"
+        save_stats(self.path / stats_file, self.subject_stats)
+        self._write_journal(stats_file)
+        for old in self.path.glob("subject_stats.*.npz"):
+            if old.name != stats_file:
+                old.unlink(missing_ok=True)
         self._last_checkpoint = time.monotonic()
 
-    def _write_journal(self) -> None:
+    def _write_journal(self, stats_file: str | None = None) -> None:
         # Counts come from the rows, so frames of a half-added sequence are truncated on resume.
         n_frames = sum(r["frame_count"] for r in self.rows)
         n_samples = sum(r["audio_count"] for r in self.rows)
         write_json_atomic(
             self.path / JOURNAL,
-            {"resume_key": self.resume_key, "n_frames": n_frames, "n_samples": n_samples, "rows": self.rows, "skipped": self.skipped},
+            {"resume_key": self.resume_key, "n_frames": n_frames, "n_samples": n_samples, "rows": self.rows, "skipped": self.skipped,
+             "stats_file": stats_file},
         )
 
     # -- finishing -----------------------------------------------------------------------------
@@ -363,8 +377,9 @@ class DatasetWriter:
         attrs = self._write_static()
         self.group.attrs[L.ATTRS_KEY] = to_jsonable(attrs)
         self._stats_pool.shutdown()
-        for leftover in (JOURNAL, STATS_FILE):
-            (self.path / leftover).unlink(missing_ok=True)
+        (self.path / JOURNAL).unlink(missing_ok=True)
+        for leftover in self.path.glob("subject_stats.*.npz"):
+            leftover.unlink()
         summary = {"dataset": self.name, **{k: attrs["provenance"][k] for k in ("command", "created", "fdtools_version", "source_root") if k in attrs["provenance"]}, "skipped": len(self.skipped)}
         if not self.store.exists():
             staging = self.store.parent / f".{self.store.name}.{uuid.uuid4().hex[:8]}.new"
