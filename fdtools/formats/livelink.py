@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from fdtools.audio.io import load_audio_16k
-from fdtools.errors import FdtoolsDataWarning, FormatError, SourceNotFoundError
+from fdtools.errors import ConfigError, FdtoolsDataWarning, FormatError, SourceNotFoundError
 from fdtools.formats.base import (
     DatasetDescription,
     FormatOption,
@@ -111,11 +111,11 @@ class LiveLinkReader(FormatReader):
     def __init__(self, root: str | Path, **options: Any) -> None:
         super().__init__(root, **options)
         if self.opts["rotations"] not in ("include", "drop"):
-            raise ValueError(f"livelink: rotations must be include or drop, got {self.opts['rotations']!r}")
+            raise ConfigError(f"livelink: rotations must be include or drop, got {self.opts['rotations']!r}")
         if not float(self.opts["timecode_fps"]) > 0:
-            raise ValueError(f"livelink: timecode_fps must be positive, got {self.opts['timecode_fps']}")
+            raise ConfigError(f"livelink: timecode_fps must be positive, got {self.opts['timecode_fps']}")
         if self.opts["fps"] is not None and not float(self.opts["fps"]) > 0:
-            raise ValueError(f"livelink: fps must be positive, got {self.opts['fps']}")
+            raise ConfigError(f"livelink: fps must be positive, got {self.opts['fps']}")
         self._channels: list[str] | None = None
         self._dropped: list[str] = []
 

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from fdtools.audio.io import load_audio_16k
-from fdtools.errors import FdtoolsDataWarning, FormatError, SourceNotFoundError
+from fdtools.errors import ConfigError, FdtoolsDataWarning, FormatError, SourceNotFoundError
 from fdtools.formats.base import (
     DatasetDescription,
     FormatOption,
@@ -131,9 +131,9 @@ class MayaRigReader(FormatReader):
     def __init__(self, root: str | Path, **options: Any) -> None:
         super().__init__(root, **options)
         if (self.opts["controls"] is None) != (self.opts["attributes"] is None):
-            raise ValueError("maya: give both --controls and --attributes, or neither")
+            raise ConfigError("maya: give both --controls and --attributes, or neither")
         if not float(self.opts["fps"]) > 0:
-            raise ValueError(f"maya: fps must be positive, got {self.opts['fps']}")
+            raise ConfigError(f"maya: fps must be positive, got {self.opts['fps']}")
         self._channels: tuple[list[str], dict[str, Any]] | None = None
 
     @classmethod

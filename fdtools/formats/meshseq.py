@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from fdtools.errors import FormatError, SourceNotFoundError
+from fdtools.errors import ConfigError, FormatError, SourceNotFoundError
 from fdtools.formats.base import DatasetDescription, FormatOption, FormatReader, SourceItem, SourceSequence, check_finite, sha256_files
 from fdtools.formats.common import frame_number_notes, load_sequence_audio
 from fdtools.formats.meshes import MESH_SUFFIXES, read_mesh
@@ -75,9 +75,9 @@ class MeshSequenceReader(FormatReader):
         try:
             self._pattern = re.compile(self.opts["subject_pattern"])
         except re.error as err:
-            raise ValueError(f"subject_pattern {self.opts['subject_pattern']!r} is not a valid regex ({err})") from err
+            raise ConfigError(f"subject_pattern {self.opts['subject_pattern']!r} is not a valid regex ({err})") from err
         if float(self.opts["fps"]) <= 0:
-            raise ValueError(f"fps must be positive, got {self.opts['fps']}")
+            raise ConfigError(f"fps must be positive, got {self.opts['fps']}")
 
     @classmethod
     def detect(cls, root: Path) -> bool:
