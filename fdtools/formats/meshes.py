@@ -11,6 +11,7 @@ All readers return ``(vertices (V, 3) float32, faces (F, 3) int64 0-based or Non
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -56,6 +57,11 @@ def read_obj(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
         text = path.read_text(encoding="utf-8", errors="replace")
     except OSError as err:
         raise FormatError(path, f"unreadable OBJ ({err})") from err
+    fast = _read_obj_fast(text)
+    if fast is not None:
+        vertices, faces = fast
+        _check_faces(path, faces, len(vertices))
+        return vertices, faces
     vertex_rows: list[list[str]] = []
     face_rows: list[list[int]] = []
     for line_no, line in enumerate(text.splitlines(), start=1):
@@ -87,6 +93,41 @@ def read_obj(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
     faces = np.asarray(face_rows, dtype=np.int64).reshape(-1, 3) if face_rows else None
     _check_faces(path, faces, len(vertices))
     return vertices, faces
+
+
+_SLASH_GROUPS = re.compile(r"/[^\s]*")
+
+
+def _read_obj_fast(text: str) -> tuple[np.ndarray, np.ndarray | None] | None:
+    """Vectorised parse of the common case (x y z vertices, positive-index triangles); None otherwise.
+
+    Real templates have ~10^5 lines, which the line-by-line parser below reads in ~0.5 s; this path
+    takes a few tens of ms. Anything unusual (colours, polygons, negative indices) falls back.
+    """
+    lines = text.splitlines()
+    v_lines = [line[2:] for line in lines if line.startswith("v ")]
+    f_lines = [line[2:] for line in lines if line.startswith("f ")]
+    if not v_lines:
+        return None
+    v_tokens = " ".join(v_lines).split()
+    if len(v_tokens) != 3 * len(v_lines):
+        return None
+    try:
+        vertices = np.array(v_tokens, dtype=np.float64).reshape(-1, 3).astype(np.float32)
+    except ValueError:
+        return None
+    if not f_lines:
+        return vertices, None
+    f_tokens = _SLASH_GROUPS.sub("", " ".join(f_lines)).split()
+    if len(f_tokens) != 3 * len(f_lines):
+        return None
+    try:
+        faces = np.array(f_tokens, dtype=np.int64).reshape(-1, 3)
+    except ValueError:
+        return None
+    if (faces <= 0).any():
+        return None
+    return vertices, faces - 1
 
 
 def read_ply(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:

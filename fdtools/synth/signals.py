@@ -13,7 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import signal
 
 # (F1, F2) in Hz of a few vowels, roughly following Peterson & Barney averages.
 VOWELS = {
@@ -79,6 +78,8 @@ def _syllable_plan(seconds: float, style: SpeakerStyle, rng: np.random.Generator
 def _resonator(x: np.ndarray, freq: float, bandwidth: float, rate: int) -> np.ndarray:
     r = np.exp(-np.pi * bandwidth / rate)
     theta = 2 * np.pi * freq / rate
+    from scipy import signal  # imported on use: scipy.signal costs ~0.6 s at CLI start-up
+
     return signal.lfilter([1 - r], [1, -2 * r * np.cos(theta), r * r], x)
 
 
@@ -146,6 +147,8 @@ def perform(
     pitch = style.f0 * (1 + 0.08 * np.sin(2 * np.pi * 0.7 * t_audio + rng.uniform(0, 6)))
     phase = np.cumsum(pitch / sample_rate)
     source = (np.diff(np.floor(phase), prepend=0) > 0).astype(float)
+    from scipy import signal
+
     source = signal.lfilter([1.0], [1.0, -0.97], source)
     voiced = np.zeros(n_samples)
     block = max(1, sample_rate // 100)
