@@ -123,7 +123,7 @@ def main() -> None:
     for scale, mb, frames, t_raw, t_floor, t_ingest, peak in rows:
         print(f"{scale:>5} {mb:7.0f} {frames:7d} {mb / t_raw:14.1f} {mb / t_floor:22.1f} {mb / t_ingest:12.1f} {frames / t_ingest:12.1f} {t_raw / t_ingest:7.2f} {t_floor / t_ingest:9.2f} {peak:12.0f}")
     print("vs raw = ingest / raw-read throughput (issue target >= 0.5); vs floor = ingest / (read + write raw float32 + sync) throughput")
-    print("ingest time includes process start-up (~1.2 s) and template parsing; peak RSS target < 1000 MB at every scale")
+    print("ingest time includes process start-up (~0.5 s), template parsing and the final sync; peak RSS target < 1000 MB at every scale")
     if args.workdir is None:
         shutil.rmtree(work, ignore_errors=True)
 
