@@ -64,6 +64,10 @@ def run_demo(out: str | Path, *, pipelines: tuple[str, ...] = DEMO_PIPELINES, tr
     if problems:
         raise ValidationError(store, problems)
     summary: dict[str, Any] = {"store": str(store), "datasets": store_summary(store)["datasets"], "valid": True, "runs": {}}
+    for ds in summary["datasets"]:
+        shape = f"{ds['vertices']} vertices" if ds["kind"] == "vertex" else f"{ds['channels']} channels"
+        log(f"info {ds['name']}: {ds['kind']}, {ds['sequences']} sequences, {ds['frames']} frames ({ds['duration_s'] / 60:.1f} min) "
+            f"at {ds['fps']:g} fps, {len(ds['subjects'])} subjects, {shape}, splits {', '.join(ds['splits'])}")
     log(f"validate {store}: valid ({len(datasets)} datasets)")
     if train:
         from fdtools.demo_train import train_and_evaluate
