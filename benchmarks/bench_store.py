@@ -60,7 +60,6 @@ def main() -> None:
     shutil.rmtree(npy_dir, ignore_errors=True)
     shutil.rmtree(store_path, ignore_errors=True)
     npy_dir.mkdir()
-    C = 3 * args.vertices
     desc = DatasetDescription(kind="vertex", fps=args.fps, units="unknown", source_format="bench", n_vertices=args.vertices, topology_id="bench",
                               templates={f"S{s}": np.zeros((args.vertices, 3), np.float32) for s in range(6)})
 

@@ -162,7 +162,6 @@ class DatasetWriter:
         self._create_partial()
 
     def _create_partial(self) -> None:
-        desc = self.desc
         group = zarr.open_group(str(self.path), mode="w", zarr_format=3)
         rows = L.frame_chunk_rows(self.n_channels)
         frames = group.create_array(L.FRAMES, shape=(0, self.n_channels), chunks=(rows, self.n_channels), dtype="float32", compressors=self.compressors, fill_value=0.0, dimension_names=("frame", "channel"))

@@ -23,7 +23,7 @@ import torch.nn.functional as F
 
 from fdtools.audio.align import ENCODER_HOP, ENCODER_RECEPTIVE_FIELD, align_features, aligned_frame_count, encoder_frame_count, frames_per_motion_frame
 from fdtools.errors import ConfigError, SplitError
-from fdtools.splits import member_frame_range, member_name, parse_member
+from fdtools.splits import member_frame_range, parse_member
 
 SAMPLE_RATE = 16_000
 

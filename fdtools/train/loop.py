@@ -34,7 +34,8 @@ from fdtools.errors import ConfigError, SplitError, StoreError
 from fdtools.model.facediffuser import FaceDiffuser
 from fdtools.pipeline import Pipeline
 from fdtools.train import checkpoint as ckpt_io
-from fdtools.train.data import DataSpec, WindowDataset, collate, frame_stride, member_name, resolve_split
+from fdtools.splits import member_name
+from fdtools.train.data import DataSpec, WindowDataset, collate, frame_stride, resolve_split
 from fdtools.train.distributed import DistInfo, all_reduce_sum, barrier, epoch_indices, init_distributed, shutdown
 
 Reporter = Callable[[str, dict[str, Any]], None]
