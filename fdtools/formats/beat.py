@@ -254,6 +254,7 @@ class BeatReader(FormatReader):
             kind="rig",
             fps=FPS,
             units="unitless",
+            coordinates="ARKit blendshape weights: 0 = neutral, 1 = full activation",
             source_format=self.name,
             channel_names=names,
             channel_groups=arkit_channel_groups(names),

@@ -171,6 +171,7 @@ class LiveLinkReader(FormatReader):
             kind="rig",
             fps=float(fps),
             units="unitless",
+            coordinates="ARKit blendshape weights in [0, 1]; head/eye rotations as Live Link Face exports them (units unverified)",
             source_format=self.name,
             channel_names=names,
             channel_groups=arkit_channel_groups(names),

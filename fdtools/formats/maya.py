@@ -224,6 +224,7 @@ class MayaRigReader(FormatReader):
             kind="rig",
             fps=float(self.opts["fps"]),
             units="rig units",
+            coordinates="Maya attribute values of the Ray rig controls (translate in scene units, rotate in degrees); 0 = rest",
             source_format=self.name,
             channel_names=list(names),
             channel_groups={} if generic else ray_channel_groups(list(names)),

@@ -149,6 +149,7 @@ class MeshSequenceReader(FormatReader):
             kind="vertex",
             fps=float(self.opts["fps"]),
             units=str(self.opts["units"]),
+            coordinates="as in the source meshes",
             source_format=self.name,
             n_vertices=n_vertices,
             faces=faces,
