@@ -34,6 +34,7 @@ from fdtools.errors import FdtoolsDataWarning, FormatError, SourceNotFoundError
 from fdtools.formats import get_reader
 from fdtools.formats.base import DatasetDescription, FormatReader, SourceItem, SourceSequence
 from fdtools.store.layout import AUDIO_SAMPLE_RATE
+from fdtools.store.stats import RunningStats
 from fdtools.store.writer import DatasetWriter
 
 DEFAULT_MAX_MISMATCH = 0.5
@@ -106,11 +107,25 @@ def check_description(desc: DatasetDescription, where: str) -> None:
                 raise FormatError(where, f"channel group {group!r} names unknown channels {missing[:5]}")
 
 
-def _load(reader: FormatReader, item: SourceItem) -> SourceSequence | FormatError:
+@dataclass
+class LoadedSequence:
+    """What a worker hands the writer: the aligned sequence, its alignment warning and its stats."""
+
+    sequence: SourceSequence
+    warning: str | None
+    stats: RunningStats
+
+
+def _load(reader: FormatReader, item: SourceItem, max_mismatch: float) -> LoadedSequence | FormatError:
+    """Parse, align and summarise one sequence; runs in a worker, so the writer only writes."""
     try:
-        return reader.load(item)
+        seq, warning = align_audio_and_frames(reader.load(item), max_mismatch)
     except FormatError as err:  # returned, not raised, so the parent decides (skip or fail)
         return err
+    seq.frames = np.ascontiguousarray(seq.frames, dtype=np.float32)
+    stats = RunningStats(seq.frames.shape[1] if seq.frames.ndim == 2 else 0)
+    stats.update(seq.frames)
+    return LoadedSequence(seq, warning, stats)
 
 
 def _size_on_disk(path: Path) -> int:
@@ -181,18 +196,17 @@ def ingest(
     if on_progress:
         on_progress(completed, total)
 
-    def handle(item: SourceItem, result: SourceSequence | FormatError) -> None:
+    def handle(item: SourceItem, result: LoadedSequence | FormatError) -> None:
         nonlocal completed
         if isinstance(result, FormatError):
             if not skip_bad:
                 raise result
             writer.skip(item.name, result.path, result.problem)
         else:
-            seq, warning = align_audio_and_frames(result, max_mismatch)
-            if warning:
-                report.warnings.append(warning)
-                warnings.warn(warning, FdtoolsDataWarning, stacklevel=2)
-            writer.add(seq)
+            if result.warning:
+                report.warnings.append(result.warning)
+                warnings.warn(result.warning, FdtoolsDataWarning, stacklevel=2)
+            writer.add(result.sequence, stats=result.stats)
         report.source_bytes += sum(_size_on_disk(source / p) for p in item.paths)
         completed += 1
         if on_progress:
@@ -201,14 +215,14 @@ def ingest(
     try:
         if workers <= 1:
             for item in todo:
-                handle(item, _load(reader, item))
+                handle(item, _load(reader, item, max_mismatch))
         else:
             context = multiprocessing.get_context("forkserver")
             with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
                 pending: deque[tuple[SourceItem, Future]] = deque()
                 queue = iter(todo)
                 for item in queue:
-                    pending.append((item, pool.submit(_load, reader, item)))
+                    pending.append((item, pool.submit(_load, reader, item, max_mismatch)))
                     if len(pending) >= workers + 1:
                         break
                 while pending:
@@ -216,7 +230,7 @@ def ingest(
                     handle(item, future.result())
                     nxt = next(queue, None)
                     if nxt is not None:
-                        pending.append((nxt, pool.submit(_load, reader, nxt)))
+                        pending.append((nxt, pool.submit(_load, reader, nxt, max_mismatch)))
         writer.provenance["warnings"] = report.warnings
         writer.commit()
     except BaseException:

@@ -203,8 +203,12 @@ class DatasetWriter:
         """Names already written or skipped (a resumed ingest does not load them again)."""
         return set(self._names)
 
-    def add(self, seq: SourceSequence, notes: dict[str, Any] | None = None) -> None:
-        """Append one aligned sequence (frames (T, C) float32, audio at 16 kHz)."""
+    def add(self, seq: SourceSequence, notes: dict[str, Any] | None = None, stats: RunningStats | None = None) -> None:
+        """Append one aligned sequence (frames (T, C) float32, audio at 16 kHz).
+
+        ``stats``: the sequence's statistics when the caller already computed them (ingest workers
+        do, so the writer's process only writes); otherwise they are computed here.
+        """
         frames = np.ascontiguousarray(seq.frames, dtype=np.float32)
         if frames.ndim != 2 or frames.shape[1] != self.n_channels:
             raise StoreError(f"{seq.name}: frames have shape {frames.shape}, expected (T, {self.n_channels})")
@@ -235,8 +239,13 @@ class DatasetWriter:
         if stamps.shape != (frames.shape[0],):
             raise StoreError(f"{seq.name}: {stamps.shape[0]} timestamps for {frames.shape[0]} frames")
         self._wait_stats()
-        stats = self.subject_stats.setdefault(seq.subject, RunningStats(self.n_channels))
-        self._stats_job = self._stats_pool.submit(stats.update, frames)  # overlaps with the chunk writes
+        subject_stats = self.subject_stats.setdefault(seq.subject, RunningStats(self.n_channels))
+        if stats is not None:
+            if stats.count != frames.shape[0] or stats.n_channels != self.n_channels:
+                raise StoreError(f"{seq.name}: statistics cover {stats.count} x {stats.n_channels}, frames are {frames.shape}")
+            subject_stats.merge(stats)
+        else:
+            self._stats_job = self._stats_pool.submit(subject_stats.update, frames)  # overlaps with the chunk writes
         self._frames.append(frames)
         self._audio.append(audio)
         self._stamps.append(stamps)
