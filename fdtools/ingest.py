@@ -2,10 +2,10 @@
 
 The pipeline is the same for every format::
 
-    reader.describe()  ->  reader.items()  ->  reader.load(item) in a process pool  ->  align  ->  write
+    reader.describe()  ->  reader.items()  ->  [load + align + stats] in a process pool  ->  write
 
-Workers only parse files; the single writer in this process appends to the store in order, so no
-two processes ever write the same chunk. At most ``workers + 1`` loaded sequences are in flight, so
+Workers parse, align and summarise sequences but never touch the store; the single writer in this
+process appends to it in order, so no two processes ever write the same chunk. At most ``workers + 1`` loaded sequences are in flight, so
 memory does not grow with the dataset.
 
 Audio/frame alignment, the one rule for all formats: both streams are cut to their overlap. Audio
