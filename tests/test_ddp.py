@@ -28,7 +28,7 @@ def _worker(rank: int, world: int, port: int, store: str, out: str, result_dir: 
 
     info = init_distributed("cpu")
     try:
-        pipe = load_pipeline("beat-demo", TINY + ["split.scheme=tiny", "train.epochs=2", "model.dropout=0.3"])
+        pipe = load_pipeline("beat-demo", TINY + ["split.scheme=tiny", "train.epochs=2", "model.dropout=0.3", "train.windows_per_take=one"])
         trainer = Trainer(pipe, store, out, dist_info=info)
         initial = {k: v.clone() for k, v in trainer.model.state_dict().items()}
         summary = trainer.fit()

@@ -200,3 +200,20 @@ def test_cli_train_and_resume(rig_store, tmp_path):
     assert [r["epoch"] for r in read_metrics(tmp_path / "run")] == [0, 1]
     bad = runner.invoke(app, ["train", str(rig_store), "--pipeline", "beat-demo", "--out", str(tmp_path / "r2"), "split.scheme=nope"])
     assert bad.exit_code != 0
+
+
+def test_long_takes_give_proportionally_more_windows(tmp_path):
+    from fdtools.store import open_store
+    from fdtools.train.data import windows_per_member
+
+    store = _build_store(tmp_path, "beat", subjects=1, sentences=2, seconds=4.0, vertices=None)
+    ds = open_store(store)["beat"]
+    members = ds.sequences
+    n_frames = [ds.sequence(m).n_frames for m in members]  # 60 fps
+    items = windows_per_member(ds, members, window_frames=30, stride=2, mode="proportional")
+    for member, frames in zip(members, n_frames):
+        assert items.count(member) == max(1, round(frames / 60))
+    assert windows_per_member(ds, members, 30, 2, "one") == members
+    assert windows_per_member(ds, members, None, 2, "proportional") == members
+    half = f"{members[0]}@0:1"  # a one-second window member holds one 1 s training window
+    assert windows_per_member(ds, [half], 30, 2, "proportional") == [half]

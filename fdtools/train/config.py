@@ -9,6 +9,7 @@ from fdtools.errors import ConfigError
 
 LOSSES = ("huber", "mse", "l1")
 AMP_MODES = ("auto", "off", "bf16", "fp16")
+WINDOW_SAMPLING = ("proportional", "one")
 
 
 @dataclass
@@ -47,6 +48,10 @@ class TrainConfig:
     device: str = "auto"
     # stop an epoch after this many optimizer steps (None: the whole split); for quick demos
     max_steps_per_epoch: int | None = None
+    # random windows drawn from each take per epoch: "proportional" = take length / window length
+    # (rounded, at least 1), so a 10-minute BEAT conversation is not seen as often as a 5 s clip;
+    # "one" = one window per take (reference: one whole sequence per step)
+    windows_per_take: str = "proportional"
 
     def __post_init__(self) -> None:
         for name in ("epochs", "batch_size", "val_timesteps", "val_max_frames"):
@@ -56,6 +61,8 @@ class TrainConfig:
             raise ConfigError(f"train.window_frames must be >= 2 or null, got {self.window_frames}")
         if self.lr <= 0:
             raise ConfigError(f"train.lr must be positive, got {self.lr}")
+        if self.windows_per_take not in WINDOW_SAMPLING:
+            raise ConfigError(f"train.windows_per_take must be one of {', '.join(WINDOW_SAMPLING)}, got {self.windows_per_take!r}")
         if self.loss not in LOSSES:
             raise ConfigError(f"train.loss must be one of {', '.join(LOSSES)}, got {self.loss!r}")
         if self.amp not in AMP_MODES:

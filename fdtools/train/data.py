@@ -56,7 +56,7 @@ class DataSpec:
 
 
 class WindowDataset(torch.utils.data.Dataset):
-    """One (random) window per split member: frames, audio, template and subject index."""
+    """One (random) window per item (a split member, repeated per take length): frames, audio, template, subject."""
 
     def __init__(self, spec: DataSpec) -> None:
         self.spec = spec
@@ -156,6 +156,23 @@ def collate(items: list[dict[str, Any]]) -> dict[str, Any]:
         s_max = max(it["audio"].shape[0] for it in items)
         batch["audio"] = torch.stack([F.pad(it["audio"], (0, s_max - it["audio"].shape[0])) for it in items])
     return batch
+
+
+def windows_per_member(ds: Any, members: list[str], window_frames: int | None, stride: int, mode: str) -> list[str]:
+    """Training items: each member repeated by how many windows its take holds (``mode="proportional"``).
+
+    Repeats get distinct item indices and hence distinct random windows; ``mode="one"`` (or whole-
+    sequence training) keeps one item per member.
+    """
+    if mode == "one" or window_frames is None:
+        return list(members)
+    items = []
+    for member in members:
+        parsed = parse_member(member)
+        seq = ds.sequence(parsed.name)
+        start, stop = member_frame_range(parsed, seq.fps, seq.n_frames)
+        items.extend([member] * max(1, round((stop - start) / (window_frames * stride))))
+    return items
 
 
 def resolve_split(ds: Any, scheme: str, split_name: str) -> list[str]:

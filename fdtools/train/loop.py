@@ -35,7 +35,7 @@ from fdtools.model.facediffuser import FaceDiffuser
 from fdtools.pipeline import Pipeline
 from fdtools.train import checkpoint as ckpt_io
 from fdtools.splits import member_name
-from fdtools.train.data import DataSpec, WindowDataset, collate, frame_stride, resolve_split
+from fdtools.train.data import DataSpec, WindowDataset, collate, frame_stride, resolve_split, windows_per_member
 from fdtools.train.distributed import DistInfo, all_reduce_sum, barrier, epoch_indices, init_distributed, shutdown
 
 Reporter = Callable[[str, dict[str, Any]], None]
@@ -182,7 +182,8 @@ class Trainer:
         subject_index = {s: i for i, s in enumerate(subjects)}
         common = dict(store_path=self.store_path, dataset=self.ds_name, subject_index=subject_index,
                       fallback_subject=subject_index[fallback], stride=self.stride, feature_key=feature_key, seed=self.cfg.seed)
-        self.train_data = WindowDataset(DataSpec(members=self.train_members, window_frames=self.cfg.window_frames, **common))
+        train_items = windows_per_member(ds, self.train_members, self.cfg.window_frames, self.stride, self.cfg.windows_per_take)
+        self.train_data = WindowDataset(DataSpec(members=train_items, window_frames=self.cfg.window_frames, **common))
         self.val_data = WindowDataset(DataSpec(members=self.val_members, fixed_windows=True, max_frames=self.cfg.val_max_frames, **common))
         self.start_epoch, self.global_step = 0, 0
         self.best: dict[str, Any] = {"metric": "val_loss" if self.val_members else "train_loss", "value": None, "epoch": None}
