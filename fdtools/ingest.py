@@ -234,10 +234,7 @@ def ingest(
         writer.provenance["warnings"] = report.warnings
         writer.commit()
     except BaseException:
-        try:
-            writer.checkpoint()  # what was completely written survives for a resumed run
-        except Exception:
-            pass
+        writer.close()  # what was completely written survives for a resumed run
         raise
     report.n_sequences = len(writer.rows)
     report.n_frames = sum(r["frame_count"] for r in writer.rows)

@@ -233,3 +233,36 @@ def test_stats_over_a_subset_of_sequences(tmp_path):
     disp = ds.compute_stats(ds.sequences[:4], displacement=True)
     expected = np.concatenate([s.frames - desc.templates[s.subject].reshape(1, -1) for s in subset]).astype(np.float64)
     np.testing.assert_allclose(disp["mean"], expected.mean(0), rtol=1e-6, atol=1e-6)
+
+
+def test_second_writer_of_the_same_dataset_is_refused(tmp_path):
+    store_path = tmp_path / "s.zarr"
+    desc = vertex_description()
+    first = DatasetWriter(store_path, "v", desc, provenance={}, resume_key="k")
+    with pytest.raises(StoreError, match="another fdtools process is writing"):
+        DatasetWriter(store_path, "v", desc, provenance={}, resume_key="k")
+    for seq in toy_sequences(desc, 2):
+        first.add(seq)
+    first.commit()
+    assert validate_store(store_path) == []
+    assert not list(tmp_path.glob(".*.lock")) or all(p.name == ".s.zarr.lock" for p in tmp_path.glob(".*.lock"))
+
+
+SPLIT_SCRIPT = """
+import sys
+sys.path.insert(0, {repo!r})
+import fdtools
+ds = fdtools.open_store({store!r}, mode="r+")["v"]
+for k in range(5):
+    ds.write_split(f"p{worker}_{{k}}", {{"train": ds.sequences[:2], "test": ds.sequences[2:]}})
+"""
+
+
+def test_concurrent_metadata_updates_lose_nothing(tmp_path):
+    store_path = tmp_path / "s.zarr"
+    write_toy(store_path, "v", vertex_description(), n=4)
+    repo = str(Path(__file__).resolve().parents[1])
+    procs = [subprocess.Popen([sys.executable, "-c", SPLIT_SCRIPT.format(repo=repo, store=str(store_path), worker=w)]) for w in range(4)]
+    assert all(p.wait() == 0 for p in procs)
+    splits = fdtools.open_store(store_path)["v"].splits
+    assert sorted(splits) == sorted(f"p{w}_{k}" for w in range(4) for k in range(5))

@@ -22,6 +22,7 @@ import zarr
 from fdtools.errors import StoreError, StoreVersionError
 from fdtools.store import layout as L
 from fdtools.store._json import to_jsonable, update_zarr_attrs
+from fdtools.store._lock import metadata_lock
 from fdtools.store.writer import now_iso
 
 Mode = Literal["r", "r+"]
@@ -271,7 +272,9 @@ class Dataset:
         return self.store.path / self.name
 
     def _update_attrs(self, update) -> None:
-        self.attrs = update_zarr_attrs(self._require_writable(), L.ATTRS_KEY, update)
+        group_dir = self._require_writable()
+        with metadata_lock(self.store.path):  # another process may be adding splits or features
+            self.attrs = update_zarr_attrs(group_dir, L.ATTRS_KEY, update)
 
     def write_split(self, scheme: str, splits: dict[str, list[str]], *, params: dict[str, Any] | None = None, seed: int | None = None) -> dict[str, Any]:
         """Record split ``scheme`` (split name -> sequence names); replaces an existing one."""

@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import json
 import os
+import shlex
 import shutil
+import sys
 import time
 import uuid
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -30,6 +32,7 @@ from fdtools.errors import StoreError
 from fdtools.formats.base import DatasetDescription, SourceSequence
 from fdtools.store import layout as L
 from fdtools.store._json import to_jsonable, update_zarr_attrs, write_json_atomic
+from fdtools.store._lock import WriterLock, metadata_lock
 from fdtools.store.stats import RunningStats, load_stats, save_stats
 
 JOURNAL = "journal.json"
@@ -118,13 +121,14 @@ class DatasetWriter:
         self.store = Path(store)
         self.name = name
         self.desc = description
-        self.provenance = dict(provenance)
+        self.provenance = {"command": shlex.join(sys.argv), **provenance}
         self.resume_key = resume_key
         self.overwrite = overwrite
         self.checkpoint_seconds = checkpoint_seconds
         self.compressors = L.default_compressors() if compressors == "default" else compressors
         self._check_target()
         self.path = partial_path(self.store, name)
+        self._lock = WriterLock(self.path)  # a second writer of this dataset fails here
         self.n_channels = description.n_channels
         self.rows: list[dict[str, Any]] = []
         self.skipped: list[dict[str, Any]] = []
@@ -378,6 +382,13 @@ class DatasetWriter:
 
     def commit(self) -> Path:
         """Finish the dataset and move it into the store; returns the store path."""
+        try:
+            with metadata_lock(self.store):
+                return self._commit()
+        finally:
+            self._lock.release()
+
+    def _commit(self) -> Path:
         if not self.rows:
             raise StoreError(f"{self.name}: no sequence could be written" + (f" ({len(self.skipped)} skipped)" if self.skipped else ""))
         for buf in (self._frames, self._audio, self._stamps):
@@ -422,14 +433,20 @@ class DatasetWriter:
     def __enter__(self) -> "DatasetWriter":
         return self
 
+    def close(self) -> None:
+        """Give up without committing: checkpoint what was fully written (for a resumed run) and unlock."""
+        try:
+            self.checkpoint()
+        except Exception:  # closing after a failure must not mask it
+            pass
+        self._stats_pool.shutdown()
+        self._lock.release()
+
     def __exit__(self, exc_type, exc, tb) -> None:
         if exc_type is None:
             self.commit()
         else:
-            try:
-                self.checkpoint()  # keep what was fully written for a resumed run
-            except Exception:
-                pass
+            self.close()
 
 
 def _list_dataset(store: Path, name: str, summary: dict[str, Any]) -> None:
