@@ -23,6 +23,7 @@ from fdtools.errors import StoreError, StoreVersionError
 from fdtools.store import layout as L
 from fdtools.store._json import to_jsonable, update_zarr_attrs
 from fdtools.store._lock import metadata_lock
+from fdtools.store._rawread import RawChunkReader
 from fdtools.store.writer import now_iso
 
 Mode = Literal["r", "r+"]
@@ -119,6 +120,8 @@ class Dataset:
         _check_version(f"{store.path}/{name}", self.attrs, L.DATASET_FORMAT_NAME)
         self._frames = self.group[L.FRAMES]
         self._audio = self.group[L.AUDIO]
+        self._frames_raw = RawChunkReader.for_array(self._frames)
+        self._audio_raw = RawChunkReader.for_array(self._audio)
         self._index = {n: i for i, n in enumerate(self.sequences)}
 
     # -- metadata -------------------------------------------------------------------------------
@@ -356,6 +359,7 @@ class FeatureSet:
         self.key = key
         self.attrs: dict[str, Any] = dict(group.attrs.get(L.ATTRS_KEY, {}))
         self._data = group["data"]
+        self._data_raw = RawChunkReader.for_array(self._data)
         self._offsets = group["offsets"][:]
         self._index = {str(n): i for i, n in enumerate(group["names"][:])}
 
@@ -370,7 +374,8 @@ class FeatureSet:
         if name not in self._index:
             raise StoreError(f"features {self.key!r}: no entry for sequence {name!r}")
         i = self._index[name]
-        return self._data[int(self._offsets[i]):int(self._offsets[i + 1])]
+        start, stop = int(self._offsets[i]), int(self._offsets[i + 1])
+        return self._data_raw.read(start, stop) if self._data_raw is not None else self._data[start:stop]
 
 
 class Sequence:
@@ -403,6 +408,8 @@ class Sequence:
         start, stop = max(0, int(start)), min(self.n_frames, int(stop))
         if stop <= start:
             return np.zeros((0, self.dataset.n_channels), np.float32)
+        if self.dataset._frames_raw is not None:
+            return self.dataset._frames_raw.read(self._f0 + start, self._f0 + stop)
         with zarr.config.set({"async.concurrency": READ_CONCURRENCY}):
             return self.dataset._frames[self._f0 + start:self._f0 + stop]
 
@@ -420,6 +427,8 @@ class Sequence:
         start, stop = max(0, int(start)), min(self.n_samples, int(stop))
         if stop <= start:
             return np.zeros(0, np.float32)
+        if self.dataset._audio_raw is not None:
+            return self.dataset._audio_raw.read(self._a0 + start, self._a0 + stop)
         return self.dataset._audio[self._a0 + start:self._a0 + stop]
 
     def window(self, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:

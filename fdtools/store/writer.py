@@ -60,8 +60,9 @@ class _AppendBuffer:
 
     def _write(self, rows: np.ndarray) -> None:
         end = self.written + len(rows)
-        if self.array.shape[0] < end:
-            self.array.resize((end,) + self.array.shape[1:])
+        if self.array.shape[0] < end:  # grow geometrically: each resize rewrites the array metadata
+            capacity = max(end, 2 * self.array.shape[0], 8 * self.chunk_rows)
+            self.array.resize((capacity,) + self.array.shape[1:])
         with zarr.config.set({"async.concurrency": WRITE_CONCURRENCY}):
             self.array[self.written:end] = rows
         self.written = end
@@ -93,6 +94,12 @@ class _AppendBuffer:
         if self.tail is not None:
             tail, self.tail = self.tail, None
             self._write(tail)
+
+    def finalize(self) -> None:
+        """Write the tail and trim the array to exactly the rows written."""
+        self.flush()
+        if self.array.shape[0] != self.written:
+            self.array.resize((self.written,) + self.array.shape[1:])
 
     @property
     def total(self) -> int:
@@ -392,7 +399,7 @@ class DatasetWriter:
         if not self.rows:
             raise StoreError(f"{self.name}: no sequence could be written" + (f" ({len(self.skipped)} skipped)" if self.skipped else ""))
         for buf in (self._frames, self._audio, self._stamps):
-            buf.flush()
+            buf.finalize()
         attrs = self._write_static()
         self.group.attrs[L.ATTRS_KEY] = to_jsonable(attrs)
         self._stats_pool.shutdown()

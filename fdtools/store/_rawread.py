@@ -1,0 +1,69 @@
+"""A fast path for the hot read: row ranges of an uncompressed local array, straight from its chunk files.
+
+zarr-python spends ~1 ms of fixed overhead per read call (event loop hand-off, codec pipeline), which
+dominates when a training window of a rig dataset is a few kilobytes. For arrays the store writes
+uncompressed (the default) into a directory store, a chunk file is exactly the chunk's raw
+little-endian bytes (zarr v3 ``bytes`` codec, edge chunks stored full-size), so a window is one
+``np.fromfile`` per touched chunk. Any other layout (compression, sharding, zip) keeps using zarr.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import zarr
+from zarr.codecs import BytesCodec
+
+
+class RawChunkReader:
+    """Reads ``[start, stop)`` along axis 0 of a plain chunked array; see :meth:`for_array`."""
+
+    def __init__(self, directory: Path, chunk_rows: int, row_shape: tuple[int, ...], dtype: np.dtype, fill_value: object) -> None:
+        self.directory = directory
+        self.chunk_rows = chunk_rows
+        self.row_shape = row_shape
+        self.row_items = int(np.prod(row_shape, dtype=np.int64))
+        self.dtype = dtype
+        self.fill_value = fill_value
+
+    @classmethod
+    def for_array(cls, array: zarr.Array) -> "RawChunkReader | None":
+        """A reader when ``array`` is uncompressed, unsharded, chunked only along axis 0, in a LocalStore."""
+        store = array.store
+        if not isinstance(store, zarr.storage.LocalStore) or array.shards is not None:
+            return None
+        meta = array.metadata
+        codecs = getattr(meta, "codecs", ())
+        if len(codecs) != 1 or not isinstance(codecs[0], BytesCodec):
+            return None
+        endian = getattr(codecs[0], "endian", None)
+        if array.dtype.itemsize > 1 and (endian is None or str(getattr(endian, "value", endian)) != "little"):
+            return None
+        if getattr(meta.chunk_key_encoding, "separator", None) != "/" or type(meta.chunk_key_encoding).__name__ != "DefaultChunkKeyEncoding":
+            return None
+        if tuple(array.chunks[1:]) != tuple(array.shape[1:]):
+            return None
+        directory = Path(store.root) / array.path
+        return cls(directory, int(array.chunks[0]), tuple(array.shape[1:]), np.dtype(array.dtype).newbyteorder("<"), array.fill_value)
+
+    def _chunk_path(self, index: int) -> Path:
+        return self.directory.joinpath("c", str(index), *(["0"] * len(self.row_shape)))
+
+    def read(self, start: int, stop: int) -> np.ndarray:
+        out = np.empty((stop - start,) + self.row_shape, dtype=self.dtype.newbyteorder("="))
+        flat = out.reshape(stop - start, self.row_items) if self.row_shape else out.reshape(-1, 1)
+        row = start
+        while row < stop:
+            index, within = divmod(row, self.chunk_rows)
+            take = min(stop - row, self.chunk_rows - within)
+            path = self._chunk_path(index)
+            try:
+                values = np.fromfile(path, dtype=self.dtype, count=take * self.row_items, offset=within * self.row_items * self.dtype.itemsize)
+            except FileNotFoundError:  # a chunk never written holds the fill value
+                values = np.full(take * self.row_items, self.fill_value, dtype=self.dtype)
+            if values.size != take * self.row_items:
+                raise OSError(f"{path}: chunk file is shorter than its chunk")
+            flat[row - start:row - start + take] = values.reshape(take, -1)
+            row += take
+        return out
