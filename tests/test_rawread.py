@@ -43,3 +43,25 @@ def test_compressed_or_zipped_arrays_use_zarr(tmp_path):
         ds = packed["v"]
         assert ds._frames_raw is None
         np.testing.assert_array_equal(ds.sequence(seqs[1].name).frames, seqs[1].frames)
+
+
+def test_direct_chunk_writes_are_what_zarr_reads(tmp_path):
+    from fdtools.store import DatasetWriter
+    from tests.store_factory import toy_sequences
+
+    store_path = tmp_path / "s.zarr"
+    desc = rig_description()
+    seqs = list(toy_sequences(desc, 9))
+    writer = DatasetWriter(store_path, "r", desc, provenance={}, resume_key="k")
+    assert writer._frames.raw is not None and writer._audio.raw is not None
+    for i, seq in enumerate(seqs):
+        writer.add(seq)
+        if i in (2, 5):
+            writer.checkpoint()  # partial tail chunks written, then completed by later appends
+    writer.commit()
+    ds = fdtools.open_store(store_path)["r"]
+    frames = zarr.open_array(str(store_path / "r" / "frames"), mode="r")[:]  # through zarr's own codec path
+    audio = zarr.open_array(str(store_path / "r" / "audio"), mode="r")[:]
+    np.testing.assert_array_equal(frames, np.concatenate([s.frames for s in seqs]))
+    np.testing.assert_array_equal(audio, np.concatenate([s.audio for s in seqs]))
+    assert frames.shape[0] == ds.attrs["n_frames"]

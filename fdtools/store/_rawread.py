@@ -1,10 +1,12 @@
-"""A fast path for the hot read: row ranges of an uncompressed local array, straight from its chunk files.
+"""A fast path for hot reads and appends: row ranges of an uncompressed local array, as chunk files.
 
-zarr-python spends ~1 ms of fixed overhead per read call (event loop hand-off, codec pipeline), which
-dominates when a training window of a rig dataset is a few kilobytes. For arrays the store writes
-uncompressed (the default) into a directory store, a chunk file is exactly the chunk's raw
-little-endian bytes (zarr v3 ``bytes`` codec, edge chunks stored full-size), so a window is one
-``np.fromfile`` per touched chunk. Any other layout (compression, sharding, zip) keeps using zarr.
+zarr-python spends ~1 ms of fixed overhead per call (event loop hand-off, codec pipeline), which
+dominates when a training window of a rig dataset is a few kilobytes, or when a writer appends many
+short takes. For arrays the store keeps uncompressed (the default) in a directory store, a chunk file
+is exactly the chunk's raw little-endian bytes (zarr v3 ``bytes`` codec, edge chunks stored
+full-size), so a window is one ``np.fromfile`` per touched chunk and an append one ``tofile``. zarr
+still owns the array metadata (shape, resize); any other layout (compression, sharding, zip) keeps
+using zarr for the data too.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from zarr.codecs import BytesCodec
 
 
 class RawChunkReader:
-    """Reads ``[start, stop)`` along axis 0 of a plain chunked array; see :meth:`for_array`."""
+    """Reads (and writes) ``[start, stop)`` along axis 0 of a plain chunked array; see :meth:`for_array`."""
 
     def __init__(self, directory: Path, chunk_rows: int, row_shape: tuple[int, ...], dtype: np.dtype, fill_value: object) -> None:
         self.directory = directory
@@ -67,3 +69,27 @@ class RawChunkReader:
             flat[row - start:row - start + take] = values.reshape(take, -1)
             row += take
         return out
+
+    def write(self, start: int, rows: np.ndarray) -> None:
+        """Write ``rows`` at row ``start``; chunks only partly covered keep their other rows."""
+        rows = np.ascontiguousarray(rows, dtype=self.dtype).reshape(len(rows), -1) if self.row_shape else np.ascontiguousarray(rows, dtype=self.dtype).reshape(-1, 1)
+        done = 0
+        while done < len(rows):
+            index, within = divmod(start + done, self.chunk_rows)
+            take = min(len(rows) - done, self.chunk_rows - within)
+            path = self._chunk_path(index)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            if within == 0 and take == self.chunk_rows:
+                rows[done:done + take].tofile(path)
+            else:  # read-modify-write of a partly covered chunk, stored full-size as zarr expects
+                full = self.chunk_rows * self.row_items
+                try:
+                    chunk = np.fromfile(path, dtype=self.dtype, count=full)
+                except FileNotFoundError:
+                    chunk = np.array([], dtype=self.dtype)
+                if chunk.size != full:
+                    chunk = np.full(full, self.fill_value, dtype=self.dtype)
+                chunk.reshape(self.chunk_rows, -1)[within:within + take] = rows[done:done + take]
+                chunk.tofile(path)
+            done += take
+

@@ -33,6 +33,7 @@ from fdtools.formats.base import DatasetDescription, SourceSequence
 from fdtools.store import layout as L
 from fdtools.store._json import to_jsonable, update_zarr_attrs, write_json_atomic
 from fdtools.store._lock import WriterLock, metadata_lock
+from fdtools.store._rawread import RawChunkReader
 from fdtools.store.stats import RunningStats, load_stats, save_stats
 
 JOURNAL = "journal.json"
@@ -57,14 +58,18 @@ class _AppendBuffer:
     def __init__(self, array: zarr.Array, chunk_rows: int, written: int) -> None:
         self.array, self.chunk_rows, self.written = array, chunk_rows, written
         self.tail: np.ndarray | None = None
+        self.raw = RawChunkReader.for_array(array)  # direct chunk-file writes when the layout allows
 
     def _write(self, rows: np.ndarray) -> None:
         end = self.written + len(rows)
         if self.array.shape[0] < end:  # grow geometrically: each resize rewrites the array metadata
             capacity = max(end, 2 * self.array.shape[0], 8 * self.chunk_rows)
             self.array.resize((capacity,) + self.array.shape[1:])
-        with zarr.config.set({"async.concurrency": WRITE_CONCURRENCY}):
-            self.array[self.written:end] = rows
+        if self.raw is not None:
+            self.raw.write(self.written, rows)
+        else:
+            with zarr.config.set({"async.concurrency": WRITE_CONCURRENCY}):
+                self.array[self.written:end] = rows
         self.written = end
 
     def append(self, rows: np.ndarray) -> None:
