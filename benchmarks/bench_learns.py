@@ -1,8 +1,8 @@
 """Proof that FaceDiffuser learns: synth -> ingest -> split -> train -> sample -> lip error.
 
 For one vertex dataset (synthetic BIWI, reduced mesh, ``biwi-demo``) and one rig dataset (synthetic
-BEAT, ``beat-demo``) this script runs the whole path through the ``fdtools`` command line and the
-sampler, and prints the lip error on the held-out test split against the neutral baselines:
+BEAT, ``beat-demo``) this script runs the pipeline's own recipe (the library calls ``fdtools demo`` makes), the trainer
+and the sampler, and prints the lip error on the held-out test split against the neutral baselines:
 
 * vertex: LVE (mean over frames of the max squared L2 over lip vertices) of the prediction vs the
   subject template repeated over time;
@@ -17,36 +17,19 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 
-REPO = Path(__file__).resolve().parents[1]
+def prepare(work: Path, pipeline_name: str) -> Path:
+    """The pipeline's own recipe (synth -> ingest -> split), exactly as ``fdtools demo`` runs it."""
+    from fdtools.demo import prepare_dataset
+    from fdtools.pipeline import load_pipeline_document
 
-
-def fdtools(*args: str) -> None:
-    cmd = [sys.executable, "-c", "from fdtools.cli import main; main()", *args]
-    subprocess.run(cmd, check=True, cwd=REPO, stdout=subprocess.DEVNULL)
-
-
-def prepare(work: Path, pipeline_name: str) -> tuple[Path, object]:
-    from fdtools.pipeline import load_pipeline
-
-    pipe = load_pipeline(pipeline_name)
-    src, store = work / f"{pipe.name}-src", work / f"{pipe.name}.zarr"
-    synth = pipe.synth
-    opts = [f"--{k}={v}" for k, v in synth["options"].items()]
-    fdtools("synth", synth["format"], str(src), *opts)
-    ingest_opts = [f"--{k.replace('_', '-')}={v}" for k, v in pipe.ingest.get("options", {}).items()]
-    if (src / "regions").is_dir():
-        ingest_opts += ["--regions", str(src / "regions")]
-    fdtools("ingest", pipe.ingest["format"], str(src), "--out", str(store), *ingest_opts)
-    split_opts = [f"--{k}={v}" for k, v in pipe.split.params.items()]
-    fdtools("split", str(store), "--scheme", pipe.split.scheme, *split_opts)
-    return store, pipe
+    store = work / f"{pipeline_name}.zarr"
+    prepare_dataset(load_pipeline_document(pipeline_name), work, store, log=lambda msg: print(msg, flush=True))
+    return store
 
 
 SAMPLERS = (("ddim", 20), ("ddpm", None))  # DDIM with 20 respaced steps; ancestral DDPM over every training step
@@ -57,7 +40,7 @@ def bench(work: Path, pipeline_name: str, overrides: list[str]) -> dict:
     from fdtools.pipeline import load_pipeline
     from fdtools.train.loop import train
 
-    store, pipe = prepare(work, pipeline_name)
+    store = prepare(work, pipeline_name)
     pipe = load_pipeline(pipeline_name, overrides)
     run_dir = work / f"{pipe.name}-run"
     started = time.perf_counter()

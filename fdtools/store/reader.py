@@ -23,7 +23,7 @@ from fdtools.errors import StoreError, StoreVersionError
 from fdtools.store import layout as L
 from fdtools.store._json import to_jsonable, update_zarr_attrs
 from fdtools.store._lock import metadata_lock
-from fdtools.store._rawread import RawChunkReader
+from fdtools.store._chunkfiles import ChunkFiles
 from fdtools.store.writer import now_iso
 
 Mode = Literal["r", "r+"]
@@ -120,8 +120,8 @@ class Dataset:
         _check_version(f"{store.path}/{name}", self.attrs, L.DATASET_FORMAT_NAME)
         self._frames = self.group[L.FRAMES]
         self._audio = self.group[L.AUDIO]
-        self._frames_raw = RawChunkReader.for_array(self._frames)
-        self._audio_raw = RawChunkReader.for_array(self._audio)
+        self._frames_raw = ChunkFiles.for_array(self._frames)
+        self._audio_raw = ChunkFiles.for_array(self._audio)
         self._index = {n: i for i, n in enumerate(self.sequences)}
 
     # -- metadata -------------------------------------------------------------------------------
@@ -359,7 +359,7 @@ class FeatureSet:
         self.key = key
         self.attrs: dict[str, Any] = dict(group.attrs.get(L.ATTRS_KEY, {}))
         self._data = group["data"]
-        self._data_raw = RawChunkReader.for_array(self._data)
+        self._data_raw = ChunkFiles.for_array(self._data)
         self._offsets = group["offsets"][:]
         self._index = {str(n): i for i, n in enumerate(group["names"][:])}
 

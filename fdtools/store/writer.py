@@ -33,7 +33,7 @@ from fdtools.formats.base import DatasetDescription, SourceSequence
 from fdtools.store import layout as L
 from fdtools.store._json import to_jsonable, update_zarr_attrs, write_json_atomic
 from fdtools.store._lock import WriterLock, metadata_lock
-from fdtools.store._rawread import RawChunkReader
+from fdtools.store._chunkfiles import ChunkFiles
 from fdtools.store.stats import RunningStats, load_stats, save_stats
 
 JOURNAL = "journal.json"
@@ -58,7 +58,7 @@ class _AppendBuffer:
     def __init__(self, array: zarr.Array, chunk_rows: int, written: int) -> None:
         self.array, self.chunk_rows, self.written = array, chunk_rows, written
         self.tail: np.ndarray | None = None
-        self.raw = RawChunkReader.for_array(array)  # direct chunk-file writes when the layout allows
+        self.raw = ChunkFiles.for_array(array)  # direct chunk-file writes when the layout allows
 
     def _write(self, rows: np.ndarray) -> None:
         end = self.written + len(rows)

@@ -18,8 +18,8 @@ import zarr
 from zarr.codecs import BytesCodec
 
 
-class RawChunkReader:
-    """Reads (and writes) ``[start, stop)`` along axis 0 of a plain chunked array; see :meth:`for_array`."""
+class ChunkFiles:
+    """Raw chunk files of a plain chunked array: read or write ``[start, stop)`` along axis 0 of a plain chunked array; see :meth:`for_array`."""
 
     def __init__(self, directory: Path, chunk_rows: int, row_shape: tuple[int, ...], dtype: np.dtype, fill_value: object) -> None:
         self.directory = directory
@@ -30,7 +30,7 @@ class RawChunkReader:
         self.fill_value = fill_value
 
     @classmethod
-    def for_array(cls, array: zarr.Array) -> "RawChunkReader | None":
+    def for_array(cls, array: zarr.Array) -> "ChunkFiles | None":
         """A reader when ``array`` is uncompressed, unsharded, chunked only along axis 0, in a LocalStore."""
         store = array.store
         if not isinstance(store, zarr.storage.LocalStore) or array.shards is not None:

@@ -6,7 +6,7 @@ import numpy as np
 import zarr
 
 import fdtools
-from fdtools.store._rawread import RawChunkReader
+from fdtools.store._chunkfiles import ChunkFiles
 from tests.store_factory import rig_description, vertex_description, write_toy
 
 
@@ -28,13 +28,13 @@ def test_raw_reads_equal_zarr_reads(tmp_path):
 def test_never_written_chunks_read_as_fill_value(tmp_path):
     array = zarr.create_array(str(tmp_path / "a.zarr"), shape=(100, 3), chunks=(10, 3), dtype="float32", compressors=None, fill_value=0.0)
     array[40:50] = np.ones((10, 3), np.float32)  # chunks 0-3 and 5-9 are never written
-    raw = RawChunkReader.for_array(zarr.open_array(str(tmp_path / "a.zarr"), mode="r"))
+    raw = ChunkFiles.for_array(zarr.open_array(str(tmp_path / "a.zarr"), mode="r"))
     np.testing.assert_array_equal(raw.read(35, 55), array[35:55])
 
 
 def test_compressed_or_zipped_arrays_use_zarr(tmp_path):
     compressed = zarr.create_array(str(tmp_path / "c.zarr"), shape=(10, 3), chunks=(5, 3), dtype="float32")  # zstd by default
-    assert RawChunkReader.for_array(compressed) is None
+    assert ChunkFiles.for_array(compressed) is None
     from fdtools.store.pack import pack_store
 
     store_path = tmp_path / "s.zarr"
