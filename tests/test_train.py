@@ -179,7 +179,7 @@ def test_fine_tuned_hubert_trains_on_raw_audio(rig_store, tmp_path):
     ckpt = load_checkpoint(tmp_path / "run" / "last.pt")
     assert any(k.startswith("audio_encoder.backbone.encoder.layers.2.") for k in ckpt["model"])
     run = load_run(tmp_path / "run")
-    assert generate(run, np.zeros(8000, np.float32), steps=2).shape[0] == 15
+    assert generate(run, np.random.default_rng(0).uniform(-0.5, 0.5, 8000).astype(np.float32), steps=2).shape[0] == 15
 
 
 def test_cli_train_and_resume(rig_store, tmp_path):

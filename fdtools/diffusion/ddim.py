@@ -40,6 +40,7 @@ class DDIMScheduler(DDPMScheduler):
         timestep: int | torch.Tensor,
         sample: torch.Tensor,
         generator: torch.Generator | None = None,
+        noise: torch.Tensor | None = None,
     ) -> SchedulerOutput:
         t = int(timestep)
         t_prev = self.previous_timestep(t)
@@ -52,6 +53,10 @@ class DDIMScheduler(DDPMScheduler):
         direction = (1 - abar_prev - sigma**2).clamp(min=0).sqrt().to(sample.dtype) * eps
         prev = abar_prev.sqrt().to(sample.dtype) * x0 + direction
         if self.eta > 0:
-            noise = torch.randn(sample.shape, generator=generator, device=generator.device if generator is not None else sample.device, dtype=sample.dtype)
-            prev = prev + sigma.to(sample.dtype) * noise.to(sample.device)
+            if noise is None:
+                noise = torch.randn(sample.shape, generator=generator, device=generator.device if generator is not None else sample.device, dtype=sample.dtype)
+            prev = prev + sigma.to(sample.dtype) * noise.to(sample.device, sample.dtype)
         return SchedulerOutput(prev_sample=prev, pred_original_sample=x0)
+
+    def needs_noise(self, timestep: int) -> bool:
+        return self.eta > 0 and self.previous_timestep(int(timestep)) >= 0

@@ -145,8 +145,12 @@ class DDPMScheduler:
         timestep: int | torch.Tensor,
         sample: torch.Tensor,
         generator: torch.Generator | None = None,
+        noise: torch.Tensor | None = None,
     ) -> SchedulerOutput:
-        """One ancestral step x_t -> x_{t_prev} from the posterior q(x_{t_prev} | x_t, x0_hat)."""
+        """One ancestral step x_t -> x_{t_prev} from the posterior q(x_{t_prev} | x_t, x0_hat).
+
+        ``noise``: the standard normal draw to use (shape of ``sample``) instead of one from ``generator``.
+        """
         t = int(timestep)
         t_prev = self.previous_timestep(t)
         abar_t, abar_prev = self._alpha_bar(t), self._alpha_bar(t_prev)
@@ -161,6 +165,11 @@ class DDPMScheduler:
             variance = beta_t * (1 - abar_prev) / (1 - abar_t)
         else:
             variance = beta_t
-        noise = torch.randn(sample.shape, generator=generator, device=generator.device if generator is not None else sample.device, dtype=sample.dtype)
-        noise = noise.to(sample.device)
+        if noise is None:
+            noise = torch.randn(sample.shape, generator=generator, device=generator.device if generator is not None else sample.device, dtype=sample.dtype)
+        noise = noise.to(sample.device, sample.dtype)
         return SchedulerOutput(prev_sample=mean + variance.sqrt().to(sample.dtype) * noise, pred_original_sample=x0)
+
+    def needs_noise(self, timestep: int) -> bool:
+        """Whether :meth:`step` at ``timestep`` draws noise."""
+        return self.previous_timestep(int(timestep)) >= 0

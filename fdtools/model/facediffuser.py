@@ -133,8 +133,14 @@ class FaceDiffuser(nn.Module):
         audio_features: torch.Tensor,
         subject: torch.Tensor | None = None,
         template: torch.Tensor | None = None,
-    ) -> torch.Tensor:
+        state: torch.Tensor | None = None,
+        return_state: bool = False,
+    ) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
         """Predict x0 ``(B, T, C)`` in model space.
+
+        Everything but the GRU acts frame by frame, so a long sequence can be denoised window by
+        window: pass the GRU state the previous window ended with (``state``, from
+        ``return_state=True``) and the result equals one pass over the whole sequence.
 
         Args:
             x_t: noisy sample ``(B, T, C)`` in model space.
@@ -142,12 +148,14 @@ class FaceDiffuser(nn.Module):
             audio_features: ``(B, T, k*Da)`` from :meth:`encode_audio` / :meth:`encode_frozen`.
             subject: training-subject indices ``(B,)`` (required when the style embedding is on).
             template: the template in model space ``(B, C)`` (:meth:`model_template`), or None.
+            state: initial GRU hidden state ``(layers, B, gru_dim)`` or None (zeros).
+            return_state: also return the final GRU hidden state.
         """
         b, t, _ = x_t.shape
         audio = self.audio_proj(audio_features[:, :t])
         noise = self.noise_encoder(x_t)
         time = self.time_embed(timesteps.to(x_t.device)).unsqueeze(1).expand(b, t, -1)
-        hidden, _ = self.gru(self.fusion_norm(torch.cat([audio, noise, time], dim=-1)))
+        hidden, last_state = self.gru(self.fusion_norm(torch.cat([audio, noise, time], dim=-1)), state)
         if self.style is not None:
             if subject is None:
                 raise ValueError("this model is subject-conditioned: pass subject indices")
@@ -155,7 +163,7 @@ class FaceDiffuser(nn.Module):
         out = self.output(hidden)
         if template is not None:
             out = out + template.to(out.dtype)[:, None]
-        return out
+        return (out, last_state) if return_state else out
 
     # -- checkpoints -----------------------------------------------------------------------------
     def checkpoint_state(self) -> dict[str, torch.Tensor]:

@@ -22,7 +22,7 @@ import uuid
 from concurrent.futures import Future, ThreadPoolExecutor
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterable
 
 import numpy as np
 import zarr
@@ -269,6 +269,42 @@ class DatasetWriter:
         self._names.add(seq.name)
         if time.monotonic() - self._last_checkpoint > self.checkpoint_seconds:
             self.checkpoint()
+
+    def add_streamed(self, seq: SourceSequence, chunks: Iterable[np.ndarray], notes: dict[str, Any] | None = None) -> int:
+        """Append one sequence whose frames arrive in chunks ``(n, C)`` (``seq.frames`` is ignored).
+
+        Memory stays at one chunk whatever the sequence's length. Returns the frame count. An
+        exception while chunks arrive leaves this writer unusable (close it; nothing is committed).
+        """
+        if seq.name in self._names:
+            raise StoreError(f"{seq.name}: duplicate sequence name in dataset {self.name!r}")
+        if self.desc.kind == "vertex" and seq.subject not in self.desc.templates:
+            raise StoreError(f"{seq.name}: no template for subject {seq.subject!r}")
+        audio = np.zeros(0, np.float32) if seq.audio is None else np.ascontiguousarray(seq.audio, dtype=np.float32)
+        self._wait_stats()
+        subject_stats = self.subject_stats.setdefault(seq.subject, RunningStats(self.n_channels))
+        frame_offset, count = self._frames.total, 0
+        for chunk in chunks:
+            chunk = np.ascontiguousarray(chunk, dtype=np.float32)
+            if chunk.ndim != 2 or chunk.shape[1] != self.n_channels:
+                raise StoreError(f"{seq.name}: frames have shape {chunk.shape}, expected (T, {self.n_channels})")
+            subject_stats.update(chunk)
+            self._frames.append(chunk)
+            self._stamps.append(np.full(chunk.shape[0], np.nan))
+            count += chunk.shape[0]
+        if count == 0:
+            raise StoreError(f"{seq.name}: sequence has no frames")
+        row = {
+            "name": seq.name, "subject": seq.subject, "sentence": seq.sentence, "labels": seq.labels,
+            "source_file": seq.source_file, "source_sha256": seq.source_sha256, "audio_file": seq.audio_file,
+            "notes": {**seq.notes, **(notes or {})}, "frame_offset": frame_offset, "frame_count": count,
+            "audio_offset": self._audio.total, "audio_count": int(audio.shape[0]),
+            "audio_source_rate": int(seq.audio_source_rate or 0), "fps": float(seq.fps),
+        }
+        self._audio.append(audio)
+        self.rows.append(to_jsonable(row))
+        self._names.add(seq.name)
+        return count
 
     def _wait_stats(self) -> None:
         if self._stats_job is not None:

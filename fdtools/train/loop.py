@@ -207,6 +207,7 @@ class Trainer:
             "n_vertices": ds.n_vertices, "n_channels": ds.n_channels, "train_subjects": self.train_subjects,
             "unseen_subject": self.cfg.unseen_subject or self.train_subjects[0], "templates": templates,
             "regions": {k: torch.from_numpy(np.asarray(v, np.int64)) for k, v in ds.regions.items()},
+            "faces": torch.from_numpy(np.asarray(ds.faces, np.int64)) if ds.faces is not None else None,
             "split": {"scheme": self.pipeline.split.scheme, "train": self.pipeline.split.train, "val": self.pipeline.split.val,
                       "test": self.pipeline.split.test, "hash": ds.split_info(self.pipeline.split.scheme).get("hash")},
             "feature_key": self.feature_key,

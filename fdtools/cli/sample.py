@@ -1,0 +1,62 @@
+"""``fdtools sample RUN --audio PATH --out OUT``: animation for a wav (or a folder of them) into a store."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from fdtools.cli._common import out_console, print_json, progress
+
+
+def sample_command(
+    run_dir: Path = typer.Argument(..., help="Training run folder (holds best.pt / last.pt)."),
+    audio: Path = typer.Option(..., "--audio", "-a", help="An audio file (wav/flac/ogg/mp3, any rate and channels) or a folder of them."),
+    out: Path = typer.Option(..., "--out", "-o", help="Animation store to write (an fdtools store: info, validate, export read it)."),
+    subject: Optional[list[str]] = typer.Option(None, "--subject", "-s", help="Training subject to condition on (repeatable; default: the run's)."),
+    all_subjects: bool = typer.Option(False, "--all-subjects", help="Condition on every training subject in turn (the paper's Test-B)."),
+    template: Optional[Path] = typer.Option(None, "--template", help="OBJ/PLY neutral face to animate (vertex runs; default: the condition's)."),
+    num_samples: int = typer.Option(1, "--num-samples", "-k", min=1, help="Different samples of each audio and condition."),
+    sampler: Optional[str] = typer.Option(None, "--sampler", help="ddpm (ancestral; all steps = the reference) or ddim (default: the pipeline's)."),
+    steps: Optional[int] = typer.Option(None, "--steps", min=1, help="Denoising steps (default: the pipeline's; ddpm with fewer steps is respaced)."),
+    eta: Optional[float] = typer.Option(None, "--eta", min=0.0, help="DDIM noise (0 = deterministic)."),
+    seed: Optional[int] = typer.Option(None, "--seed", help="Base seed; sample k uses seed + k."),
+    checkpoint: Optional[str] = typer.Option(None, "--checkpoint", help="best, last or a .pt file (default: the pipeline's sample.checkpoint)."),
+    device: str = typer.Option("cpu", "--device", help="cpu or cuda."),
+    dataset: Optional[str] = typer.Option(None, "--dataset-name", help="Dataset name in OUT (default: the run's dataset)."),
+    window: Optional[float] = typer.Option(None, "--window-seconds", help="Audio per denoising window for long clips (results do not depend on it)."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace the dataset if OUT already holds it."),
+    append: bool = typer.Option(False, "--append", help="Add the new sequences to the dataset OUT already holds."),
+    json_out: bool = typer.Option(False, "--json", help="Print what was written as JSON."),
+) -> None:
+    """Turn speech into animation with a trained run; writes one sequence per (audio, condition, sample)."""
+    from fdtools.errors import ConfigError
+    from fdtools.sample.run import load_run
+    from fdtools.sample.sources import ClipSource, find_audio_files, load_template
+    from fdtools.sample.to_store import sample_to_store
+
+    if subject and all_subjects:
+        raise ConfigError("choose --subject or --all-subjects, not both")
+    files = find_audio_files(audio)
+    tmpl = load_template(template) if template is not None else None
+    run = load_run(run_dir, checkpoint, device=device)
+    conditions = "all" if all_subjects else (list(subject) if subject else None)
+    with progress(transient=True) as bar:
+        task = bar.add_task(f"sampling {len(files)} clip(s)", total=len(files))
+        report = sample_to_store(
+            run, (ClipSource.from_file(f) for f in files), out, conditions=conditions, num_samples=num_samples, sampler=sampler,
+            steps=steps, eta=eta, seed=seed, template=tmpl, template_name=template.stem if template else "template",
+            overwrite=overwrite, append=append, dataset=dataset, window_seconds=window, on_clip=lambda _: bar.advance(task))
+    summary = report.as_dict()
+    if json_out:
+        print_json(summary)
+        return
+    s = summary["settings"]
+    out_console.print(f"sampled {summary['n_sequences']} sequence(s) from {len(files)} clip(s) ({summary['audio_seconds']:.1f} s of audio) "
+                      f"with {s['sampler']} {s['steps']} steps in {summary['compute_seconds']:.1f} s "
+                      f"({summary['seconds_per_audio_second']:.3f} s per audio second) -> {out} (dataset {summary['dataset']})", highlight=False)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("sample", no_args_is_help=True)(sample_command)

@@ -1,0 +1,274 @@
+"""The one sampling code path: audio -> animation frames, window by window, in constant memory.
+
+How a clip is generated:
+
+* The audio encoder runs once per window of audio (plus ``context`` seconds either side), never per
+  denoising step. A clip shorter than one window is encoded in one pass, exactly as in training.
+* The denoiser is frame-wise except for its GRU, so a window starts from the GRU state the previous
+  window ended with *at the same denoising step*. Window-by-window sampling therefore equals one pass
+  over the whole clip: no crossfade, no seam, and memory that does not grow with the clip's length.
+* Noise is drawn in fixed blocks of :data:`NOISE_BLOCK` frames from generators seeded by (seed, step,
+  block), so a result does not depend on the window size, the batch layout or the device.
+* Every item of a batch (conditions x samples of one clip) goes through the denoiser together; the
+  audio features are shared. Sample k of every condition uses seed ``seed + k``, so conditions differ
+  only by their conditioning.
+
+Samplers: ``ddpm`` (ancestral; all training steps = the reference, fewer = respaced) and ``ddim``
+(any step count, ``eta`` 0 = deterministic), both on the run's own schedule without retraining.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import torch
+
+from fdtools.diffusion import SCHEDULERS, make_scheduler
+from fdtools.errors import ConfigError
+
+if TYPE_CHECKING:
+    from fdtools.sample.run import Run
+
+SAMPLE_RATE = 16_000
+NOISE_BLOCK = 16  # frames per noise block; windows start on block boundaries
+AUDIO_PAD = 80  # samples appended after the last frame so it gets its full encoder receptive field
+MIN_AUDIO_SECONDS = 0.1
+SILENCE_PEAK = 1e-4
+DEFAULT_WINDOW_SECONDS = 30.0
+DEFAULT_CONTEXT_SECONDS = 2.0
+FRAME_COUNT_RULES = ("duration", "reference")
+
+
+@dataclass(frozen=True)
+class SamplerSettings:
+    """The sampler, its step count (None = every training step), DDIM eta and the base seed."""
+
+    sampler: str
+    steps: int | None
+    eta: float
+    seed: int
+
+    @classmethod
+    def resolve(cls, run: "Run", sampler: str | None = None, steps: int | None = None, eta: float | None = None,
+                seed: int | None = None) -> "SamplerSettings":
+        """Explicit values, else the pipeline's ``sample`` section, else ancestral DDPM over all steps."""
+        defaults = run.sample_defaults
+        name = sampler or defaults.get("scheduler", "ddpm")
+        if name not in SCHEDULERS:
+            raise ConfigError(f"unknown sampler {name!r}; known: {', '.join(SCHEDULERS)}")
+        n_train = int(run.checkpoint["scheduler"]["num_train_timesteps"])
+        steps = steps if steps is not None else (defaults.get("steps") if sampler is None else None)
+        if steps is not None and not 1 <= int(steps) <= n_train:
+            raise ConfigError(f"--steps must be between 1 and the run's {n_train} training steps, got {steps}")
+        eta = float(eta if eta is not None else defaults.get("eta", 0.0))
+        return cls(sampler=name, steps=None if steps is None or int(steps) == n_train else int(steps), eta=eta,
+                   seed=int(seed if seed is not None else defaults.get("seed", 0)))
+
+    def label(self, run: "Run") -> str:
+        return f"{self.sampler}{self.steps or run.checkpoint['scheduler']['num_train_timesteps']}"
+
+    def as_dict(self, run: "Run") -> dict[str, Any]:
+        return {"sampler": self.sampler, "steps": self.steps or int(run.checkpoint["scheduler"]["num_train_timesteps"]),
+                "eta": self.eta if self.sampler == "ddim" else None, "seed": self.seed}
+
+
+def check_audio(audio: np.ndarray, where: str = "audio") -> np.ndarray:
+    """Mono 16 kHz float32, at least :data:`MIN_AUDIO_SECONDS` long, finite and not silent."""
+    values = np.asarray(audio, dtype=np.float32)
+    if values.ndim != 1:
+        values = values.reshape(-1)
+    if values.size == 0:
+        raise ConfigError(f"{where}: holds no samples")
+    if values.size < MIN_AUDIO_SECONDS * SAMPLE_RATE:
+        raise ConfigError(f"{where}: too short to animate ({values.size / SAMPLE_RATE:.3f} s; at least {MIN_AUDIO_SECONDS} s)")
+    if not np.isfinite(values).all():
+        raise ConfigError(f"{where}: contains NaN or Inf samples")
+    if float(np.abs(values).max()) < SILENCE_PEAK:
+        raise ConfigError(f"{where}: is silent (peak {float(np.abs(values).max()):.1e}); nothing to animate")
+    return values
+
+
+def frames_for_audio(n_samples: int, fps: float, rule: str = "duration") -> int:
+    """Frames for a clip: int(duration * fps) (``duration``), or one fewer as the reference's predict.py."""
+    if rule not in FRAME_COUNT_RULES:
+        raise ConfigError(f"sample.frame_count must be one of {', '.join(FRAME_COUNT_RULES)}, got {rule!r}")
+    n = int(n_samples / SAMPLE_RATE * fps + 1e-9)
+    return max(1, n - 1 if rule == "reference" else n)
+
+
+def _block_seed(seed: int, step: int, block: int) -> int:
+    return ((int(seed) * 1_000_003 + int(step) + 7) * 1_000_033 + int(block)) % (2**63 - 1)
+
+
+class WindowDenoiser:
+    """Denoises consecutive windows of one clip for a batch of (condition, seed) items.
+
+    Holds the GRU state of every denoising step between windows (a few KiB), nothing that grows
+    with the clip.
+    """
+
+    def __init__(self, run: "Run", subjects: list[str | None], templates: list[np.ndarray | None], seeds: list[int],
+                 settings: SamplerSettings) -> None:
+        model, device = run.model, run.device
+        self.run, self.model, self.device, self.settings = run, model, device, settings
+        self.n_items = len(subjects)
+        self.seeds = [int(s) for s in seeds]
+        self.n_channels = model.config.n_channels
+        if model.config.uses_style:
+            self.subject_idx = torch.tensor([run.train_subjects.index(s) for s in subjects], device=device)
+        else:
+            self.subject_idx = None
+        have = [t is not None for t in templates]
+        if any(have) and not all(have):
+            raise ConfigError("every item of a batch needs a template, or none")
+        if model.config.kind == "vertex" and not all(have) and model.config.resolved_target == "displacement":
+            raise ConfigError("a vertex run needs the target face's neutral template")
+        self.template = torch.as_tensor(np.stack(templates), device=device) if all(have) and templates else None
+        self.model_template = model.model_template(self.template, self.n_items, device)
+        if model.config.resolved_target == "absolute" and self.template is None:
+            self.model_template = None
+        options = {"eta": settings.eta} if settings.sampler == "ddim" else {}
+        self.scheduler = make_scheduler(settings.sampler, run.checkpoint["scheduler"], **options)
+        self.scheduler.set_timesteps(settings.steps)
+        self.timesteps = [int(t) for t in self.scheduler.timesteps.tolist()]
+        self.states: list[torch.Tensor | None] = [None] * len(self.timesteps)
+
+    def _noise(self, step: int, start: int, n: int) -> torch.Tensor:
+        """Standard normal (B, n, C) for frames [start, start + n) at ``step`` (-1 = the initial x_T)."""
+        first, last = start // NOISE_BLOCK, (start + n - 1) // NOISE_BLOCK
+        items = []
+        for seed in self.seeds:
+            blocks = [torch.randn((NOISE_BLOCK, self.n_channels), generator=torch.Generator().manual_seed(_block_seed(seed, step, b)))
+                      for b in range(first, last + 1)]
+            offset = start - first * NOISE_BLOCK
+            items.append(torch.cat(blocks)[offset:offset + n])
+        return torch.stack(items).to(self.device)
+
+    @torch.no_grad()
+    def denoise(self, features: torch.Tensor, start: int) -> np.ndarray:
+        """Frames [start, start + n) ``(B, n, C)`` in data space for per-frame audio ``features (1, n, D)``."""
+        if start % NOISE_BLOCK:
+            raise ValueError(f"windows start on multiples of {NOISE_BLOCK} frames, got {start}")
+        n = features.shape[1]
+        feats = features.expand(self.n_items, -1, -1)
+        x = self._noise(-1, start, n)
+        for j, t in enumerate(self.timesteps):
+            t_batch = torch.full((self.n_items,), t, device=self.device, dtype=torch.long)
+            x0_hat, self.states[j] = self.model(x, t_batch, feats, self.subject_idx, self.model_template, state=self.states[j], return_state=True)
+            noise = self._noise(j, start, n) if self.scheduler.needs_noise(t) else None
+            x = self.scheduler.step(x0_hat, t, x, noise=noise).prev_sample
+        return self.model.to_data_space(x, self.template).float().cpu().numpy()
+
+
+def encode_window(run: "Run", read_audio: Callable[[int, int], np.ndarray], start: int, stop: int, total: int | None,
+                  context: int) -> torch.Tensor:
+    """Per-frame audio features ``(1, stop - start, D)`` for frames [start, stop), encoded with ``context``
+    frames of audio either side (fewer at the clip's ends). ``total``: the clip's frame count when known."""
+    fps = run.fps
+    seg_start = max(0, start - context)
+    seg_stop = stop + context if total is None else min(total, stop + context)
+    a0 = int(round(seg_start * SAMPLE_RATE / fps))
+    a1 = int(round(seg_stop * SAMPLE_RATE / fps)) + AUDIO_PAD
+    wave = read_audio(a0, a1)
+    if wave.size < a1 - a0:
+        wave = np.pad(wave, (0, a1 - a0 - wave.size))
+    tensor = torch.from_numpy(np.ascontiguousarray(wave, np.float32)).to(run.device)[None]
+    with torch.no_grad():
+        feats = run.model.encode_audio(tensor, [seg_stop - seg_start], fps)
+    return feats[:, start - seg_start:stop - seg_start]
+
+
+def window_frames(run: "Run", seconds: float | None) -> int:
+    """Frames per window, a multiple of :data:`NOISE_BLOCK` (at least one block)."""
+    seconds = float(seconds if seconds is not None else run.sample_defaults.get("window_seconds", DEFAULT_WINDOW_SECONDS))
+    if seconds <= 0:
+        raise ConfigError(f"window length must be positive, got {seconds} s")
+    n = int(round(seconds * run.fps))
+    return max(NOISE_BLOCK, (n + NOISE_BLOCK - 1) // NOISE_BLOCK * NOISE_BLOCK)
+
+
+def context_frames(run: "Run", seconds: float | None) -> int:
+    seconds = float(seconds if seconds is not None else run.sample_defaults.get("context_seconds", DEFAULT_CONTEXT_SECONDS))
+    if seconds < 0:
+        raise ConfigError(f"audio context must be >= 0 s, got {seconds}")
+    return int(round(seconds * run.fps))
+
+
+@dataclass
+class BatchItems:
+    """What one batch denoises: per item its condition subject, template (data space) and seed."""
+
+    subjects: list[str | None]
+    templates: list[np.ndarray | None]
+    seeds: list[int]
+
+
+def make_items(run: "Run", subjects: list[str | None], template: np.ndarray | None, num_samples: int,
+               settings: SamplerSettings, where: str = "template") -> BatchItems:
+    """Items for conditions x samples; a vertex item without an explicit template uses its condition's."""
+    if num_samples < 1:
+        raise ConfigError(f"--num-samples must be >= 1, got {num_samples}")
+    conds = [run.check_subject(s) if s is not None else run.default_subject for s in subjects]
+    explicit = run.check_template(template, where) if template is not None else None
+    out = BatchItems([], [], [])
+    for subject in conds:
+        tmpl = explicit
+        if tmpl is None and run.kind == "vertex":
+            stored = run.templates.get(subject)
+            tmpl = run.check_template(stored, f"template of {subject}") if stored is not None else None
+        for k in range(num_samples):
+            out.subjects.append(subject)
+            out.templates.append(tmpl)
+            out.seeds.append(settings.seed + k)
+    return out
+
+
+def iter_clip(run: "Run", audio: np.ndarray, items: BatchItems, settings: SamplerSettings, *, n_frames: int,
+              window_seconds: float | None = None, context_seconds: float | None = None) -> Iterator[tuple[int, np.ndarray]]:
+    """Yield ``(start, frames (B, n, C))`` window by window over a clip of ``n_frames`` frames."""
+    denoiser = WindowDenoiser(run, items.subjects, items.templates, items.seeds, settings)
+    width, context = window_frames(run, window_seconds), context_frames(run, context_seconds)
+
+    def read(a0: int, a1: int) -> np.ndarray:
+        return audio[a0:a1]
+
+    for start in range(0, n_frames, width):
+        stop = min(n_frames, start + width)
+        yield start, denoiser.denoise(encode_window(run, read, start, stop, n_frames, context), start)
+
+
+def sample_clip(run: "Run", audio: np.ndarray, *, subjects: list[str | None], template: np.ndarray | None = None,
+                num_samples: int = 1, n_frames: int | None = None, sampler: str | None = None, steps: int | None = None,
+                eta: float | None = None, seed: int | None = None, window_seconds: float | None = None,
+                context_seconds: float | None = None) -> np.ndarray:
+    """Animation ``(S, K, T, C)`` float32 in data space for mono 16 kHz ``audio``.
+
+    Args:
+        subjects: training subjects to condition on (None entries: the run's default subject).
+        template: neutral face ``(V, 3)`` to animate (vertex runs; default: each condition's own template).
+        num_samples: K samples per condition (seeds ``seed .. seed + K - 1``).
+        n_frames: frames to generate (default: from the audio's duration and ``sample.frame_count``).
+        sampler, steps, eta, seed: default to the pipeline's ``sample`` section.
+        window_seconds, context_seconds: windowing of long clips (results do not depend on the window).
+    """
+    audio = check_audio(audio)
+    settings = SamplerSettings.resolve(run, sampler, steps, eta, seed)
+    items = make_items(run, list(subjects), template, num_samples, settings)
+    if n_frames is None:
+        n_frames = frames_for_audio(audio.size, run.fps, run.sample_defaults.get("frame_count", "duration"))
+    out = np.empty((len(items.seeds), n_frames, run.n_channels), np.float32)
+    for start, frames in iter_clip(run, audio, items, settings, n_frames=n_frames, window_seconds=window_seconds,
+                                   context_seconds=context_seconds):
+        out[:, start:start + frames.shape[1]] = frames
+    return out.reshape(len(subjects), num_samples, n_frames, run.n_channels)
+
+
+def generate(run: "Run", audio: np.ndarray, *, n_frames: int | None = None, subject: str | None = None,
+             template: np.ndarray | None = None, scheduler: str | None = None, steps: int | None = None,
+             eta: float | None = None, seed: int | None = None) -> np.ndarray:
+    """One sample ``(T, C)`` for one condition (a shorthand for :func:`sample_clip`)."""
+    return sample_clip(run, audio, subjects=[subject], template=template, n_frames=n_frames, sampler=scheduler,
+                       steps=steps, eta=eta, seed=seed)[0, 0]

@@ -1,0 +1,211 @@
+"""Predictions as an fdtools store: what ``fdtools sample`` writes and everything downstream reads.
+
+The output is an ordinary store (format v1): one dataset of the run's kind, with the run's channel
+names and groups (rig) or templates, faces and regions (vertex), and one sequence per (clip,
+condition, sample) named ``<clip>@<condition>#<k>``. Each sequence keeps its audio and, in
+``notes["sampling"]``, how it was made: run, checkpoint and its sha256, config hash, sampler, steps,
+eta, seed, condition, sample index, fdtools version and the clip's source. Ground truth and
+predictions are thus read, retargeted, exported, scored and previewed the same way.
+
+Writing is atomic (the store's own writer): an interrupted or failed sampling leaves an existing
+store as it was. ``append`` rewrites the dataset with the new sequences added; names must not repeat.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from fdtools._version import __version__
+from fdtools.errors import ConfigError, StoreError
+from fdtools.formats.base import DatasetDescription, RegionSet, SourceSequence
+from fdtools.sample.engine import BatchItems, SamplerSettings, check_audio, frames_for_audio, iter_clip
+from fdtools.sample.sources import ClipSource
+
+if TYPE_CHECKING:
+    from fdtools.sample.run import Run
+
+MEMORY_BUDGET_BYTES = 64 << 20  # results held per batch; longer clips are written window by window
+SAMPLED_FORMAT = "fdtools-sample"
+
+
+@dataclass
+class SampleReport:
+    """What a sampling call wrote."""
+
+    store: Path
+    dataset: str
+    settings: dict[str, Any]
+    sequences: list[dict[str, Any]] = field(default_factory=list)
+    audio_seconds: float = 0.0
+    compute_seconds: float = 0.0
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"store": str(self.store), "dataset": self.dataset, "settings": self.settings, "sequences": self.sequences,
+                "n_sequences": len(self.sequences), "audio_seconds": round(self.audio_seconds, 3),
+                "compute_seconds": round(self.compute_seconds, 3),
+                "seconds_per_audio_second": round(self.compute_seconds / self.audio_seconds, 4) if self.audio_seconds else None}
+
+
+def resolve_conditions(run: "Run", conditions: str | list[str] | None, source: ClipSource) -> list[str]:
+    """``None``: the run's default subject; ``"own"``: the clip's own subject (Test-A); ``"all"``: every
+    training subject (Test-B); or an explicit list."""
+    if conditions is None:
+        return [run.default_subject]
+    if conditions == "all":
+        return run.train_subjects
+    if conditions == "own":
+        if source.subject is None:
+            raise ConfigError(f"{source.name}: has no subject of its own to condition on")
+        return [run.check_subject(source.subject)]
+    if isinstance(conditions, str):
+        return [run.check_subject(conditions)]
+    return [run.check_subject(s) for s in conditions]
+
+
+def describe_predictions(run: "Run") -> DatasetDescription:
+    """The dataset description of a prediction store (templates are added as sequences need them)."""
+    meta = run.meta
+    if run.kind == "vertex":
+        regions = {name: RegionSet(indices=idx, source=f"run {run.run_dir}") for name, idx in run.regions.items()}
+        return DatasetDescription(kind="vertex", fps=run.fps, units=run.units, source_format=SAMPLED_FORMAT,
+                                  n_vertices=run.n_channels // 3, faces=run.faces, topology_id=run.topology_id,
+                                  templates={}, regions=regions, extra={"predictions_of": _run_info(run)})
+    return DatasetDescription(kind="rig", fps=run.fps, units=run.units, source_format=SAMPLED_FORMAT,
+                              channel_names=list(run.channel_names or [f"channel_{i}" for i in range(run.n_channels)]),
+                              channel_groups=run.channel_groups, normalization=dict(meta.get("normalization_recipe") or {"recipe": "none"}),
+                              extra={"predictions_of": _run_info(run)})
+
+
+def _run_info(run: "Run") -> dict[str, Any]:
+    return {"run": str(run.run_dir.resolve()), "checkpoint": run.path.name, "checkpoint_sha256": run.checkpoint_sha256,
+            "config_hash": run.config_hash, "dataset": run.dataset, "store": run.meta.get("store_path")}
+
+
+def _existing_dataset(out: Path, name: str):
+    if not (out / "zarr.json").is_file():
+        return None
+    from fdtools.store import open_store
+
+    store = open_store(out)
+    return store[name] if name in store.datasets else None
+
+
+def _copy_existing(writer: Any, existing: Any, desc: DatasetDescription) -> None:
+    """Re-add every sequence of ``existing`` (``append``), one sequence in memory at a time."""
+    if existing.kind != desc.kind or existing.n_channels != desc.n_channels:
+        raise StoreError(f"{existing.store.path}/{existing.name}: holds {existing.kind} data with {existing.n_channels} channels; "
+                         f"this run writes {desc.kind} data with {desc.n_channels}")
+    desc.templates.update(existing.templates)
+    for name in existing.sequences:
+        row, seq = existing.row(name), existing.sequence(name)
+        writer.add(SourceSequence(name=name, subject=row["subject"], frames=seq.frames, fps=row["fps"], source_file=row["source_file"],
+                                  source_sha256=row["source_sha256"], sentence=row["sentence"] or None, audio=seq.audio,
+                                  audio_source_rate=row["audio_source_rate"] or None, audio_file=row["audio_file"] or None,
+                                  labels=dict(row["labels"] or {}), notes=dict(row["notes"] or {})))
+
+
+def sample_to_store(run: "Run", sources: Iterable[ClipSource], out: str | Path, *, conditions: str | list[str] | None = None,
+                    num_samples: int = 1, sampler: str | None = None, steps: int | None = None, eta: float | None = None,
+                    seed: int | None = None, template: np.ndarray | None = None, template_name: str = "template",
+                    overwrite: bool = False, append: bool = False, dataset: str | None = None,
+                    window_seconds: float | None = None, context_seconds: float | None = None,
+                    memory_budget: int = MEMORY_BUDGET_BYTES, on_clip: Callable[[ClipSource], None] | None = None) -> SampleReport:
+    """Sample every clip of ``sources`` under ``conditions`` (see :func:`resolve_conditions`) into store ``out``.
+
+    ``template`` (with ``template_name``) is the face to animate for clips without one of their own.
+    ``on_clip`` is called after each clip (progress bars).
+    """
+    from fdtools.store.writer import DatasetWriter
+
+    out = Path(out)
+    name = dataset or run.dataset
+    if overwrite and append:
+        raise ConfigError("choose one of --overwrite and --append")
+    existing = _existing_dataset(out, name)
+    if existing is not None and not (overwrite or append):
+        raise StoreError(f"{out}: already holds dataset {name!r} (use --overwrite to replace it or --append to add to it)")
+    settings = SamplerSettings.resolve(run, sampler, steps, eta, seed)
+    explicit = run.check_template(template, template_name) if template is not None else None
+    desc = describe_predictions(run)
+    report = SampleReport(store=out, dataset=name, settings=settings.as_dict(run))
+    provenance = {"predictions_of": _run_info(run), "sampler": report.settings}
+    with DatasetWriter(out, name, desc, provenance=provenance, overwrite=existing is not None) as writer:
+        if append and existing is not None:
+            _copy_existing(writer, existing, desc)
+        for source in sources:
+            started = time.perf_counter()
+            _sample_source(run, writer, desc, source, resolve_conditions(run, conditions, source), num_samples, settings,
+                           explicit, template_name, window_seconds, context_seconds, memory_budget, report)
+            report.compute_seconds += time.perf_counter() - started
+            report.audio_seconds += source.audio.size / 16_000
+            if on_clip is not None:
+                on_clip(source)
+        if not report.sequences:
+            raise ConfigError("nothing to sample: no audio clips were given")
+    return report
+
+
+def _face(run: "Run", source: ClipSource, condition: str, explicit: np.ndarray | None, template_name: str) -> tuple[str, np.ndarray | None]:
+    """(subject name of the animated face, its template) for one condition of one clip."""
+    if source.template is not None:
+        return source.subject or source.name, run.check_template(source.template, f"{source.name}: template")
+    if explicit is not None:
+        return template_name, explicit
+    if run.kind == "vertex":
+        stored = run.templates.get(condition)
+        return condition, run.check_template(stored, f"template of {condition}") if stored is not None else None
+    return source.subject or condition, None
+
+
+def _sample_source(run: "Run", writer: Any, desc: DatasetDescription, source: ClipSource, conds: list[str], num_samples: int,
+                   settings: SamplerSettings, explicit: np.ndarray | None, template_name: str, window_seconds: float | None,
+                   context_seconds: float | None, memory_budget: int, report: SampleReport) -> None:
+    audio = check_audio(source.audio, source.provenance.get("audio_file") or source.name)
+    n_frames = source.n_frames or frames_for_audio(audio.size, run.fps, run.sample_defaults.get("frame_count", "duration"))
+    jobs = []  # (condition, face subject, template, k)
+    for cond in conds:
+        face, tmpl = _face(run, source, cond, explicit, template_name)
+        if tmpl is not None:
+            desc.templates.setdefault(face, tmpl.reshape(-1, 3))
+        jobs.extend((cond, face, tmpl, k) for k in range(num_samples))
+    per_item = n_frames * run.n_channels * 4
+    group = max(1, memory_budget // max(1, per_item))
+    audio_sha = hashlib.sha256(audio.tobytes()).hexdigest()
+    for first in range(0, len(jobs), group):
+        batch = jobs[first:first + group]
+        items = BatchItems(subjects=[c for c, _, _, _ in batch], templates=[t for _, _, t, _ in batch],
+                           seeds=[settings.seed + k for _, _, _, k in batch])
+        chunks = iter_clip(run, audio, items, settings, n_frames=n_frames, window_seconds=window_seconds, context_seconds=context_seconds)
+        sequences = [_sequence(run, source, audio, audio_sha, cond, face, k, settings) for cond, face, _, k in batch]
+        if len(batch) == 1 and per_item > memory_budget:  # one long clip: frames go to the store window by window
+            writer.add_streamed(sequences[0], (frames[0] for _, frames in chunks))
+        else:
+            held = np.empty((len(batch), n_frames, run.n_channels), np.float32)
+            for start, frames in chunks:
+                held[:, start:start + frames.shape[1]] = frames
+            for seq, frames in zip(sequences, held):
+                seq.frames = frames
+                writer.add(seq)
+        for seq in sequences:
+            report.sequences.append({"name": seq.name, "source": source.name, "condition": seq.labels["condition"],
+                                     "sample": seq.labels["sample"], "subject": seq.subject, "frames": n_frames})
+
+
+def _sequence(run: "Run", source: ClipSource, audio: np.ndarray, audio_sha: str, condition: str, face: str, k: int,
+              settings: SamplerSettings) -> SourceSequence:
+    sampling = {**_run_info(run), **settings.as_dict(run), "seed": settings.seed + k, "base_seed": settings.seed,
+                "condition": condition, "sample_index": k, "fdtools_version": __version__, "source": dict(source.provenance) or {"name": source.name}}
+    return SourceSequence(
+        name=f"{source.name}@{condition}#{k}", subject=face, frames=np.zeros((0, run.n_channels), np.float32), fps=run.fps,
+        source_file=str(source.provenance.get("audio_file") or "/".join(str(source.provenance.get(k_)) for k_ in ("store", "dataset", "sequence")
+                                                                         if source.provenance.get(k_)) or source.name),
+        source_sha256=audio_sha, sentence=source.sentence or source.name, audio=audio,
+        audio_source_rate=source.provenance.get("audio_source_rate"), audio_file=source.provenance.get("audio_file"),
+        labels={**source.labels, "condition": condition, "sample": k, "source": source.name}, notes={"sampling": sampling})
