@@ -3,7 +3,7 @@
 For each demo pipeline (``pipelines/*-demo.yaml``: one vertex and one rig dataset) it runs the
 pipeline's own recipe, so the demo exercises exactly what a user would run by hand::
 
-    synth -> ingest -> split -> info/validate -> train (short) -> sample + lip error vs baseline
+    synth -> ingest -> split -> info/validate -> train (short) -> lip error vs baseline -> sample into a store
 
 Every step is idempotent: a re-run skips the data steps already done and resumes training.
 """
@@ -72,6 +72,13 @@ def run_demo(out: str | Path, *, pipelines: tuple[str, ...] = DEMO_PIPELINES, tr
     if train:
         from fdtools.demo_train import train_and_evaluate
 
+        from fdtools.demo_sample import sample_demo_run
+
         for name in pipelines:
             summary["runs"][name] = train_and_evaluate(name, store, out / "runs" / name, dataset=datasets[name], epochs=epochs, log=log)
+        predictions = out / "predictions.zarr"
+        summary["predictions"] = {"store": str(predictions)}
+        for name in pipelines:
+            summary["predictions"][name] = sample_demo_run(out / "runs" / name, store, datasets[name], predictions, log=log)
+        log(f"animation store: {predictions} (try: fdtools info {predictions})")
     return summary

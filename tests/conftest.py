@@ -21,3 +21,18 @@ def shared_data() -> Path:
     if not path.is_dir():
         pytest.skip(f"shared data folder {path} not present")
     return path
+
+
+@pytest.fixture(scope="session")
+def trained_demo(tmp_path_factory) -> tuple[Path, dict]:
+    """The embedded default job, run once through the CLI at its own sizes (trained demo models)."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from fdtools.cli import app
+
+    out = tmp_path_factory.mktemp("trained-demo") / "demo"
+    result = CliRunner().invoke(app, ["demo", "--out", str(out), "--json"])
+    assert result.exit_code == 0, result.output
+    return out, json.loads(result.stdout[result.stdout.index("{"):])

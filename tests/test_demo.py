@@ -1,20 +1,12 @@
-"""The embedded default job runs end to end (shortened to one epoch)."""
+"""The embedded default job runs end to end."""
 
 from __future__ import annotations
 
-import json
-
-from typer.testing import CliRunner
-
 import fdtools
-from fdtools.cli import app
 
 
-def test_demo_runs_every_step(tmp_path):
-    out = tmp_path / "demo"
-    result = CliRunner().invoke(app, ["demo", "--out", str(out), "--epochs", "1", "--json"])
-    assert result.exit_code == 0, result.output
-    summary = json.loads(result.stdout[result.stdout.index("{"):])
+def test_demo_runs_every_step(trained_demo):
+    out, summary = trained_demo
     assert summary["valid"] is True
     store = fdtools.open_store(out / "store.zarr")
     assert store.datasets == ["biwi", "beat"]
@@ -23,9 +15,21 @@ def test_demo_runs_every_step(tmp_path):
         assert (out / "runs" / name / "best.pt").is_file()
         metric = run["metric"]
         assert run[f"{metric}_ddim20"] > 0 and run["test_sequences"] > 0
+    # the runs sampled their test audio (and the shared real speech, when present) into one animation store
+    from fdtools.store.validate import validate_store
+
+    predictions = out / "predictions.zarr"
+    assert validate_store(predictions) == []
+    animation = fdtools.open_store(predictions)
+    assert sorted(animation.datasets) == ["beat", "biwi"]
+    for name in animation.datasets:
+        ds = animation[name]
+        assert summary["predictions"][name]["n_sequences"] == len(ds.sequences) > 0
+        assert ds.row(ds.sequences[0])["notes"]["sampling"]["checkpoint_sha256"]
     # a second run reuses the data steps instead of redoing them
     from fdtools.demo import run_demo
 
     messages: list[str] = []
     run_demo(out, train=False, log=messages.append)
     assert messages and not any(m.startswith(("synth", "ingest", "split")) for m in messages)
+

@@ -24,6 +24,7 @@ def sample_command(
     seed: Optional[int] = typer.Option(None, "--seed", help="Base seed; sample k uses seed + k."),
     checkpoint: Optional[str] = typer.Option(None, "--checkpoint", help="best, last or a .pt file (default: the pipeline's sample.checkpoint)."),
     device: str = typer.Option("cpu", "--device", help="cpu or cuda."),
+    precision: Optional[str] = typer.Option(None, "--precision", help="fp32 or bf16 (autocast matrix products; default: the pipeline's sample.precision)."),
     dataset: Optional[str] = typer.Option(None, "--dataset-name", help="Dataset name in OUT (default: the run's dataset)."),
     window: Optional[float] = typer.Option(None, "--window-seconds", help="Audio per denoising window for long clips (results do not depend on it)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace the dataset if OUT already holds it."),
@@ -47,7 +48,8 @@ def sample_command(
         report = sample_to_store(
             run, (ClipSource.from_file(f) for f in files), out, conditions=conditions, num_samples=num_samples, sampler=sampler,
             steps=steps, eta=eta, seed=seed, template=tmpl, template_name=template.stem if template else "template",
-            overwrite=overwrite, append=append, dataset=dataset, window_seconds=window, on_clip=lambda _: bar.advance(task))
+            overwrite=overwrite, append=append, dataset=dataset, window_seconds=window, precision=precision,
+            on_clip=lambda _: bar.advance(task))
     summary = report.as_dict()
     if json_out:
         print_json(summary)

@@ -40,6 +40,7 @@ SILENCE_PEAK = 1e-4
 DEFAULT_WINDOW_SECONDS = 30.0
 DEFAULT_CONTEXT_SECONDS = 2.0
 FRAME_COUNT_RULES = ("duration", "reference")
+PRECISIONS = ("fp32", "bf16")
 
 
 @dataclass(frozen=True)
@@ -111,8 +112,9 @@ class WindowDenoiser:
     """
 
     def __init__(self, run: "Run", subjects: list[str | None], templates: list[np.ndarray | None], seeds: list[int],
-                 settings: SamplerSettings) -> None:
+                 settings: SamplerSettings, precision: str = "fp32") -> None:
         model, device = run.model, run.device
+        self.autocast = autocast(run, precision)
         self.run, self.model, self.device, self.settings = run, model, device, settings
         self.n_items = len(subjects)
         self.seeds = [int(s) for s in seeds]
@@ -157,14 +159,23 @@ class WindowDenoiser:
         x = self._noise(-1, start, n)
         for j, t in enumerate(self.timesteps):
             t_batch = torch.full((self.n_items,), t, device=self.device, dtype=torch.long)
-            x0_hat, self.states[j] = self.model(x, t_batch, feats, self.subject_idx, self.model_template, state=self.states[j], return_state=True)
+            with self.autocast:
+                x0_hat, self.states[j] = self.model(x, t_batch, feats, self.subject_idx, self.model_template, state=self.states[j], return_state=True)
+            x0_hat = x0_hat.float()  # the chain itself runs in float32
             noise = self._noise(j, start, n) if self.scheduler.needs_noise(t) else None
             x = self.scheduler.step(x0_hat, t, x, noise=noise).prev_sample
         return self.model.to_data_space(x, self.template).float().cpu().numpy()
 
 
+def autocast(run: "Run", precision: str) -> Any:
+    """bf16 autocast for the model's matrix products (AMX/AVX-512 CPUs, GPUs), or a no-op for fp32."""
+    if precision not in PRECISIONS:
+        raise ConfigError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
+    return torch.autocast(run.device.type, dtype=torch.bfloat16, enabled=precision == "bf16")
+
+
 def encode_window(run: "Run", read_audio: Callable[[int, int], np.ndarray], start: int, stop: int, total: int | None,
-                  context: int) -> torch.Tensor:
+                  context: int, precision: str = "fp32") -> torch.Tensor:
     """Per-frame audio features ``(1, stop - start, D)`` for frames [start, stop), encoded with ``context``
     frames of audio either side (fewer at the clip's ends). ``total``: the clip's frame count when known."""
     fps = run.fps
@@ -176,9 +187,9 @@ def encode_window(run: "Run", read_audio: Callable[[int, int], np.ndarray], star
     if wave.size < a1 - a0:
         wave = np.pad(wave, (0, a1 - a0 - wave.size))
     tensor = torch.from_numpy(np.ascontiguousarray(wave, np.float32)).to(run.device)[None]
-    with torch.no_grad():
+    with torch.no_grad(), autocast(run, precision):
         feats = run.model.encode_audio(tensor, [seg_stop - seg_start], fps)
-    return feats[:, start - seg_start:stop - seg_start]
+    return feats[:, start - seg_start:stop - seg_start].float()
 
 
 def window_frames(run: "Run", seconds: float | None) -> int:
@@ -226,10 +237,16 @@ def make_items(run: "Run", subjects: list[str | None], template: np.ndarray | No
     return out
 
 
+def resolve_precision(run: "Run", precision: str | None) -> str:
+    return precision or run.sample_defaults.get("precision", "fp32")
+
+
 def iter_clip(run: "Run", audio: np.ndarray, items: BatchItems, settings: SamplerSettings, *, n_frames: int,
-              window_seconds: float | None = None, context_seconds: float | None = None) -> Iterator[tuple[int, np.ndarray]]:
+              window_seconds: float | None = None, context_seconds: float | None = None,
+              precision: str | None = None) -> Iterator[tuple[int, np.ndarray]]:
     """Yield ``(start, frames (B, n, C))`` window by window over a clip of ``n_frames`` frames."""
-    denoiser = WindowDenoiser(run, items.subjects, items.templates, items.seeds, settings)
+    precision = resolve_precision(run, precision)
+    denoiser = WindowDenoiser(run, items.subjects, items.templates, items.seeds, settings, precision)
     width, context = window_frames(run, window_seconds), context_frames(run, context_seconds)
 
     def read(a0: int, a1: int) -> np.ndarray:
@@ -237,13 +254,13 @@ def iter_clip(run: "Run", audio: np.ndarray, items: BatchItems, settings: Sample
 
     for start in range(0, n_frames, width):
         stop = min(n_frames, start + width)
-        yield start, denoiser.denoise(encode_window(run, read, start, stop, n_frames, context), start)
+        yield start, denoiser.denoise(encode_window(run, read, start, stop, n_frames, context, precision), start)
 
 
 def sample_clip(run: "Run", audio: np.ndarray, *, subjects: list[str | None], template: np.ndarray | None = None,
                 num_samples: int = 1, n_frames: int | None = None, sampler: str | None = None, steps: int | None = None,
                 eta: float | None = None, seed: int | None = None, window_seconds: float | None = None,
-                context_seconds: float | None = None) -> np.ndarray:
+                context_seconds: float | None = None, precision: str | None = None) -> np.ndarray:
     """Animation ``(S, K, T, C)`` float32 in data space for mono 16 kHz ``audio``.
 
     Args:
@@ -253,6 +270,7 @@ def sample_clip(run: "Run", audio: np.ndarray, *, subjects: list[str | None], te
         n_frames: frames to generate (default: from the audio's duration and ``sample.frame_count``).
         sampler, steps, eta, seed: default to the pipeline's ``sample`` section.
         window_seconds, context_seconds: windowing of long clips (results do not depend on the window).
+        precision: "fp32" or "bf16" (autocast of the model's matrix products; default: ``sample.precision``).
     """
     audio = check_audio(audio)
     settings = SamplerSettings.resolve(run, sampler, steps, eta, seed)
@@ -261,7 +279,7 @@ def sample_clip(run: "Run", audio: np.ndarray, *, subjects: list[str | None], te
         n_frames = frames_for_audio(audio.size, run.fps, run.sample_defaults.get("frame_count", "duration"))
     out = np.empty((len(items.seeds), n_frames, run.n_channels), np.float32)
     for start, frames in iter_clip(run, audio, items, settings, n_frames=n_frames, window_seconds=window_seconds,
-                                   context_seconds=context_seconds):
+                                   context_seconds=context_seconds, precision=precision):
         out[:, start:start + frames.shape[1]] = frames
     return out.reshape(len(subjects), num_samples, n_frames, run.n_channels)
 

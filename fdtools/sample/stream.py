@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from fdtools.sample.engine import (AUDIO_PAD, SAMPLE_RATE, SamplerSettings, WindowDenoiser, context_frames, encode_window,
-                                   frames_for_audio, make_items, window_frames)
+                                   frames_for_audio, make_items, resolve_precision, window_frames)
 
 if TYPE_CHECKING:
     from fdtools.sample.run import Run
@@ -30,11 +30,13 @@ class StreamingSampler:
 
     def __init__(self, run: "Run", *, subject: str | None = None, template: np.ndarray | None = None, sampler: str | None = None,
                  steps: int | None = None, eta: float | None = None, seed: int | None = None,
-                 window_seconds: float = DEFAULT_STREAM_WINDOW_SECONDS, context_seconds: float = DEFAULT_STREAM_CONTEXT_SECONDS) -> None:
+                 window_seconds: float = DEFAULT_STREAM_WINDOW_SECONDS, context_seconds: float = DEFAULT_STREAM_CONTEXT_SECONDS,
+                 precision: str | None = None) -> None:
         self.run = run
         self.settings = SamplerSettings.resolve(run, sampler, steps, eta, seed)
+        self.precision = resolve_precision(run, precision)
         items = make_items(run, [subject], template, 1, self.settings)
-        self.denoiser = WindowDenoiser(run, items.subjects, items.templates, items.seeds, self.settings)
+        self.denoiser = WindowDenoiser(run, items.subjects, items.templates, items.seeds, self.settings, self.precision)
         self.width = window_frames(run, window_seconds)
         self.context = context_frames(run, context_seconds)
         self.buffer = np.zeros(0, np.float32)
@@ -54,7 +56,7 @@ class StreamingSampler:
 
     def _window(self, stop: int, total: int | None) -> np.ndarray:
         started = time.perf_counter()
-        feats = encode_window(self.run, self._read, self.next_frame, stop, total, self.context)
+        feats = encode_window(self.run, self._read, self.next_frame, stop, total, self.context, self.precision)
         frames = self.denoiser.denoise(feats, self.next_frame)[0]
         self.last_window_seconds = time.perf_counter() - started
         self.next_frame = stop

@@ -25,7 +25,7 @@ import numpy as np
 from fdtools._version import __version__
 from fdtools.errors import ConfigError, StoreError
 from fdtools.formats.base import DatasetDescription, RegionSet, SourceSequence
-from fdtools.sample.engine import BatchItems, SamplerSettings, check_audio, frames_for_audio, iter_clip
+from fdtools.sample.engine import BatchItems, SamplerSettings, check_audio, frames_for_audio, iter_clip, resolve_precision
 from fdtools.sample.sources import ClipSource
 
 if TYPE_CHECKING:
@@ -115,7 +115,7 @@ def sample_to_store(run: "Run", sources: Iterable[ClipSource], out: str | Path, 
                     num_samples: int = 1, sampler: str | None = None, steps: int | None = None, eta: float | None = None,
                     seed: int | None = None, template: np.ndarray | None = None, template_name: str = "template",
                     overwrite: bool = False, append: bool = False, dataset: str | None = None,
-                    window_seconds: float | None = None, context_seconds: float | None = None,
+                    window_seconds: float | None = None, context_seconds: float | None = None, precision: str | None = None,
                     memory_budget: int = MEMORY_BUDGET_BYTES, on_clip: Callable[[ClipSource], None] | None = None) -> SampleReport:
     """Sample every clip of ``sources`` under ``conditions`` (see :func:`resolve_conditions`) into store ``out``.
 
@@ -132,9 +132,10 @@ def sample_to_store(run: "Run", sources: Iterable[ClipSource], out: str | Path, 
     if existing is not None and not (overwrite or append):
         raise StoreError(f"{out}: already holds dataset {name!r} (use --overwrite to replace it or --append to add to it)")
     settings = SamplerSettings.resolve(run, sampler, steps, eta, seed)
+    precision = resolve_precision(run, precision)
     explicit = run.check_template(template, template_name) if template is not None else None
     desc = describe_predictions(run)
-    report = SampleReport(store=out, dataset=name, settings=settings.as_dict(run))
+    report = SampleReport(store=out, dataset=name, settings={**settings.as_dict(run), "precision": precision})
     provenance = {"predictions_of": _run_info(run), "sampler": report.settings}
     with DatasetWriter(out, name, desc, provenance=provenance, overwrite=existing is not None) as writer:
         if append and existing is not None:
@@ -142,7 +143,7 @@ def sample_to_store(run: "Run", sources: Iterable[ClipSource], out: str | Path, 
         for source in sources:
             started = time.perf_counter()
             _sample_source(run, writer, desc, source, resolve_conditions(run, conditions, source), num_samples, settings,
-                           explicit, template_name, window_seconds, context_seconds, memory_budget, report)
+                           explicit, template_name, window_seconds, context_seconds, precision, memory_budget, report)
             report.compute_seconds += time.perf_counter() - started
             report.audio_seconds += source.audio.size / 16_000
             if on_clip is not None:
@@ -166,7 +167,7 @@ def _face(run: "Run", source: ClipSource, condition: str, explicit: np.ndarray |
 
 def _sample_source(run: "Run", writer: Any, desc: DatasetDescription, source: ClipSource, conds: list[str], num_samples: int,
                    settings: SamplerSettings, explicit: np.ndarray | None, template_name: str, window_seconds: float | None,
-                   context_seconds: float | None, memory_budget: int, report: SampleReport) -> None:
+                   context_seconds: float | None, precision: str, memory_budget: int, report: SampleReport) -> None:
     audio = check_audio(source.audio, source.provenance.get("audio_file") or source.name)
     n_frames = source.n_frames or frames_for_audio(audio.size, run.fps, run.sample_defaults.get("frame_count", "duration"))
     jobs = []  # (condition, face subject, template, k)
@@ -182,8 +183,9 @@ def _sample_source(run: "Run", writer: Any, desc: DatasetDescription, source: Cl
         batch = jobs[first:first + group]
         items = BatchItems(subjects=[c for c, _, _, _ in batch], templates=[t for _, _, t, _ in batch],
                            seeds=[settings.seed + k for _, _, _, k in batch])
-        chunks = iter_clip(run, audio, items, settings, n_frames=n_frames, window_seconds=window_seconds, context_seconds=context_seconds)
-        sequences = [_sequence(run, source, audio, audio_sha, cond, face, k, settings) for cond, face, _, k in batch]
+        chunks = iter_clip(run, audio, items, settings, n_frames=n_frames, window_seconds=window_seconds, context_seconds=context_seconds,
+                           precision=precision)
+        sequences = [_sequence(run, source, audio, audio_sha, cond, face, k, settings, precision) for cond, face, _, k in batch]
         if len(batch) == 1 and per_item > memory_budget:  # one long clip: frames go to the store window by window
             writer.add_streamed(sequences[0], (frames[0] for _, frames in chunks))
         else:
@@ -199,8 +201,8 @@ def _sample_source(run: "Run", writer: Any, desc: DatasetDescription, source: Cl
 
 
 def _sequence(run: "Run", source: ClipSource, audio: np.ndarray, audio_sha: str, condition: str, face: str, k: int,
-              settings: SamplerSettings) -> SourceSequence:
-    sampling = {**_run_info(run), **settings.as_dict(run), "seed": settings.seed + k, "base_seed": settings.seed,
+              settings: SamplerSettings, precision: str) -> SourceSequence:
+    sampling = {**_run_info(run), **settings.as_dict(run), "precision": precision, "seed": settings.seed + k, "base_seed": settings.seed,
                 "condition": condition, "sample_index": k, "fdtools_version": __version__, "source": dict(source.provenance) or {"name": source.name}}
     return SourceSequence(
         name=f"{source.name}@{condition}#{k}", subject=face, frames=np.zeros((0, run.n_channels), np.float32), fps=run.fps,

@@ -1,0 +1,198 @@
+"""Sampling speed and memory at the paper's sizes: reference-style loop vs fdtools' default sampler.
+
+Both sides load the *same checkpoint file* (written here, with Adam state as a trained run has) in
+a fresh process each, and sample the same audio:
+
+* **reference-style**: ancestral DDPM over all T training steps, the speech encoder re-run on the
+  raw waveform inside every step, batch 1 (what the FaceDiffuser reference does). Its cost per step
+  is constant, so it is timed over ``--reference-steps`` steps and multiplied by T (printed as such).
+* **fdtools default**: ``Run.sample`` with the given sampler (default DDIM, 20 steps), the encoder
+  run once per window of audio.
+
+Sizes (``--which``): ``biwi`` = 23370 vertices, feature/GRU 512/512, T = 500 (pipelines/biwi.yaml);
+``beat`` = 51 ARKit channels, 256/256, T = 1000 (pipelines/beat.yaml). The audio encoder is a
+HuBERT-base architecture with random weights saved locally (no weights can be downloaded), loaded
+as ``hubert:<dir>`` with the paper's freeze setting. Prints compute seconds per second of audio,
+the ratio, and peak RSS of each process next to the size of the weights sampling needs.
+
+Usage: ``python benchmarks/bench_sample.py [--which biwi,beat] [--seconds 4,60] [--reference-steps 3]
+[--sampler ddim --steps 20] [--precision fp32|bf16] [--threads 2]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SIZES = {
+    "biwi": {"pipeline": "biwi", "kind": "vertex", "channels": 3 * 23370, "subjects": 6, "fps": 25.0},
+    "beat": {"pipeline": "beat", "kind": "rig", "channels": 51, "subjects": 1, "fps": 30.0},
+}
+HUBERT_BASE = dict(hidden_size=768, num_hidden_layers=12, num_attention_heads=12, intermediate_size=3072)
+
+
+def write_checkpoint(work: Path, which: str, hubert: Path) -> Path:
+    """A run directory with a paper-size checkpoint (random weights, Adam state included)."""
+    import numpy as np
+    import torch
+    from dataclasses import replace
+
+    from fdtools.audio.encoders import get_encoder
+    from fdtools.model.facediffuser import FaceDiffuser
+    from fdtools.pipeline import load_pipeline
+    from fdtools.train import checkpoint as ckpt_io
+    from fdtools.diffusion import DDPMScheduler
+
+    size = SIZES[which]
+    pipe = load_pipeline(size["pipeline"], [f"audio.encoder=hubert:{hubert}"])
+    encoder = get_encoder(pipe.audio.encoder, **pipe.audio.options)
+    cfg = replace(pipe.model, kind=size["kind"], n_channels=size["channels"], n_subjects=size["subjects"], audio_dim=encoder.dim,
+                  audio_frames_per_frame=2, diffusion_steps=int(pipe.diffusion["num_train_timesteps"]))
+    torch.manual_seed(0)
+    model = FaceDiffuser(cfg, encoder)
+    params = [p for p in model.parameters() if p.requires_grad]
+    optimizer = torch.optim.Adam(params, lr=1e-4)
+    for p in params:
+        p.grad = torch.zeros_like(p)
+    optimizer.step()  # allocates exp_avg / exp_avg_sq, as in a trained run's checkpoint
+    subjects = [f"S{i}" for i in range(size["subjects"])]
+    rng = np.random.default_rng(0)
+    templates = {s: torch.from_numpy(rng.normal(0, 0.1, size["channels"]).astype(np.float32)) for s in subjects} if size["kind"] == "vertex" else {}
+    data = {"store_path": "", "store_fingerprint": "", "dataset": which, "dataset_fingerprint": "", "kind": size["kind"], "native_fps": size["fps"],
+            "fps": size["fps"], "frame_stride": 1, "units": "m" if size["kind"] == "vertex" else "unitless", "normalization_recipe": {"recipe": "none"},
+            "channel_names": None if size["kind"] == "vertex" else [f"c{i}" for i in range(size["channels"])], "channel_groups": {},
+            "topology_id": None, "n_vertices": size["channels"] // 3 if size["kind"] == "vertex" else None, "n_channels": size["channels"],
+            "train_subjects": subjects, "unseen_subject": subjects[0], "templates": templates, "regions": {}, "faces": None,
+            "split": {}, "feature_key": None}
+    payload = {"format": ckpt_io.CHECKPOINT_FORMAT, "version": ckpt_io.CHECKPOINT_VERSION, "epoch": 0, "global_step": 1,
+               "best": {"metric": "val_loss", "value": 0.0, "epoch": 0}, "pipeline": pipe.to_dict(), "model_config": cfg.to_dict(),
+               "scheduler": DDPMScheduler.from_config(pipe.diffusion).config,
+               "encoder": {"spec": pipe.audio.encoder, "options": dict(pipe.audio.options), "signature": encoder.signature()},
+               "data": data, "model": model.checkpoint_state(), "optimizer": optimizer.state_dict(), "rng": {}}
+    run = work / f"run-{which}"
+    ckpt_io.atomic_torch_save(payload, run / ckpt_io.LAST)
+    return run
+
+
+def peak_rss_bytes() -> int:
+    """This process's peak resident set (VmHWM; ru_maxrss would carry the parent's over exec)."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) * 1024
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
+
+def child(args: argparse.Namespace) -> None:
+    """One measurement in this (fresh) process; prints a JSON line."""
+    import numpy as np
+    import torch
+
+    torch.set_num_threads(args.threads)
+    from fdtools.sample import load_run
+
+    import fdtools.model.facediffuser  # noqa: F401  (the interpreter with torch and fdtools loaded)
+
+    base_rss = peak_rss_bytes()
+    rng = np.random.default_rng(0)
+    audio = (0.1 * rng.standard_normal(int(args.seconds * 16000))).astype(np.float32)
+    run = load_run(args.run, "last")
+    weights = sum(t.numel() * t.element_size() for t in list(run.model.parameters()) + list(run.model.buffers()))
+    result = {"side": args.side, "seconds": args.seconds, "weights_bytes": weights, "baseline_rss": base_rss}
+    if args.side == "ours":
+        run.sample(audio[:16000 * 2], sampler=args.sampler, steps=2, precision=args.precision)  # warm-up
+        started = time.perf_counter()
+        run.sample(audio, sampler=args.sampler, steps=args.steps, precision=args.precision)
+        elapsed = time.perf_counter() - started
+        result.update(compute_seconds=elapsed, settings=f"{args.sampler}{args.steps}, encoder once per window, precision {args.precision}")
+    else:
+        from fdtools.diffusion import make_scheduler
+        from fdtools.sample.engine import AUDIO_PAD
+
+        model = run.model
+        sched = make_scheduler("ddpm", run.checkpoint["scheduler"])
+        sched.set_timesteps(None)
+        t_total = len(sched.timesteps)
+        n = int(args.seconds * run.fps)
+        wave = torch.from_numpy(np.pad(audio, (0, AUDIO_PAD)))[None]
+        x = torch.randn(1, n, run.n_channels)
+        subject = torch.tensor([0])
+        template = torch.from_numpy(run.templates["S0"].reshape(1, -1)) if run.kind == "vertex" else None
+        model_tmpl = model.model_template(template, 1, torch.device("cpu")) if template is not None else None
+        steps = sched.timesteps.tolist()[: args.reference_steps + 1]
+        with torch.no_grad():
+            for i, t in enumerate(steps):
+                if i == 1:
+                    started = time.perf_counter()  # the first step is a warm-up
+                cond = model.encode_audio(wave, [n], run.fps)  # re-run every step, as the reference does
+                x0 = model(x, torch.tensor([t]), cond, subject if model.style is not None else None, model_tmpl)
+                x = sched.step(x0, t, x).prev_sample
+        per_step = (time.perf_counter() - started) / args.reference_steps
+        result.update(compute_seconds=per_step * t_total, per_step_seconds=per_step, measured_steps=args.reference_steps,
+                      settings=f"ancestral DDPM x {t_total} steps (timed over {args.reference_steps}, x {t_total}), encoder every step, batch 1")
+    result["peak_rss"] = peak_rss_bytes()
+    result["seconds_per_audio_second"] = result["compute_seconds"] / args.seconds
+    print("RESULT " + json.dumps(result))
+
+
+def measure(args: argparse.Namespace, run: Path, side: str, seconds: float) -> dict:
+    cmd = [sys.executable, __file__, "--child", "--run", str(run), "--side", side, "--seconds", str(seconds), "--threads", str(args.threads),
+           "--sampler", args.sampler, "--steps", str(args.steps), "--reference-steps", str(args.reference_steps), "--precision", args.precision]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    line = next((ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")), None)
+    if line is None:
+        raise SystemExit(f"{side} failed:\n{proc.stderr[-3000:]}")
+    return json.loads(line[len("RESULT "):])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--which", default="biwi,beat")
+    parser.add_argument("--seconds", default="4,60")
+    parser.add_argument("--reference-steps", type=int, default=3)
+    parser.add_argument("--sampler", default="ddim")
+    parser.add_argument("--steps", type=int, default=20)
+    parser.add_argument("--precision", default="fp32", choices=["fp32", "bf16"])
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--run", help=argparse.SUPPRESS)
+    parser.add_argument("--side", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.child:
+        args.seconds = float(args.seconds)
+        child(args)
+        return
+    import transformers
+
+    with tempfile.TemporaryDirectory(prefix="fdtools-bench-sample-") as tmp:
+        work = Path(tmp)
+        hubert = work / "hubert-base-random"
+        transformers.HubertModel(transformers.HubertConfig(**HUBERT_BASE)).save_pretrained(hubert)
+        print(f"threads {args.threads}; HuBERT-base architecture, random weights; fdtools side: {args.sampler} {args.steps} steps, precision {args.precision}")
+        for which in args.which.split(","):
+            run = write_checkpoint(work, which, hubert)
+            size_mb = (run / "last.pt").stat().st_size / 2**20
+            for seconds in [float(s) for s in args.seconds.split(",")]:
+                ref = measure(args, run, "reference", seconds)
+                ours = measure(args, run, "ours", seconds)
+                w = ours["weights_bytes"] / 2**20
+                print(f"{which} ({SIZES[which]['channels']} channels), {seconds:g} s audio, checkpoint {size_mb:.0f} MiB, weights {w:.0f} MiB")
+                print(f"  reference-style: {ref['seconds_per_audio_second']:8.3f} s per audio s  ({ref['settings']}; {ref['per_step_seconds']:.3f} s/step)"
+                      f"  peak RSS {ref['peak_rss'] / 2**20:.0f} MiB")
+                print(f"  fdtools        : {ours['seconds_per_audio_second']:8.3f} s per audio s  ({ours['settings']})"
+                      f"  peak RSS {ours['peak_rss'] / 2**20:.0f} MiB ({ours['peak_rss'] / ours['weights_bytes']:.2f}x weights; "
+                      f"{(ours['peak_rss'] - ours['baseline_rss']) / ours['weights_bytes']:.2f}x above the {ours['baseline_rss'] / 2**20:.0f} MiB interpreter)")
+                print(f"  speed-up {ref['compute_seconds'] / ours['compute_seconds']:.0f}x")
+
+
+if __name__ == "__main__":
+    main()
