@@ -8,10 +8,17 @@ Workers parse, align and summarise sequences but never touch the store; the sing
 process appends to it in order, so no two processes ever write the same chunk. At most ``workers + 1`` loaded sequences are in flight, so
 memory does not grow with the dataset.
 
-Audio/frame alignment, the one rule for all formats: both streams are cut to their overlap. Audio
-beyond ``T / fps`` seconds is dropped; frames past the end of the audio are dropped. The amounts are
-recorded in each sequence's notes. A mismatch above ``max_mismatch`` seconds (default 0.5 s) is
-still trimmed but raises a warning, listed in the report and the store's provenance.
+Audio/frame alignment, the one rule for all formats (:func:`align_audio_and_frames`): frame i sits
+at ``i / fps`` seconds, and **every frame whose time lies inside the audio is kept**. Sample-rate
+rounding (VOCASET 22 kHz, BIWI 44.1 kHz, BEAT wavs written to the frame count) often leaves the audio
+a fraction of a sample or frame short of the last frame's end; that sub-frame remainder is padded
+with silence and recorded (``padded_samples``), so no ground-truth frame is lost to rounding. Only a
+real mismatch, more than half a frame, trims anything: frames past the end of the audio
+(``trimmed_frames``) or audio past the last frame (``trimmed_samples``); audio longer by up to half
+a frame is rounding and is cut silently but still recorded. Each sequence's notes carry the
+amounts and ``alignment`` = ``exact`` | ``rounding`` | ``padded`` | ``trimmed``. A mismatch above ``max_mismatch``
+seconds (default 0.5 s) is still trimmed but raises a warning, listed in the report and the store's
+provenance.
 """
 
 from __future__ import annotations
@@ -64,23 +71,41 @@ class IngestReport:
 
 
 def align_audio_and_frames(seq: SourceSequence, max_mismatch: float = DEFAULT_MAX_MISMATCH) -> tuple[SourceSequence, str | None]:
-    """Cut frames and audio to their overlap (see the module docstring). Returns (sequence, warning)."""
+    """Apply the alignment rule (see the module docstring). Returns (sequence, warning)."""
     if seq.audio is None or len(seq.audio) == 0:
         return replace(seq, notes={**seq.notes, "audio": "none"}), None
     n_frames, n_samples = len(seq.frames), len(seq.audio)
+    samples_per_frame = AUDIO_SAMPLE_RATE / seq.fps
     frame_seconds, audio_seconds = n_frames / seq.fps, n_samples / AUDIO_SAMPLE_RATE
-    keep_frames = min(n_frames, int(np.floor(audio_seconds * seq.fps + 1e-6)))
-    keep_samples = min(n_samples, int(round(keep_frames * AUDIO_SAMPLE_RATE / seq.fps)))
-    mismatch = audio_seconds - frame_seconds
-    notes = {**seq.notes, "trimmed_frames": n_frames - keep_frames, "trimmed_samples": n_samples - keep_samples, "audio_minus_frames_s": round(mismatch, 4)}
+    # frame i is inside the audio when i * samples_per_frame < n_samples (one-sample tolerance for
+    # the resampler's rounding); the count of such frames is ceil(n_samples / samples_per_frame)
+    keep_frames = min(n_frames, int(np.ceil((n_samples - 1e-3) / samples_per_frame)))
+    if keep_frames == 0:
+        raise FormatError(seq.source_file, f"audio ({audio_seconds:.3f} s) is shorter than one frame")
+    keep_samples = int(round(keep_frames * samples_per_frame))
+    padded = max(0, keep_samples - n_samples)
+    audio = seq.audio[:keep_samples]
+    if padded:
+        audio = np.concatenate([audio, np.zeros(padded, dtype=audio.dtype)])
+    mismatch_frames = (n_samples - n_frames * samples_per_frame) / samples_per_frame
+    trimmed_frames, trimmed_samples = n_frames - keep_frames, max(0, n_samples - keep_samples)
+    if abs(mismatch_frames) < 1e-9:
+        kind = "exact"
+    elif abs(mismatch_frames) <= 0.5:
+        kind = "rounding"
+    elif trimmed_frames == 0 and trimmed_samples == 0:
+        kind = "padded"  # short by more than half a frame, but the last frame still starts inside the audio
+    else:
+        kind = "trimmed"
+    notes = {**seq.notes, "alignment": kind, "trimmed_frames": trimmed_frames, "trimmed_samples": trimmed_samples,
+             "padded_samples": padded, "audio_minus_frames_s": round(audio_seconds - frame_seconds, 6),
+             "audio_minus_frames_frames": round(mismatch_frames, 4)}
     warning = None
-    if abs(mismatch) > max_mismatch:
+    if abs(audio_seconds - frame_seconds) > max_mismatch:
         warning = f"{seq.source_file}: audio is {audio_seconds:.2f} s but frames cover {frame_seconds:.2f} s; trimmed to the overlap"
         notes["alignment_warning"] = warning
     stamps = seq.timestamps[:keep_frames] if seq.timestamps is not None else None
-    if keep_frames == 0:
-        raise FormatError(seq.source_file, f"audio ({audio_seconds:.3f} s) is shorter than one frame")
-    return replace(seq, frames=seq.frames[:keep_frames], audio=seq.audio[:keep_samples], timestamps=stamps, notes=notes), warning
+    return replace(seq, frames=seq.frames[:keep_frames], audio=audio, timestamps=stamps, notes=notes), warning
 
 
 def check_description(desc: DatasetDescription, where: str) -> None:
@@ -184,7 +209,7 @@ def ingest(
         "source_format": format_name,
         "options": {k: str(v) for k, v in options.items()},
         "regions": str(regions) if regions else None,
-        "alignment": {"rule": "trim to overlap", "max_mismatch_s": max_mismatch},
+        "alignment": {"rule": "keep frames inside the audio; pad the sub-frame remainder; trim real mismatches", "max_mismatch_s": max_mismatch},
     }
     key = _resume_key(format_name, source, options, Path(regions) if regions else None, name, max_mismatch)
     started = time.monotonic()

@@ -183,9 +183,10 @@ def test_alignment_rule_trims_to_the_overlap():
     longer_audio, warning = align_audio_and_frames(_seq(50, 40000))  # 2.5 s audio, 2 s frames
     assert len(longer_audio.frames) == 50 and len(longer_audio.audio) == 32000 and warning is None
     assert longer_audio.notes["trimmed_samples"] == 8000
-    shorter_audio, _ = align_audio_and_frames(_seq(50, 24000))  # 1.5 s audio
-    assert len(shorter_audio.frames) == 37 and len(shorter_audio.audio) == 23680
-    assert shorter_audio.notes["trimmed_frames"] == 13
+    shorter_audio, _ = align_audio_and_frames(_seq(50, 24000))  # 1.5 s audio: frame 37 starts at 1.48 s, inside it
+    assert len(shorter_audio.frames) == 38 and len(shorter_audio.audio) == 24320
+    assert shorter_audio.notes["trimmed_frames"] == 12 and shorter_audio.notes["padded_samples"] == 320
+    assert shorter_audio.notes["alignment"] == "trimmed"
     _, warning = align_audio_and_frames(_seq(50, 16000 * 3), max_mismatch=0.5)
     assert warning and "trimmed to the overlap" in warning
     none, _ = align_audio_and_frames(SourceSequence(name="s", subject="a", frames=np.zeros((5, 3)), fps=30, source_file="x", source_sha256="0"))
