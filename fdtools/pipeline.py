@@ -26,6 +26,8 @@ from fdtools.train.config import TrainConfig
 SCHEMA = "pipeline-v1"
 _FLOAT_RE = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
 SAMPLERS = ("ddpm", "ddim")
+SAMPLE_CHECKPOINTS = ("best", "last")
+FRAME_COUNTS = ("duration", "reference")
 
 
 @dataclass
@@ -57,8 +59,18 @@ class SampleConfig:
     steps: int | None = None  # None = every training step
     eta: float = 0.0  # DDIM only
     seed: int = 0
+    # the run checkpoint sampling reads: "best" (lowest validation loss; fdtools default) or "last"
+    # (reference: the last epoch's weights)
+    checkpoint: str = "best"
+    # motion frames generated for N audio samples: "duration" = int(N / 16000 * fps) (fdtools default);
+    # "reference" = that minus 1, as the reference predict.py
+    frame_count: str = "duration"
 
     def __post_init__(self) -> None:
+        if self.checkpoint not in SAMPLE_CHECKPOINTS:
+            raise ConfigError(f"sample.checkpoint must be one of {', '.join(SAMPLE_CHECKPOINTS)}, got {self.checkpoint!r}")
+        if self.frame_count not in FRAME_COUNTS:
+            raise ConfigError(f"sample.frame_count must be one of {', '.join(FRAME_COUNTS)}, got {self.frame_count!r}")
         if self.scheduler not in SAMPLERS:
             raise ConfigError(f"sample.scheduler must be one of {', '.join(SAMPLERS)}, got {self.scheduler!r}")
         if self.steps is not None and self.steps < 1:

@@ -18,6 +18,7 @@ TARGETS = ("auto", "absolute", "displacement")
 NORMALIZATIONS = ("none", "standardize")
 OUTPUT_INITS = ("zero", "default", "normal")
 STYLES = ("auto", "onehot", "none")
+AUDIO_PATHS = ("project", "raw")
 
 
 @dataclass
@@ -26,6 +27,10 @@ class ModelConfig:
 
     # width L of the audio, noise and timestep embeddings (reference: 512 BIWI, 256 others)
     feature_dim: int = 256
+    # how audio features enter the GRU: "project" = Linear(k*Da, L) first (fdtools default; reference
+    # V-FaceDiffuser); "raw" = the k*Da features concatenated as they are (reference B-FaceDiffuser:
+    # BEAT 1536 + 51 + 256 = 1843, UUDaMM 1536 + 192 + 512 = 2240 GRU inputs)
+    audio_path: str = "project"
     # GRU hidden size and depth (reference: 2 layers; UUDaMM 4)
     gru_dim: int = 256
     gru_layers: int = 2
@@ -65,7 +70,8 @@ class ModelConfig:
 
     def __post_init__(self) -> None:
         for name, allowed in (("noise_encoder", NOISE_ENCODERS), ("timestep_embedding", TIMESTEP_EMBEDDINGS), ("target", TARGETS),
-                              ("normalize", NORMALIZATIONS), ("output_init", OUTPUT_INITS), ("style", STYLES), ("kind", ("vertex", "rig"))):
+                              ("normalize", NORMALIZATIONS), ("output_init", OUTPUT_INITS), ("style", STYLES), ("audio_path", AUDIO_PATHS),
+                              ("kind", ("vertex", "rig"))):
             if getattr(self, name) not in allowed:
                 raise ConfigError(f"model.{name} must be one of {', '.join(allowed)}, got {getattr(self, name)!r}")
         for name in ("feature_dim", "gru_dim", "gru_layers", "audio_frames_per_frame", "diffusion_steps", "noise_kernel_size"):

@@ -8,7 +8,7 @@ One class serves both variants (see :class:`fdtools.model.config.ModelConfig`):
 
 Data flow per frame (width L = feature_dim)::
 
-    audio features (k encoder frames per motion frame) -> Linear(k*Da, L) --+
+    audio features (k encoder frames per motion frame) -> Linear(k*Da, L) --+   (audio_path="raw": as is)
     x_t -> noise encoder (-> L, or raw C)                                    +-> concat -> LayerNorm
     t -> timestep embedding (-> L)                                           --+        -> GRU (dropout)
     -> [* style(subject)] -> Linear(gru_dim, C) (zero-initialised) -> + template  = x0_hat
@@ -40,13 +40,18 @@ class FaceDiffuser(nn.Module):
         self.config = config
         c, dim = config.n_channels, config.feature_dim
         self.audio_encoder = audio_encoder
-        self.audio_proj = nn.Linear(config.audio_frames_per_frame * config.audio_dim, dim)
+        audio_width = config.audio_frames_per_frame * config.audio_dim
+        if config.audio_path == "raw":  # reference B-FaceDiffuser: raw features into the GRU
+            self.audio_proj: nn.Module = nn.Identity()
+        else:
+            self.audio_proj = nn.Linear(audio_width, dim)
+            audio_width = dim
         self.noise_encoder, noise_width = make_noise_encoder(config.resolved_noise_encoder, c, dim, config.noise_kernel_size)
         if config.timestep_embedding == "onehot":
             self.time_embed: nn.Module = OneHotTimestepEmbedding(config.diffusion_steps, dim)
         else:
             self.time_embed = SinusoidalTimestepEmbedding(dim)
-        fused = 2 * dim + noise_width
+        fused = audio_width + dim + noise_width
         self.fusion_norm = nn.LayerNorm(fused) if config.fusion_norm else nn.Identity()
         self.gru = nn.GRU(fused, config.gru_dim, num_layers=config.gru_layers, batch_first=True,
                           dropout=config.dropout if config.gru_layers > 1 else 0.0)

@@ -94,6 +94,16 @@ def _biwi_keys(table: pd.DataFrame) -> dict[str, tuple[str, bool, int] | None]:
     return keys
 
 
+def _listed_subjects(table: pd.DataFrame, listed: list[str], key: Any = None) -> list[str]:
+    """The store's subject names of the protocol's training subjects, in the order the protocol lists
+    them (the reference builds its one-hot style vectors in this order). ``key`` maps a row to the
+    listed token (default: the row's subject)."""
+    by_token: dict[str, str] = {}
+    for row in iter_rows(table):
+        by_token.setdefault(str(key(row) if key else row_subject(row)), row_subject(row))
+    return [by_token[t] for t in listed if t in by_token]
+
+
 def _scheme_biwi(table: pd.DataFrame, params: dict[str, Any], seed: int | None) -> SchemeOutcome:
     seen, unseen = params["seen_subjects"], params["unseen_subjects"]
     if set(seen) & set(unseen):
@@ -105,7 +115,8 @@ def _scheme_biwi(table: pd.DataFrame, params: dict[str, Any], seed: int | None) 
     keys = _biwi_keys(table)
     splits, missing = _assign(keys, expected)
     present = {k[0] for k in keys.values() if k}
-    notes = {"absent_subjects": _absent([*seen, *unseen], present)} if _absent([*seen, *unseen], present) else {}
+    notes: dict[str, Any] = {"absent_subjects": _absent([*seen, *unseen], present)} if _absent([*seen, *unseen], present) else {}
+    notes["train_subjects"] = _listed_subjects(table, list(seen))
     return SchemeOutcome(splits, missing, notes=notes)
 
 
@@ -156,7 +167,9 @@ def _scheme_vocaset(table: pd.DataFrame, params: dict[str, Any], seed: int | Non
         keys[str(row["name"])] = (row_subject(row), index) if index is not None else None
     splits, missing = _assign(keys, expected)
     absent = _absent(flat, {k[0] for k in keys.values() if k})
-    return SchemeOutcome(splits, missing, notes={"absent_subjects": absent} if absent else {})
+    notes: dict[str, Any] = {"absent_subjects": absent} if absent else {}
+    notes["train_subjects"] = _listed_subjects(table, list(groups["train"]))
+    return SchemeOutcome(splits, missing, notes=notes)
 
 
 # --- Multiface ------------------------------------------------------------------------------------
@@ -216,6 +229,9 @@ def _scheme_multiface(table: pd.DataFrame, params: dict[str, Any], seed: int | N
     present = {k[0] for k in keys.values() if k}
     absent = [f"{e} (id {i})" for i, e in by_id.items() if _entity_key(e) not in present]
     notes: dict[str, Any] = {"subject_ids": {str(i): e for i, e in by_id.items()}, "subject_ids_verified": False}
+    # the reference's listed training order is by FaceDiffuser id (2 3 6 7 9 10 11 12 13), not by name
+    notes["train_subjects"] = _listed_subjects(table, [_entity_key(by_id[i]) for i in P.MULTIFACE_SEEN_IDS],
+                                               key=lambda row: _entity_key(multiface_entity(row)))
     if absent:
         notes["absent_subjects"] = absent
     return SchemeOutcome(splits, missing, notes=notes)

@@ -10,6 +10,8 @@ from fdtools.errors import ConfigError
 LOSSES = ("huber", "mse", "l1")
 AMP_MODES = ("auto", "off", "bf16", "fp16")
 WINDOW_SAMPLING = ("proportional", "one")
+SUBJECT_ORDERS = ("sorted", "listed")
+UNSEEN_CONDITIONS = ("one", "all")
 
 
 @dataclass
@@ -39,10 +41,16 @@ class TrainConfig:
     val_max_frames: int = 300
     # the training subject that conditions sequences of unseen subjects (None: the first one)
     unseen_subject: str | None = None
+    # validation of unseen subjects: "one" = conditioned on unseen_subject (fdtools default);
+    # "all" = the loss averaged over every training-subject condition (reference)
+    val_unseen_conditions: str = "one"
+    # one-hot index order of the training subjects: "sorted" names (fdtools default) or "listed" =
+    # the order the split scheme lists them (reference, e.g. Multiface ids 2 3 6 7 9 10 11 12 13)
+    subject_order: str = "sorted"
     # motion frame rate to train at; None = the dataset's native fps. Must divide it (VOCASET 60 -> 30)
     motion_fps: float | None = None
-    # mixed precision (torch.autocast) on CUDA: "auto" = "fp16" with a GradScaler, "bf16", "off";
-    # the CPU always runs float32
+    # mixed precision (torch.autocast) on CUDA: "auto" = "fp16" with a GradScaler, "bf16", "off"
+    # (reference: fp32, i.e. "off"); the CPU always runs float32
     amp: str = "auto"
     # "auto" (cuda when available), "cpu", "cuda", "cuda:1", ...
     device: str = "auto"
@@ -63,6 +71,10 @@ class TrainConfig:
             raise ConfigError(f"train.lr must be positive, got {self.lr}")
         if self.windows_per_take not in WINDOW_SAMPLING:
             raise ConfigError(f"train.windows_per_take must be one of {', '.join(WINDOW_SAMPLING)}, got {self.windows_per_take!r}")
+        if self.subject_order not in SUBJECT_ORDERS:
+            raise ConfigError(f"train.subject_order must be one of {', '.join(SUBJECT_ORDERS)}, got {self.subject_order!r}")
+        if self.val_unseen_conditions not in UNSEEN_CONDITIONS:
+            raise ConfigError(f"train.val_unseen_conditions must be one of {', '.join(UNSEEN_CONDITIONS)}, got {self.val_unseen_conditions!r}")
         if self.loss not in LOSSES:
             raise ConfigError(f"train.loss must be one of {', '.join(LOSSES)}, got {self.loss!r}")
         if self.amp not in AMP_MODES:

@@ -129,6 +129,7 @@ class WindowDataset(torch.utils.data.Dataset):
         template = seq.template
         item["template"] = torch.from_numpy(np.asarray(template, dtype=np.float32).reshape(-1)) if template is not None else None
         item["subject"] = spec.subject_index.get(seq.subject, spec.fallback_subject)
+        item["seen"] = seq.subject in spec.subject_index  # unseen subjects are conditioned on the fallback
         item["fps"] = fps
         return item
 
@@ -142,6 +143,7 @@ def collate(items: list[dict[str, Any]]) -> dict[str, Any]:
         "mask": torch.arange(t_max)[None, :] < lengths[:, None],
         "lengths": lengths,
         "subject": torch.tensor([it["subject"] for it in items], dtype=torch.long),
+        "seen": torch.tensor([it.get("seen", True) for it in items], dtype=torch.bool),
         "names": [it["name"] for it in items],
         "fps": items[0]["fps"],
     }

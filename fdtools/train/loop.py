@@ -36,6 +36,7 @@ from fdtools.pipeline import Pipeline
 from fdtools.train import checkpoint as ckpt_io
 from fdtools.splits import member_name
 from fdtools.train.data import DataSpec, WindowDataset, collate, frame_stride, resolve_split, windows_per_member
+from fdtools.train.subjects import order_training_subjects, validation_conditions
 from fdtools.train.distributed import DistInfo, all_reduce_sum, barrier, epoch_indices, init_distributed, shutdown
 
 Reporter = Callable[[str, dict[str, Any]], None]
@@ -137,7 +138,9 @@ class Trainer:
         self.val_members = resolve_split(ds, split.scheme, split.val) if split.val else []
         if not self.train_members:
             raise SplitError(f"{ds.name}: split {split.scheme}/{split.train} is empty")
-        subjects = sorted({ds.row(member_name(m))["subject"] for m in self.train_members})
+        subjects = order_training_subjects(sorted({ds.row(member_name(m))["subject"] for m in self.train_members}),
+                                           ds.split_info(split.scheme), self.cfg.subject_order,
+                                           lambda message: self.reporter("warning", {"message": message}))
         self.train_subjects = subjects
         fallback = self.cfg.unseen_subject or subjects[0]
         if fallback not in subjects:
@@ -288,10 +291,14 @@ class Trainer:
             for ts in steps:
                 noise = torch.stack([torch.randn(x0.shape[1:], generator=torch.Generator().manual_seed(self.cfg.seed * 100003 + i * 131 + int(ts))) for i in idx]).to(self.device)
                 t = torch.full((len(idx),), int(ts), dtype=torch.long, device=self.device)
-                pred = self._forward(self.scheduler.add_noise(x0, noise, t), t, batch, template, training=False)
-                for j in range(len(idx)):
-                    total[0] += float(masked_loss(pred[j:j + 1], x0[j:j + 1], batch["mask"][j:j + 1], self.cfg.loss, self.cfg.huber_delta))
-                    total[1] += 1
+                x_t = self.scheduler.add_noise(x0, noise, t)
+                all_conditions = self.model_cfg.uses_style and self.cfg.val_unseen_conditions == "all"
+                for subject, weights in validation_conditions(batch["subject"], batch["seen"], len(self.train_subjects), all_conditions):
+                    pred = self._forward(x_t, t, {**batch, "subject": subject}, template, training=False)
+                    for j in range(len(idx)):
+                        if weights[j] > 0:
+                            total[0] += weights[j] * float(masked_loss(pred[j:j + 1], x0[j:j + 1], batch["mask"][j:j + 1], self.cfg.loss, self.cfg.huber_delta))
+                            total[1] += weights[j]
         total = all_reduce_sum(total, self.dist)
         self.model.train()
         return float(total[0] / total[1]) if total[1] > 0 else None
