@@ -1,9 +1,10 @@
-# V-FaceDiffuser on BIWI with the paper's hyper-parameters (FaceDiffuser, MIG '23, Table of
-# hyper-parameters; reference code uuembodiedsocialai/FaceDiffuser e15f350).
-# Deviations from the reference code are named options; the reference value is given beside each.
+# V-FaceDiffuser on BIWI, paper-exact: the paper's hyper-parameters (FaceDiffuser, MIG '23) and, where
+# the paper is silent, the reference code (uuembodiedsocialai/FaceDiffuser e15f350). Every setting that
+# changes results is at the reference value; fdtools' own choices are in biwi-fast.yaml. The full
+# option-by-option record is docs/fidelity.md (a test keeps it and this file in agreement).
 version: 1
 name: biwi
-description: V-FaceDiffuser on BIWI (emotional sentences, CodeTalker normalisation), HuBERT base fine-tuned as in the paper.
+description: V-FaceDiffuser on BIWI as in the paper (emotional sentences, CodeTalker normalisation, reference training and sampling).
 dataset: biwi
 ingest: {format: biwi, options: {normalize: codetalker}}
 split: {scheme: biwi, train: train, val: val, test: test_a}
@@ -14,16 +15,17 @@ audio:
   cache: true
 model:
   feature_dim: 512
+  audio_path: project  # V-FaceDiffuser projects audio to feature_dim (reference)
   gru_dim: 512
   gru_layers: 2
   dropout: 0.3
   noise_encoder: conv_pool
   noise_kernel_size: 9
-  timestep_embedding: sinusoidal  # reference: onehot (tied to T, breaks respacing)
+  timestep_embedding: onehot  # reference; fdtools: sinusoidal (respacing-safe)
   fusion_norm: true
   style: onehot
-  target: displacement  # reference code: absolute (noise on absolute coordinates)
-  normalize: standardize  # reference: none
+  target: absolute  # reference code (noise on absolute coordinates); fdtools: displacement
+  normalize: none  # reference; fdtools: standardize
   output_init: zero
 diffusion:
   num_train_timesteps: 500
@@ -31,11 +33,20 @@ diffusion:
   prediction_type: sample
   variance_type: fixed_small
 train:
-  epochs: 50  # reference loops 51 passes
-  batch_size: 8  # reference: 1
+  epochs: 51  # reference: --max_epoch 50 looped as range(51)
+  batch_size: 1  # reference; fdtools: 8
   lr: 1.0e-4
-  window_frames: 150  # reference: whole sequences (null)
+  window_frames: null  # reference: whole sequences; fdtools: 150-frame random windows
+  windows_per_take: one  # reference: one pass over each sequence per epoch
   loss: huber
-  val_timesteps: 4
+  amp: "off"  # reference: fp32; fdtools: fp16 autocast on CUDA
+  subject_order: listed  # reference: one-hot in the listed order F2 F3 F4 M3 M4 M5; fdtools: sorted
+  val_unseen_conditions: all  # reference: unseen subjects under every condition; fdtools: one
+  val_timesteps: 4  # reference: one random t per file (noisy); fdtools: fixed timesteps
   seed: 0
-sample: {scheduler: ddpm, steps: null, seed: 0}
+sample:
+  scheduler: ddpm  # reference: ancestral DDPM over every step
+  steps: null
+  seed: 0
+  checkpoint: last  # reference: the last epoch; fdtools: best
+  frame_count: reference  # reference predict.py: int(N / 16000 * fps) - 1; fdtools: duration

@@ -47,6 +47,17 @@ MESHTALK_VERTICES = 6172
 MULTIFACE_FPS = 30.0
 SAMPLES_PER_FRAME = 1600  # at 48 kHz (facebookresearch/multiface#31)
 NEUTRAL_SEGMENT = "E001_Neutral_Eyes_Open"
+# FaceDiffuser data/multiface/preprocess.py: per-axis global bounds (mm, raw capture frame) scaled to [-1, 1]
+FACEDIFFUSER_MINMAX: dict[str, Any] = {
+    "recipe": "facediffuser_multiface", "min": [-117.798, -213.735, -177.091], "max": [125.922, 185.796, 75.365], "range": [-1.0, 1.0],
+    "formula": "x' = 2 (x - min) / (max - min) - 1 per axis", "reference": "uuembodiedsocialai/FaceDiffuser data/multiface/preprocess.py",
+}
+
+
+def facediffuser_minmax(vertices: np.ndarray) -> np.ndarray:
+    """The reference's global min-max scaling of (..., 3) millimetre coordinates to [-1, 1]."""
+    lo, hi = np.asarray(FACEDIFFUSER_MINMAX["min"]), np.asarray(FACEDIFFUSER_MINMAX["max"])
+    return (2.0 * (np.asarray(vertices, np.float64) - lo) / (hi - lo) - 1.0).astype(np.float32)
 
 # The 13 entities in facebookresearch/multiface download_config.json order.
 ENTITIES: tuple[str, ...] = (
@@ -261,6 +272,13 @@ class MultifaceReader(FormatReader):
         ),
         vertices_option(MULTIFACE_VERTICES, "the raw Multiface meshes"),
         FormatOption(
+            "normalize",
+            str,
+            "none",
+            "facediffuser_minmax: the reference's global per-axis min-max scaling to [-1, 1] (fixed bounds in mm); none: raw mm",
+            ("none", "facediffuser_minmax"),
+        ),
+        FormatOption(
             "fill_gaps",
             bool,
             True,
@@ -350,6 +368,8 @@ class MultifaceReader(FormatReader):
             vertices = _read_frame(path, self._n_raw)
             check_finite(path, vertices, "template coordinates")
             templates[entity] = vertices if kept is None else vertices[kept]
+            if self.opts["normalize"] == "facediffuser_minmax":
+                templates[entity] = facediffuser_minmax(templates[entity])
             sources[entity] = {"file": self._rel(path), "kind": kind}
             if faces is None:
                 faces = self._raw_faces(folder)
@@ -374,10 +394,12 @@ class MultifaceReader(FormatReader):
         topology = self.opts["topology"]
         if n_vertices != (MULTIFACE_VERTICES if kept is None else MESHTALK_VERTICES):
             topology = f"{topology.split('_')[0]}_{n_vertices}"
+        minmax = self.opts["normalize"] == "facediffuser_minmax"
         return DatasetDescription(
             kind="vertex",
             fps=MULTIFACE_FPS,
-            units="mm",
+            units="minmax [-1, 1]" if minmax else "mm",
+            normalization=dict(FACEDIFFUSER_MINMAX) if minmax else {"recipe": "none"},
             source_format=self.name,
             coordinates="Multiface capture frame (head pose in _transform.txt not applied)",
             n_vertices=n_vertices,
@@ -421,6 +443,8 @@ class MultifaceReader(FormatReader):
         kept = self._kept()
         if kept is not None:
             meshes = meshes[:, kept]
+        if self.opts["normalize"] == "facediffuser_minmax":
+            meshes = facediffuser_minmax(meshes)
         notes: dict[str, Any] = {"frame_ids_first": int(ids[0]), "frame_ids_last": int(ids[-1]), "mesh_files": frames_list[0][1].suffix[1:]}
         gaps = [{"after": int(a), "before": int(b), "missing": int(b - a - 1)} for a, b in zip(ids[:-1], ids[1:]) if b - a > 1]
         if gaps:

@@ -15,7 +15,7 @@ from fdtools.errors import ConfigError
 NOISE_ENCODERS = ("auto", "conv_pool", "mlp", "linear", "none")
 TIMESTEP_EMBEDDINGS = ("sinusoidal", "onehot")
 TARGETS = ("auto", "absolute", "displacement")
-NORMALIZATIONS = ("none", "standardize")
+NORMALIZATIONS = ("none", "standardize", "minmax")
 OUTPUT_INITS = ("zero", "default", "normal")
 STYLES = ("auto", "onehot", "none")
 AUDIO_PATHS = ("project", "raw")
@@ -53,7 +53,8 @@ class ModelConfig:
     # coordinates (the reference code); "auto" = displacement for vertex data, absolute for rig data
     target: str = "auto"
     # "standardize" = per-channel (x - mean) / std with the store statistics (fdtools default);
-    # "none" = raw values (reference)
+    # "none" = raw values (reference vertex and BEAT models); "minmax" = per-channel min-max to [-1, 1]
+    # over the training split (reference UUDaMM: scikit-learn MinMaxScaler(feature_range=(-1, 1)))
     normalize: str = "standardize"
     # std floor, as a fraction of the mean channel std, so near-static channels are not blown up
     std_floor: float = 0.05

@@ -84,6 +84,7 @@ class SplitScheme:
     function: SchemeFunction
     parameters: tuple[SchemeParameter, ...] = ()
     seeded: bool = False
+    default_seed: int = DEFAULT_SEED  # the seed used when none is given (beat-clip: the reference's 42)
 
     def resolve_params(self, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
         """Defaults updated with ``overrides``, each coerced to its type; unknown names are an error."""
@@ -100,7 +101,7 @@ class SplitScheme:
         if seed is not None and not self.seeded:
             raise SplitError(f"scheme {self.name!r} is a fixed protocol and takes no seed")
         if self.seeded and seed is None:
-            seed = DEFAULT_SEED
+            seed = self.default_seed
         _check_table(table)
         return self.function(table, self.resolve_params(params), seed)
 
@@ -195,7 +196,7 @@ def make_split(
     scheme = get_scheme(scheme) if isinstance(scheme, str) else scheme
     label = f"scheme {scheme.name!r}" + (f" on dataset {dataset!r}" if dataset else "")
     if seed is None and scheme.seeded:
-        seed = DEFAULT_SEED
+        seed = scheme.default_seed
     resolved = scheme.resolve_params(params)
     outcome = scheme.apply(table, resolved, seed)
     expected = outcome.notes.get("dataset")

@@ -65,7 +65,7 @@ from fdtools.splits.registry import (
     register_scheme,
 )
 from fdtools.splits.rows import natural_key
-from fdtools.splits.seeded import DEFAULT_RATIOS, _scheme_beat_take, _scheme_random, allocate_counts, split_names
+from fdtools.splits.seeded import BEAT_CLIP_SEED, DEFAULT_RATIOS, _scheme_beat_clip, _scheme_beat_take, _scheme_random, allocate_counts, split_names
 
 
 def _scheme_file(table: pd.DataFrame, params: dict[str, Any], seed: int | None) -> SchemeOutcome:
@@ -133,6 +133,20 @@ register_scheme(SplitScheme(
         SchemeParameter("types", "int_list", [], "take types to include (default: all; 0 = English speech)"),
     ),
     seeded=True,
+))  # fmt: skip
+register_scheme(SplitScheme(
+    "beat-clip",
+    f"BEAT as FaceDiffuser trains it: 10 s clips of speakers 2,4,6,8 English speech, clip-level 80/10/10 stratified on (emotion, speaker), seed {BEAT_CLIP_SEED} (leaky)",
+    _scheme_beat_clip,
+    (
+        SchemeParameter("speakers", "int_list", [2, 4, 6, 8], "speaker ids to include (the paper: 2,4,6,8)"),
+        SchemeParameter("types", "int_list", [0], "take types to include (0 = English speech, the paper)"),
+        SchemeParameter("clip_seconds", "int", 10, "clip length in seconds; each take's tail under one clip is dropped"),
+        SchemeParameter("emotions", "choice", "reference", "stratification emotions: 'reference' (beat_split.py's a <= id < b, "
+                        "the last id of each block neutral) or 'readme' (inclusive ranges)", ("reference", "readme")),
+    ),
+    seeded=True,
+    default_seed=BEAT_CLIP_SEED,
 ))  # fmt: skip
 register_scheme(SplitScheme(
     "random",

@@ -148,3 +148,65 @@ def _stratified_allocation(sizes: Mapping[Any, int], targets: Mapping[str, int],
                 row_left[k] -= 1
                 col_left[s] -= 1
     return {k: {s: alloc[(k, s)] for s in targets} for k in keys}
+
+
+# --- beat-clip: the reference's clip-level split ----------------------------------------------------
+
+BEAT_CLIP_SEED = 42  # random_state of the reference's train_test_split calls
+
+
+def reference_beat_emotion(take_id: int) -> str:
+    """Emotion the reference's beat_split.py gives a speech take id: it tests ``first <= id < last``,
+    so the last id of each emotional block (72, 80, ... 118) falls through to neutral."""
+    from fdtools.splits.protocols import BEAT_EMOTION_RANGES
+
+    for first, last, emotion in BEAT_EMOTION_RANGES:
+        if emotion != "neutral" and first <= take_id < last:
+            return emotion
+    return "neutral"
+
+
+def _scheme_beat_clip(table: pd.DataFrame, params: dict[str, Any], seed: int | None) -> SchemeOutcome:
+    """FaceDiffuser's BEAT protocol: non-overlapping clips of each take (the tail dropped), split 80/10/10
+    at clip level with scikit-learn's stratified ``train_test_split`` on (emotion, speaker): test 0.1,
+    then val 1/9 of the rest, both with ``random_state`` = seed (default 42). Clips of one take land
+    in different splits, as in the reference (leaky; ``beat-take`` is the leak-free scheme)."""
+    from sklearn.model_selection import train_test_split
+
+    from fdtools.splits.members import format_member
+
+    seed = BEAT_CLIP_SEED if seed is None else seed
+    clip = float(params["clip_seconds"])
+    if clip <= 0:
+        raise SplitError(f"scheme 'beat-clip': clip_seconds must be positive, got {clip:g}")
+    speakers, types = set(params["speakers"]), set(params["types"])
+    clips: list[str] = []
+    labels: list[str] = []
+    for row in sorted(iter_rows(table), key=lambda r: _take_sort_key(r)):
+        info = beat_take(row)
+        if info is None or (speakers and info.speaker not in speakers) or (types and info.type not in types):
+            continue
+        emotion = reference_beat_emotion(info.start) if params["emotions"] == "reference" and info.type % 2 == 0 else beat_emotion(row)
+        fps = float(row["fps"])
+        n_frames_per_clip = int(round(clip * fps))
+        for k in range(int(row["frame_count"]) // n_frames_per_clip):  # the tail under one clip is dropped
+            clips.append(format_member(str(row["name"]), k * clip, (k + 1) * clip))
+            labels.append(f"{emotion}_{info.speaker}")
+    if not clips:
+        raise SplitError(f"scheme 'beat-clip': no {clip:g} s clip in takes of speakers={sorted(speakers) or 'all'} types={sorted(types) or 'all'}")
+    try:
+        rest, test, rest_labels, _ = train_test_split(clips, labels, test_size=0.1, stratify=labels, random_state=seed)
+        train, val = train_test_split(rest, test_size=1 / 9, stratify=rest_labels, random_state=seed)
+    except ValueError as err:  # a stratum too small to split
+        raise SplitError(f"scheme 'beat-clip': cannot stratify {len(clips)} clips by (emotion, speaker): {err}") from None
+    strata = {label: labels.count(label) for label in sorted(set(labels))}
+    return SchemeOutcome({"train": natural_sorted(train), "val": natural_sorted(val), "test": natural_sorted(test)},
+                         notes={"clip_seconds": clip, "clips": len(clips), "strata": strata, "leaky": "clips of one take are spread over splits"})
+
+
+def _take_sort_key(row: Any) -> tuple:
+    """Speaker, then take, as the reference enumerates its clips (its NN runs per speaker across takes)."""
+    from fdtools.splits.rows import natural_key
+
+    info = beat_take(row)
+    return (info.speaker if info else 0, info.type if info else 0, info.start if info else 0, natural_key(str(row["name"])))

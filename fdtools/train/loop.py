@@ -85,6 +85,10 @@ def normalization_stats(ds: Any, target: str, normalize: str, std_floor: float, 
         stats = ds.stats_displacement if target == "displacement" else ds.stats
     if not stats:
         raise StoreError(f"{ds.name}: the store has no {'displacement ' if target == 'displacement' else ''}statistics to standardise with")
+    if normalize == "minmax":  # (x - mid) / half_range maps [min, max] to [-1, 1]; constant channels keep scale 1
+        lo, hi = np.asarray(stats["min"], np.float64), np.asarray(stats["max"], np.float64)
+        half = (hi - lo) / 2
+        return ((hi + lo) / 2).astype(np.float32), np.where(half > 1e-12, half, 1.0).astype(np.float32)
     mean, std = np.asarray(stats["mean"], np.float64), np.asarray(stats["std"], np.float64)
     scale = float(std.mean())
     floor = std_floor * scale if scale > 0 else 1.0

@@ -1,0 +1,41 @@
+# V-FaceDiffuser on BIWI with fdtools' choices: the paper's architecture sizes and diffusion, trained
+# on batches of random windows with standardised template-relative targets. biwi.yaml is the
+# paper-exact recipe; docs/fidelity.md lists every difference.
+version: 1
+name: biwi-fast
+description: V-FaceDiffuser on BIWI, fdtools defaults (batched windows, fp16 on CUDA, displacement targets, best checkpoint).
+dataset: biwi
+ingest: {format: biwi, options: {normalize: codetalker}}
+split: {scheme: biwi, train: train, val: val, test: test_a}
+audio:
+  encoder: hubert:facebook/hubert-base-ls960
+  options: {freeze: paper, spec_augment: false}
+  cache: true
+model:
+  feature_dim: 512
+  audio_path: project
+  gru_dim: 512
+  gru_layers: 2
+  dropout: 0.3
+  noise_encoder: conv_pool
+  noise_kernel_size: 9
+  timestep_embedding: sinusoidal
+  fusion_norm: true
+  style: onehot
+  target: displacement
+  normalize: standardize
+  output_init: zero
+diffusion: {num_train_timesteps: 500, beta_schedule: cosine, prediction_type: sample, variance_type: fixed_small}
+train:
+  epochs: 50
+  batch_size: 8
+  lr: 1.0e-4
+  window_frames: 150
+  windows_per_take: proportional
+  loss: huber
+  amp: auto
+  subject_order: sorted
+  val_unseen_conditions: one
+  val_timesteps: 4
+  seed: 0
+sample: {scheduler: ddpm, steps: null, seed: 0, checkpoint: best, frame_count: duration}

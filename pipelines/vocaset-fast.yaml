@@ -1,0 +1,35 @@
+# V-FaceDiffuser on VOCASET with fdtools' choices (vocaset.yaml is the paper-exact recipe).
+version: 1
+name: vocaset-fast
+description: V-FaceDiffuser on VOCASET, fdtools defaults (batched windows, fp16 on CUDA, displacement targets, best checkpoint).
+dataset: vocaset
+ingest: {format: vocaset, options: {}}
+split: {scheme: vocaset, train: train, val: val, test: test}
+audio:
+  encoder: hubert:facebook/hubert-base-ls960
+  options: {freeze: paper, spec_augment: false}
+  cache: true
+model:
+  feature_dim: 256
+  audio_path: project
+  gru_dim: 256
+  gru_layers: 2
+  dropout: 0.3
+  noise_encoder: conv_pool
+  timestep_embedding: sinusoidal
+  style: onehot
+  target: displacement
+  normalize: standardize
+  output_init: zero
+diffusion: {num_train_timesteps: 1000, beta_schedule: cosine, prediction_type: sample, variance_type: fixed_small}
+train:
+  epochs: 50
+  batch_size: 8
+  lr: 1.0e-4
+  window_frames: 180
+  motion_fps: 30
+  amp: auto
+  subject_order: sorted
+  val_unseen_conditions: one
+  seed: 0
+sample: {scheduler: ddpm, steps: null, seed: 0, checkpoint: best, frame_count: duration}
