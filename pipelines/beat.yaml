@@ -6,7 +6,7 @@ version: 1
 name: beat
 description: B-FaceDiffuser on BEAT as in the paper (speakers 2,4,6,8, English speech, 10 s clips, reference clip-level split, seed 42).
 dataset: beat
-ingest: {format: beat, options: {channels: arkit51}}
+ingest: {format: beat, options: {channels: arkit51, speakers: "2,4,6,8", languages: en, types: speech}}  # the paper: BEAT-16h English speech
 # reference: 10 s clips, train_test_split stratified on (emotion, speaker), random_state 42; clips of
 # one take land in different splits (fdtools: beat-take keeps takes whole)
 split: {scheme: beat-clip, train: train, val: val, test: test, params: {speakers: [2, 4, 6, 8], types: [0], clip_seconds: 10}}
