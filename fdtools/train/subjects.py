@@ -18,7 +18,10 @@ from fdtools.errors import ConfigError
 
 def order_training_subjects(subjects: list[str], split_info: dict[str, Any], order: str,
                             warn: Callable[[str], None] | None = None) -> list[str]:
-    """``subjects`` in one-hot order: sorted, or as the split scheme lists them (``notes.train_subjects``).
+    """``subjects`` in one-hot order: sorted, or as the split scheme lists them.
+
+    ``split_info`` is :meth:`fdtools.store.Dataset.split_info`; the published schemes record their
+    listed training subjects in ``params.notes.train_subjects``.
 
     Training subjects the scheme does not list follow, sorted. A scheme that lists none (``random``,
     split files) falls back to sorted names with a warning.
@@ -28,10 +31,11 @@ def order_training_subjects(subjects: list[str], split_info: dict[str, Any], ord
         return ordered
     if order != "listed":
         raise ConfigError(f"train.subject_order must be 'sorted' or 'listed', got {order!r}")
-    listed = list((split_info.get("notes") or {}).get("train_subjects") or [])
+    record = split_info.get("params") or {}
+    listed = list((record.get("notes") or {}).get("train_subjects") or [])
     if not listed:
         if warn:
-            warn(f"split scheme {split_info.get('scheme', '?')!r} lists no training subjects; one-hot order falls back to sorted names")
+            warn(f"split scheme {record.get('scheme', '?')!r} lists no training subjects; one-hot order falls back to sorted names")
         return ordered
     present = set(subjects)
     head = [s for s in dict.fromkeys(listed) if s in present]
