@@ -45,6 +45,8 @@ from fdtools.store.stats import RunningStats
 from fdtools.store.writer import DatasetWriter
 
 DEFAULT_MAX_MISMATCH = 0.5
+# bumped when the alignment rule changes, so an interrupted ingest never resumes under another rule
+ALIGNMENT_RULE = "keep frames inside the audio; pad the sub-frame remainder; trim real mismatches"
 
 
 @dataclass
@@ -161,7 +163,8 @@ def _size_on_disk(path: Path) -> int:
 
 
 def _resume_key(format_name: str, root: Path, options: dict[str, Any], regions: Path | None, name: str, max_mismatch: float) -> str:
-    doc = {"format": format_name, "root": str(root.resolve()), "options": {k: str(v) for k, v in sorted(options.items())}, "regions": str(regions), "name": name, "max_mismatch": max_mismatch}
+    doc = {"format": format_name, "root": str(root.resolve()), "options": {k: str(v) for k, v in sorted(options.items())}, "regions": str(regions), "name": name,
+           "max_mismatch": max_mismatch, "alignment_rule": ALIGNMENT_RULE}
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -209,7 +212,7 @@ def ingest(
         "source_format": format_name,
         "options": {k: str(v) for k, v in options.items()},
         "regions": str(regions) if regions else None,
-        "alignment": {"rule": "keep frames inside the audio; pad the sub-frame remainder; trim real mismatches", "max_mismatch_s": max_mismatch},
+        "alignment": {"rule": ALIGNMENT_RULE, "max_mismatch_s": max_mismatch},
     }
     key = _resume_key(format_name, source, options, Path(regions) if regions else None, name, max_mismatch)
     started = time.monotonic()

@@ -142,6 +142,9 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     # "hubert: /dir" reads as a mapping in YAML; only an explicit {...} is meant as one
     if isinstance(value, dict) and not raw.strip().startswith("{"):
         value = raw
+    # YAML 1.1 reads off/on/yes/no as booleans; on the command line they are words (train.amp=off)
+    if isinstance(value, bool) and raw.strip().lower() not in ("true", "false"):
+        value = raw.strip()
     # YAML 1.1 reads "1e-4" as a string; numbers written that way are meant as numbers
     if isinstance(value, str) and _FLOAT_RE.fullmatch(value.strip()):
         value = float(value)

@@ -161,6 +161,9 @@ def test_sampling_options_are_named_and_checked():
         SampleConfig(checkpoint="first")
     with pytest.raises(ConfigError, match="frame_count"):
         load_pipeline("biwi", ["sample.frame_count=exact"])
+    # "off" is a word on the command line, not YAML 1.1's false
+    assert load_pipeline("biwi-fast", ["train.amp=off"]).train.amp == "off"
+    assert load_pipeline("biwi-fast", ["model.fusion_norm=false"]).model.fusion_norm is False
 
 
 def test_paper_pipelines_train_like_the_reference():
