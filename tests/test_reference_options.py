@@ -97,6 +97,7 @@ def test_unseen_validation_items_are_scored_under_every_condition_once_in_total(
     assert len(list(validation_conditions(subject, torch.tensor([True] * 3), 3, all_conditions=True))) == 1
 
 
+@pytest.mark.slow
 def test_training_with_reference_subject_options(tmp_path):
     from fdtools.ingest import ingest
     from fdtools.store import open_store
@@ -233,3 +234,30 @@ def test_multiface_facediffuser_minmax_option(tmp_path):
     np.testing.assert_allclose(scaled.sequence(name).template, facediffuser_minmax(raw.sequence(name).template), atol=1e-5)
     assert scaled.units == "minmax [-1, 1]" and scaled.normalization["recipe"] == "facediffuser_multiface"
     assert load_pipeline("multiface").ingest["options"]["normalize"] == "facediffuser_minmax"
+
+
+# -- end to end -------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.slow
+def test_a_reference_configured_rig_run_trains_and_samples(tmp_path):
+    """B-FaceDiffuser with the reference switches: raw audio path, one-hot t, minmax targets, batch 1
+    whole sequences, fp32; sampling then takes the last checkpoint and int(N/16000*fps) - 1 frames."""
+    from fdtools.sample import load_run
+    from fdtools.train import train
+    from tests.test_train import TINY, _build_store
+
+    store = _build_store(tmp_path, "beat", subjects=2, sentences=3, seconds=2.0, vertices=None)
+    reference = ["model.audio_path=raw", "model.timestep_embedding=onehot", "model.normalize=minmax", "model.output_init=default",
+                 "train.batch_size=1", "train.window_frames=null", "train.windows_per_take=one", "train.amp=off",
+                 "sample.checkpoint=last", "sample.frame_count=reference"]
+    pipe = load_pipeline("beat-demo", TINY + ["split.scheme=tiny", "train.epochs=2", *reference])
+    summary = train(pipe, store, tmp_path / "run")
+    n_train = 4  # 6 takes, first and last held out; one optimiser step per whole take per epoch
+    assert summary["global_step"] == 2 * n_train
+    run = load_run(tmp_path / "run")
+    assert run.path.name == "last.pt" and run.model.gru.input_size == 2 * 8 + 51 + 16  # k * Da + C + L, no projection
+    audio = (0.3 * np.sin(np.arange(16000) * 2 * np.pi * 220 / 16000)).astype(np.float32)
+    frames = run.sample(audio, sampler="ddpm", steps=3, seed=0)
+    assert frames.shape[1] == int(1.0 * run.fps) - 1  # predict.py's frame count
+    assert np.isfinite(frames).all()
