@@ -62,6 +62,10 @@ class IngestReport:
     skipped: list[dict[str, Any]] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     resumed_from: int = 0
+    # sequences per alignment outcome (exact, rounding, padded, trimmed, none) and the totals
+    alignment: dict[str, int] = field(default_factory=dict)
+    padded_samples: int = 0
+    trimmed_frames: int = 0
     seconds: float = 0.0
     source_bytes: int = 0
 
@@ -268,5 +272,11 @@ def ingest(
     report.n_frames = sum(r["frame_count"] for r in writer.rows)
     report.n_samples = sum(r["audio_count"] for r in writer.rows)
     report.skipped = list(writer.skipped)
+    for row in writer.rows:
+        notes = row.get("notes") if isinstance(row.get("notes"), dict) else {}
+        kind = notes.get("alignment", "none")
+        report.alignment[kind] = report.alignment.get(kind, 0) + 1
+        report.padded_samples += int(notes.get("padded_samples", 0))
+        report.trimmed_frames += int(notes.get("trimmed_frames", 0))
     report.seconds = time.monotonic() - started
     return report

@@ -144,3 +144,15 @@ def test_every_reader_keeps_every_source_frame(tmp_path, fmt):
         assert seq.n_samples == round(n_frames * 16000 / seq.fps)
         assert seq.notes["trimmed_frames"] == 0 and seq.notes["alignment"] in ("rounding", "exact")
         assert seq.notes["padded_samples"] >= 0
+
+
+def test_the_ingest_report_counts_alignment_outcomes(tmp_path):
+    src = tmp_path / "src"
+    assert runner.invoke(app, ["synth", "beat", str(src), "--subjects", "1", "--sentences", "2", "--seconds", "1"]).exit_code == 0
+    counts = _rewrite_audio_short(src, "beat")
+    result = runner.invoke(app, ["ingest", "beat", str(src), "--out", str(tmp_path / "s.zarr")])
+    assert result.exit_code == 0, result.output
+    assert "audio alignment: 2 rounding" in result.output and "0 frames trimmed" in result.output
+    report = ingest("beat", src, tmp_path / "t.zarr")
+    assert report.alignment == {"rounding": 2} and report.trimmed_frames == 0 and report.padded_samples >= 0
+    assert report.n_frames == sum(counts.values())

@@ -42,6 +42,10 @@ def _run(format_name: str, source: Path, out: Path, name: str | None, workers: i
         f"{report.dataset}: {report.n_sequences} sequences, {report.n_frames} frames written to {report.store}"
         f" in {report.seconds:.1f} s" + (f" (resumed after {report.resumed_from})" if report.resumed_from else "")
     )
+    if report.alignment:
+        counts = ", ".join(f"{n} {kind}" for kind, n in sorted(report.alignment.items()))
+        out_console.print(f"audio alignment: {counts}; {report.padded_samples} samples of silence padded, "
+                          f"{report.trimmed_frames} frames trimmed (see each sequence's notes)", highlight=False)
     for warning in report.warnings:
         err_console.print(f"[yellow]warning:[/yellow] {warning}", highlight=False, soft_wrap=True)
     if report.skipped:
