@@ -144,11 +144,12 @@ def test_every_reference_setting_of_a_paper_pipeline_is_in_the_table():
     covered = {(literal(r["option"]), n.strip()) for r in rows if r["option"] != "—" for n in r["paper pipelines"].split(",")}
     for name in PAPER_PIPELINES:
         doc = yaml.safe_load(resolve_pipeline_path(name).read_text())
-        for section in ("model", "diffusion", "train", "sample"):
-            for key in doc.get(section) or {}:
-                option = f"{section}.{key}"
-                if option not in NOT_REFERENCE_BEHAVIOURS:
-                    assert (option, name) in covered, f"{name}: {option} is set but docs/fidelity.md has no row for it"
+        options = [f"{section}.{key}" for section in ("model", "diffusion", "train", "sample") for key in doc.get(section) or {}]
+        options += [f"ingest.options.{key}" for key in (doc.get("ingest") or {}).get("options") or {}]
+        options += [f"split.params.{key}" for key in (doc.get("split") or {}).get("params") or {}]
+        for option in options:
+            if option not in NOT_REFERENCE_BEHAVIOURS:
+                assert (option, name) in covered, f"{name}: {option} is set but docs/fidelity.md has no row for it"
 
 
 def test_the_issue_named_options_have_rows():
