@@ -93,11 +93,27 @@ class Pipeline:
     ingest: dict[str, Any] = field(default_factory=dict)
     synth: dict[str, Any] | None = None
     source: str | None = None  # the file it was loaded from
+    # joint training: head name -> {dataset, weight, split, synth, ingest, model, train, sample}
+    heads: dict[str, dict[str, Any]] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         doc = asdict(self)
         doc["version"] = 1
+        if doc.get("heads") is None:  # single-dataset documents keep their shape (and config hash)
+            doc.pop("heads", None)
         return doc
+
+    @property
+    def is_joint(self) -> bool:
+        return bool(self.heads)
+
+    def head_pipeline(self, name: str) -> "Pipeline":
+        """Head ``name`` of a joint pipeline as an ordinary single-dataset pipeline (see :mod:`fdtools.train.joint`)."""
+        from fdtools.train.joint_config import head_document
+
+        if not self.heads or name not in self.heads:
+            raise ConfigError(f"pipeline {self.name}: no head {name!r} (heads: {', '.join(self.heads or {}) or 'none'})")
+        return Pipeline.from_dict(head_document(self.to_dict(), name))
 
     @classmethod
     def from_dict(cls, doc: dict[str, Any]) -> "Pipeline":
@@ -116,6 +132,7 @@ class Pipeline:
                 train=TrainConfig.from_dict(dict(doc.get("train") or {})),
                 sample=SampleConfig(**(doc.get("sample") or {})),
                 source=doc.get("source"),
+                heads={str(k): dict(v or {}) for k, v in doc["heads"].items()} if doc.get("heads") else None,
             )
         except TypeError as err:
             raise ConfigError(f"pipeline {doc.get('name', '?')}: {err}") from err

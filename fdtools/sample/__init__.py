@@ -8,7 +8,7 @@
 """
 
 _EXPORTS = {
-    "Run": "run", "load_run": "run",
+    "Run": "run", "load_run": "run", "run_heads": "run",
     "SamplerSettings": "engine", "sample_clip": "engine", "generate": "engine", "frames_for_audio": "engine",
     "ClipSource": "sources", "find_audio_files": "sources", "load_template": "sources",
     "SampleReport": "to_store", "sample_to_store": "to_store",

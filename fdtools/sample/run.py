@@ -49,6 +49,9 @@ class Run:
     path: Path
     device: torch.device
     checkpoint_sha256: str = ""
+    # joint runs: the head this Run samples and the whole joint model (its other heads share the trunk)
+    head: str | None = None
+    joint_model: Any = field(default=None, repr=False)
     _faces: np.ndarray | None = field(default=None, repr=False)
 
     # -- metadata ----------------------------------------------------------------------------------
@@ -125,6 +128,23 @@ class Run:
             raise ConfigError(f"{where}: holds NaN or Inf coordinates")
         return values
 
+    @property
+    def heads(self) -> list[str]:
+        """Every head of the joint run this Run belongs to (``[]`` for a single-dataset run)."""
+        return list(self.joint_model.head_names) if self.joint_model is not None else []
+
+    def with_head(self, name: str) -> "Run":
+        """The Run of another head of the same joint run, sharing the loaded trunk (nothing is reloaded)."""
+        if self.joint_model is None:
+            raise ConfigError(f"{self.path}: not a joint run (it has no heads)")
+        if name not in self.heads:
+            raise ConfigError(f"{self.path}: no head {name!r} in this joint run (heads: {', '.join(self.heads)})")
+        heads = self.checkpoint["joint"]["heads"]
+        ckpt = {**self.checkpoint, "head": name, "pipeline": heads[name]["pipeline"], "model_config": heads[name]["model_config"],
+                "data": heads[name]["data"]}
+        return Run(model=self.joint_model.head(name), checkpoint=ckpt, path=self.path, device=self.device,
+                   checkpoint_sha256=self.checkpoint_sha256, head=name, joint_model=self.joint_model)
+
     # -- sampling (see fdtools.sample.engine) ------------------------------------------------------
     def sample(self, audio: np.ndarray, **options: Any) -> np.ndarray:
         """K samples ``(K, T, C)`` for one condition; see :func:`fdtools.sample.engine.sample_clip`."""
@@ -156,10 +176,48 @@ def _faces_from_training_store(meta: dict[str, Any]) -> np.ndarray | None:
         return None
 
 
-def load_run(run_dir: str | Path, checkpoint: str | None = None, device: str | torch.device = "cpu") -> Run:
+def run_heads(run_dir: str | Path, checkpoint: str | None = None) -> list[str]:
+    """The heads of a joint run (``[]`` for a single-dataset run)."""
+    ckpt = load_checkpoint(find_checkpoint(run_dir, checkpoint or "best"))
+    return list(((ckpt.get("joint") or {}).get("heads") or {}))
+
+
+def _load_encoder(path: Path, ckpt: dict[str, Any]) -> Any:
+    enc = ckpt["encoder"]
+    encoder = get_encoder(enc["spec"], **enc.get("options", {}))
+    if encoder.signature() != enc.get("signature"):
+        raise ConfigError(f"{path}: the audio encoder {enc['spec']!r} available here differs from the one the run was trained with "
+                          f"(signature {encoder.signature()} != {enc.get('signature')})")
+    return encoder
+
+
+def _joint_head(path: Path, ckpt: dict[str, Any], head: str | None) -> tuple[FaceDiffuser, dict[str, Any], Any]:
+    """(the head's model, the checkpoint as a single-dataset checkpoint of that head, the joint model)."""
+    from fdtools.model.joint import JointFaceDiffuser
+
+    heads = ckpt["joint"]["heads"]
+    if head is None:
+        raise ConfigError(f"{path}: a joint run with heads {', '.join(heads)}; choose one (--head NAME, or --all-heads)")
+    if head not in heads:
+        raise ConfigError(f"{path}: no head {head!r} in this joint run (heads: {', '.join(heads)})")
+    configs = {n: ModelConfig.from_dict(h["model_config"]) for n, h in heads.items()}
+    joint = JointFaceDiffuser(configs, _load_encoder(path, ckpt), {n: h["data"]["train_subjects"] for n, h in heads.items()},
+                              style=bool(ckpt["joint"]["style"]))
+    try:
+        joint.load_checkpoint_state(ckpt.pop("model"))
+    except ValueError as err:
+        raise ConfigError(f"{path}: {err}") from err
+    single = {**ckpt, "head": head, "joint_pipeline": ckpt["pipeline"], "pipeline": heads[head]["pipeline"],
+              "model_config": heads[head]["model_config"], "data": heads[head]["data"]}
+    return joint.head(head), single, joint
+
+
+def load_run(run_dir: str | Path, checkpoint: str | None = None, device: str | torch.device = "cpu", head: str | None = None) -> Run:
     """Load ``RUN/best.pt`` or ``RUN/last.pt`` (``None``: the pipeline's ``sample.checkpoint``, else best).
 
-    ``checkpoint`` may also name a ``.pt`` file.
+    ``checkpoint`` may also name a ``.pt`` file. A joint run (``fdtools.train.joint``) needs ``head``:
+    the Run of that head is an ordinary single-dataset run (its dataset, subjects, channels,
+    pipeline), so sampling and evaluation use it unchanged; ``run.joint_model`` holds every head.
     """
     path = find_checkpoint(run_dir, checkpoint or "best")
     ckpt = load_checkpoint(path)
@@ -169,26 +227,30 @@ def load_run(run_dir: str | Path, checkpoint: str | None = None, device: str | t
             alternative = find_checkpoint(run_dir, wanted)
             if alternative.name == f"{wanted}.pt":
                 path, ckpt = alternative, load_checkpoint(alternative)
-    for key in ("model_config", "encoder", "model", "data", "scheduler", "pipeline"):
-        if key not in ckpt:
-            raise ConfigError(f"{path}: checkpoint lacks {key!r}; was it written by fdtools train?")
-    cfg = ModelConfig.from_dict(ckpt["model_config"])
-    enc = ckpt["encoder"]
-    encoder = get_encoder(enc["spec"], **enc.get("options", {}))
-    if encoder.signature() != enc.get("signature"):
-        raise ConfigError(f"{path}: the audio encoder {enc['spec']!r} available here differs from the one the run was trained with "
-                          f"(signature {encoder.signature()} != {enc.get('signature')})")
-    model = FaceDiffuser(cfg, encoder)
-    try:
-        model.load_checkpoint_state(ckpt.pop("model"))
-    except ValueError as err:
-        raise ConfigError(f"{path}: {err}") from err
+    joint = None
+    if "joint" in ckpt:
+        for key in ("encoder", "model", "scheduler", "pipeline"):
+            if key not in ckpt:
+                raise ConfigError(f"{path}: checkpoint lacks {key!r}; was it written by fdtools train?")
+        model, ckpt, joint = _joint_head(path, ckpt, head)
+    else:
+        if head is not None:
+            raise ConfigError(f"{path}: not a joint run (it has no heads); sample it without --head")
+        for key in ("model_config", "encoder", "model", "data", "scheduler", "pipeline"):
+            if key not in ckpt:
+                raise ConfigError(f"{path}: checkpoint lacks {key!r}; was it written by fdtools train?")
+        model = FaceDiffuser(ModelConfig.from_dict(ckpt["model_config"]), _load_encoder(path, ckpt))
+        try:
+            model.load_checkpoint_state(ckpt.pop("model"))
+        except ValueError as err:
+            raise ConfigError(f"{path}: {err}") from err
     ckpt.pop("optimizer", None)  # inference keeps one copy of the weights: the model's
     ckpt.pop("rng", None)
     device = torch.device(device)
     if device.type == "cuda" and not torch.cuda.is_available():
         raise ConfigError("--device cuda: no CUDA device is available here")
-    model.to(device).eval()
-    for param in model.parameters():
+    loaded = joint if joint is not None else model
+    loaded.to(device).eval()
+    for param in loaded.parameters():
         param.requires_grad_(False)
-    return Run(model=model, checkpoint=ckpt, path=path, device=device, checkpoint_sha256=file_sha256(path))
+    return Run(model=model, checkpoint=ckpt, path=path, device=device, checkpoint_sha256=file_sha256(path), head=head, joint_model=joint)
