@@ -203,7 +203,8 @@ def test_cli_samples_one_head_or_all_heads(joint_run, store, tmp_path):
     out = open_store(tmp_path / "all.zarr")
     assert sorted(out.datasets) == ["beat", "biwi"] and out["biwi"].kind == "vertex" and out["beat"].kind == "rig"
     missing = runner.invoke(app, ["sample", str(joint_run), "--audio", str(wav), "--out", str(tmp_path / "none.zarr")])
-    assert missing.exit_code != 0 and "--head" in missing.output and not (tmp_path / "none.zarr").exists()
+    message = str(missing.exception) if missing.exception and not isinstance(missing.exception, SystemExit) else missing.output
+    assert missing.exit_code != 0 and "--head" in message and not (tmp_path / "none.zarr").exists()
     alias = runner.invoke(app, ["sample", str(joint_run), "--dataset", "biwi", "--audio", str(wav), "--out", str(tmp_path / "alias.zarr"), "--steps", "3"])
     assert alias.exit_code == 0, alias.output
     assert open_store(tmp_path / "alias.zarr").datasets == ["biwi"]

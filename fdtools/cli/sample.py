@@ -22,6 +22,8 @@ def sample_command(
     steps: Optional[int] = typer.Option(None, "--steps", min=1, help="Denoising steps (default: the pipeline's; ddpm with fewer steps is respaced)."),
     eta: Optional[float] = typer.Option(None, "--eta", min=0.0, help="DDIM noise (0 = deterministic)."),
     seed: Optional[int] = typer.Option(None, "--seed", help="Base seed; sample k uses seed + k."),
+    head: Optional[str] = typer.Option(None, "--head", "--dataset", help="Joint runs: the head (dataset) to animate; its output goes to that dataset in OUT."),
+    all_heads: bool = typer.Option(False, "--all-heads", help="Joint runs: animate every head; each head's output goes to its own dataset in OUT."),
     checkpoint: Optional[str] = typer.Option(None, "--checkpoint", help="best, last or a .pt file (default: the pipeline's sample.checkpoint)."),
     device: str = typer.Option("cpu", "--device", help="cpu or cuda."),
     precision: Optional[str] = typer.Option(None, "--precision", help="fp32 or bf16 (autocast matrix products; default: the pipeline's sample.precision)."),
@@ -33,7 +35,7 @@ def sample_command(
 ) -> None:
     """Turn speech into animation with a trained run; writes one sequence per (audio, condition, sample)."""
     from fdtools.errors import ConfigError
-    from fdtools.sample.run import load_run
+    from fdtools.sample.run import load_run, run_heads
     from fdtools.sample.sources import ClipSource, find_audio_files, load_template
     from fdtools.sample.to_store import sample_to_store
 
@@ -41,23 +43,39 @@ def sample_command(
         raise ConfigError("choose --subject or --all-subjects, not both")
     files = find_audio_files(audio)
     tmpl = load_template(template) if template is not None else None
-    run = load_run(run_dir, checkpoint, device=device)
+    if head and all_heads:
+        raise ConfigError("choose --head or --all-heads, not both")
+    heads: list[str] = []
+    if all_heads:
+        heads = run_heads(run_dir, checkpoint)
+        if not heads:
+            raise ConfigError(f"{run_dir}: --all-heads needs a joint run; this run has one dataset")
+        if dataset:
+            raise ConfigError("--dataset-name names one output dataset; with --all-heads each head writes its own dataset")
+        if tmpl is not None:
+            raise ConfigError("--template applies to one vertex head; use --head NAME with it")
+    first = load_run(run_dir, checkpoint, device=device, head=heads[0] if all_heads else head)
+    runs = [first.with_head(name) for name in heads] if all_heads else [first]
     conditions = "all" if all_subjects else (list(subject) if subject else None)
+    summaries = []
     with progress(transient=True) as bar:
-        task = bar.add_task(f"sampling {len(files)} clip(s)", total=len(files))
-        report = sample_to_store(
-            run, (ClipSource.from_file(f) for f in files), out, conditions=conditions, num_samples=num_samples, sampler=sampler,
-            steps=steps, eta=eta, seed=seed, template=tmpl, template_name=template.stem if template else "template",
-            overwrite=overwrite, append=append, dataset=dataset, window_seconds=window, precision=precision,
-            on_clip=lambda _: bar.advance(task))
-    summary = report.as_dict()
+        for run in runs:
+            label = f" ({run.head})" if run.head else ""
+            task = bar.add_task(f"sampling {len(files)} clip(s){label}", total=len(files))
+            report = sample_to_store(
+                run, (ClipSource.from_file(f) for f in files), out, conditions=conditions, num_samples=num_samples, sampler=sampler,
+                steps=steps, eta=eta, seed=seed, template=tmpl, template_name=template.stem if template else "template",
+                overwrite=overwrite, append=append, dataset=dataset, window_seconds=window, precision=precision,
+                on_clip=lambda _, task=task: bar.advance(task))
+            summaries.append(report.as_dict())
     if json_out:
-        print_json(summary)
+        print_json({"heads": {r.head: s for r, s in zip(runs, summaries)}} if all_heads else summaries[0])
         return
-    s = summary["settings"]
-    out_console.print(f"sampled {summary['n_sequences']} sequence(s) from {len(files)} clip(s) ({summary['audio_seconds']:.1f} s of audio) "
-                      f"with {s['sampler']} {s['steps']} steps in {summary['compute_seconds']:.1f} s "
-                      f"({summary['seconds_per_audio_second']:.3f} s per audio second) -> {out} (dataset {summary['dataset']})", highlight=False)
+    for summary in summaries:
+        s = summary["settings"]
+        out_console.print(f"sampled {summary['n_sequences']} sequence(s) from {len(files)} clip(s) ({summary['audio_seconds']:.1f} s of audio) "
+                          f"with {s['sampler']} {s['steps']} steps in {summary['compute_seconds']:.1f} s "
+                          f"({summary['seconds_per_audio_second']:.3f} s per audio second) -> {out} (dataset {summary['dataset']})", highlight=False)
 
 
 def register(app: typer.Typer) -> None:
