@@ -208,3 +208,24 @@ def test_cli_samples_one_head_or_all_heads(joint_run, store, tmp_path):
     alias = runner.invoke(app, ["sample", str(joint_run), "--dataset", "biwi", "--audio", str(wav), "--out", str(tmp_path / "alias.zarr"), "--steps", "3"])
     assert alias.exit_code == 0, alias.output
     assert open_store(tmp_path / "alias.zarr").datasets == ["biwi"]
+
+
+def test_init_starts_a_new_head_from_the_joint_trunk(joint_run, store, tmp_path):
+    from fdtools.train.init_from import init_trunk
+    from fdtools.train.loop import Trainer, train
+
+    single = ["model.feature_dim=16", "model.gru_dim=16", "model.gru_layers=2", "audio.options.dim=8", "diffusion.num_train_timesteps=20",
+              "train.batch_size=4", "train.window_frames=24", "split.scheme=tiny", "train.epochs=1"]
+    pipe = load_pipeline("beat-demo", single + ["model.noise_encoder=linear"])
+    trainer = Trainer(pipe, store, tmp_path / "new")
+    copied = init_trunk(trainer.model, joint_run)
+    joint = load_checkpoint(joint_run / "best.pt")["model"]
+    state = trainer.model.state_dict()
+    assert copied["tensors"] > 0
+    for key in ("gru.weight_ih_l0", "gru.weight_hh_l1", "audio_proj.weight", "time_embed.mlp.0.weight"):
+        torch.testing.assert_close(state[key], joint[f"biwi.{key}"], rtol=0, atol=0, msg=key)
+    assert not torch.equal(state["noise_encoder.weight"], joint["beat.noise_encoder.weight"])  # the head starts fresh
+    summary = train(pipe, store, tmp_path / "fine", init=joint_run)
+    assert summary["global_step"] > 0 and (tmp_path / "fine" / "last.pt").is_file()
+    with pytest.raises(ConfigError, match="does not fit"):  # raw x_t into the GRU: another input width
+        init_trunk(Trainer(load_pipeline("beat-demo", single), store, tmp_path / "raw").model, joint_run)

@@ -23,6 +23,7 @@ def train_command(
     overrides: Optional[list[str]] = typer.Argument(None, help="Pipeline overrides, e.g. model.gru_dim=128 train.epochs=3."),
     dataset: Optional[str] = typer.Option(None, "--dataset", "-d", help="Dataset in the store (default: the pipeline's, or the only one)."),
     resume: bool = typer.Option(False, "--resume", help="Continue an interrupted run from RUN/last.pt."),
+    init: Optional[Path] = typer.Option(None, "--init", help="Start the model's trunk (audio path, GRU) from this run, e.g. a joint run; heads start fresh."),
     json_out: bool = typer.Option(False, "--json", help="Print the run summary as JSON."),
 ) -> None:
     """Train a FaceDiffuser model on a stored split; keeps RUN/best.pt and RUN/last.pt."""
@@ -34,6 +35,8 @@ def train_command(
         raise typer.BadParameter(f"{out}: nothing to resume (no last.pt)", param_hint="--resume")
     if not resume and (out / "last.pt").is_file():
         raise typer.BadParameter(f"{out} already holds a run; pass --resume to continue it or choose another --out", param_hint="--out")
+    if init is not None and resume:
+        raise typer.BadParameter("--init starts a new run; a resumed run continues from its own weights", param_hint="--init")
     import os
 
     is_main = int(os.environ.get("RANK", "0")) == 0
@@ -59,10 +62,12 @@ def train_command(
                 val = data["val_loss"]
                 bar.console.print(f"epoch {data['epoch'] + 1}: train {data['train_loss']:.5f}"
                                   + (f"  val {val:.5f}" if val is not None else "") + ("  (best)" if data["best"] else ""), highlight=False)
+            elif event == "init":
+                bar.console.print(f"trunk initialised from {data['init']} ({data['tensors']} tensors)", highlight=False)
             elif event == "warning":
                 err_console.print(f"[yellow]warning:[/yellow] {data['message']}")
 
-        summary = train(config, store, out, dataset=dataset, resume=resume, reporter=report)
+        summary = train(config, store, out, dataset=dataset, resume=resume, reporter=report, init=init)
     if not is_main:
         return
     if json_out:

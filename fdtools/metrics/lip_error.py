@@ -32,14 +32,18 @@ def _baselines(ds: Any, pipe: Any, gts: list, templates: list, stride: int) -> d
     return {"mean_pose": [np.repeat(mean_pose[None], len(g), axis=0) for g in gts], "zeros": [np.zeros_like(g) for g in gts]}
 
 
-def evaluate_lip_error(store: str | Path, run_dir: str | Path, pipe: Any, *, samplers=DEFAULT_SAMPLERS, checkpoint: str = "best") -> dict:
-    """Sample every sequence of the pipeline's test split with each (scheduler, steps) and score it."""
+def evaluate_lip_error(store: str | Path, run_dir: str | Path, pipe: Any, *, samplers=DEFAULT_SAMPLERS, checkpoint: str = "best",
+                       head: str | None = None) -> dict:
+    """Sample every sequence of the pipeline's test split with each (scheduler, steps) and score it.
+
+    For a joint run, ``head`` names the head and ``pipe`` is that head's pipeline (``Pipeline.head_pipeline``).
+    """
     import fdtools as fdt
     from fdtools.metrics import rig as rig_metrics
     from fdtools.metrics import vertex as vertex_metrics
     from fdtools.sample import generate, load_run
 
-    run = load_run(run_dir, checkpoint)
+    run = load_run(run_dir, checkpoint, head=head)
     ds = fdt.open_store(store)[pipe.dataset]
     test = list(dict.fromkeys(member_name(m) for m in ds.splits[pipe.split.scheme][pipe.split.test]))  # whole takes
     stride = int(run.meta["frame_stride"])

@@ -406,6 +406,13 @@ class JointTrainer:
 
 
 def train_joint(pipeline: Pipeline, store_path: str | Path, out_dir: str | Path, *, resume: bool = False,
-                reporter: Reporter | None = None) -> dict[str, Any]:
-    """Train (or resume) a joint run; returns a summary dict like :func:`fdtools.train.loop.train`."""
-    return JointTrainer(pipeline, store_path, out_dir, resume=resume, reporter=reporter).fit()
+                reporter: Reporter | None = None, init: str | Path | None = None) -> dict[str, Any]:
+    """Train (or resume) a joint run; returns a summary dict like :func:`fdtools.train.loop.train`.
+
+    ``init``: a run whose trunk the new heads start from (not applied when resuming)."""
+    trainer = JointTrainer(pipeline, store_path, out_dir, resume=resume, reporter=reporter)
+    if init is not None and not resume:
+        from fdtools.train.init_from import init_trunk
+
+        trainer.reporter("init", init_trunk(trainer.model, init))
+    return trainer.fit()

@@ -368,16 +368,21 @@ class Trainer:
 
 
 def train(pipeline: Pipeline, store_path: str | Path, out_dir: str | Path, *, dataset: str | None = None, resume: bool = False,
-          reporter: Reporter | None = None) -> dict[str, Any]:
+          reporter: Reporter | None = None, init: str | Path | None = None) -> dict[str, Any]:
     """Train (or resume) a run; returns a summary dict. Joins/leaves torch.distributed when launched by torchrun."""
     if pipeline.is_joint:  # several datasets, one trunk: fdtools.train.joint
         from fdtools.train.joint import train_joint
 
         if dataset is not None:
             raise ConfigError(f"pipeline {pipeline.name} names its datasets per head; --dataset applies to single-dataset pipelines")
-        return train_joint(pipeline, store_path, out_dir, resume=resume, reporter=reporter)
+        return train_joint(pipeline, store_path, out_dir, resume=resume, reporter=reporter, init=init)
     info = init_distributed(pipeline.train.device)
     try:
-        return Trainer(pipeline, store_path, out_dir, dataset=dataset, resume=resume, reporter=reporter, dist_info=info).fit()
+        trainer = Trainer(pipeline, store_path, out_dir, dataset=dataset, resume=resume, reporter=reporter, dist_info=info)
+        if init is not None and not resume:  # --init RUN: the trunk starts from a trained (joint) run
+            from fdtools.train.init_from import init_trunk
+
+            trainer.reporter("init", init_trunk(trainer.model, init))
+        return trainer.fit()
     finally:
         shutdown(info)
