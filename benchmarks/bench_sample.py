@@ -17,6 +17,10 @@ the ratio, and peak RSS of each process next to the size of the weights sampling
 
 Usage: ``python benchmarks/bench_sample.py [--which biwi,beat] [--seconds 4,60] [--reference-steps 3]
 [--sampler ddim --steps 20] [--precision fp32|bf16] [--threads 2]``.
+
+Long audio: ``--long-run RUN [--long 60,600]`` instead samples synthetic speech-like audio of each
+length with run RUN (e.g. ``demo/runs/biwi-demo``) into an animation store (``fdtools sample``'s
+code path), in a fresh process each, and prints peak RSS per length: memory must not grow with it.
 """
 
 from __future__ import annotations
@@ -104,6 +108,20 @@ def child(args: argparse.Namespace) -> None:
     base_rss = peak_rss_bytes()
     rng = np.random.default_rng(0)
     audio = (0.1 * rng.standard_normal(int(args.seconds * 16000))).astype(np.float32)
+    if args.side == "store":
+        from fdtools.sample import ClipSource, sample_to_store
+
+        t = np.arange(audio.size) / 16000
+        audio = (audio + 0.3 * np.sin(2 * np.pi * 180 * t) * (np.sin(2 * np.pi * 2.5 * t) > 0)).astype(np.float32)
+        run = load_run(args.run)
+        loaded = peak_rss_bytes()
+        started = time.perf_counter()
+        with tempfile.TemporaryDirectory() as out:
+            sample_to_store(run, [ClipSource("long", audio)], Path(out) / "anim.zarr", sampler=args.sampler, steps=args.steps)
+        elapsed = time.perf_counter() - started
+        print("RESULT " + json.dumps({"side": "store", "seconds": args.seconds, "compute_seconds": elapsed, "baseline_rss": base_rss,
+                                      "loaded_rss": loaded, "peak_rss": peak_rss_bytes()}))
+        return
     run = load_run(args.run, "last")
     weights = sum(t.numel() * t.element_size() for t in list(run.model.parameters()) + list(run.model.buffers()))
     result = {"side": args.side, "seconds": args.seconds, "weights_bytes": weights, "baseline_rss": base_rss}
@@ -163,6 +181,8 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=20)
     parser.add_argument("--precision", default="fp32", choices=["fp32", "bf16"])
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--long-run", type=Path, help="a run folder: measure long-audio sampling into a store instead")
+    parser.add_argument("--long", default="60,600", help="audio lengths in seconds for --long-run")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--run", help=argparse.SUPPRESS)
     parser.add_argument("--side", help=argparse.SUPPRESS)
@@ -170,6 +190,13 @@ def main() -> None:
     if args.child:
         args.seconds = float(args.seconds)
         child(args)
+        return
+    if args.long_run is not None:
+        print(f"threads {args.threads}; run {args.long_run}; {args.sampler} {args.steps} steps into an animation store")
+        for seconds in [float(s) for s in args.long.split(",")]:
+            r = measure(args, args.long_run, "store", seconds)
+            print(f"  {seconds:6.0f} s audio: {r['compute_seconds']:7.1f} s compute ({r['compute_seconds'] / seconds:.3f} s/s), "
+                  f"peak RSS {r['peak_rss'] / 2**20:.0f} MiB (run loaded: {r['loaded_rss'] / 2**20:.0f} MiB)")
         return
     import transformers
 

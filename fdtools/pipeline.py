@@ -25,7 +25,7 @@ from fdtools.train.config import TrainConfig
 
 SCHEMA = "pipeline-v1"
 _FLOAT_RE = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
-SAMPLERS = ("ddpm", "ddim")
+SAMPLERS = ("ddpm", "ddim", "dpmpp")
 SAMPLE_CHECKPOINTS = ("best", "last")
 FRAME_COUNTS = ("duration", "reference")
 
@@ -65,8 +65,13 @@ class SampleConfig:
     # motion frames generated for N audio samples: "duration" = int(N / 16000 * fps) (fdtools default);
     # "reference" = that minus 1, as the reference predict.py
     frame_count: str = "duration"
+    precision: str = "fp32"  # or "bf16": autocast of the model's matrix products while sampling
+    window_seconds: float = 30.0  # audio per denoising window of long clips (results do not depend on it)
+    context_seconds: float = 2.0  # audio context encoded either side of a window
 
     def __post_init__(self) -> None:
+        if self.precision not in ("fp32", "bf16"):
+            raise ConfigError(f"sample.precision must be fp32 or bf16, got {self.precision!r}")
         if self.checkpoint not in SAMPLE_CHECKPOINTS:
             raise ConfigError(f"sample.checkpoint must be one of {', '.join(SAMPLE_CHECKPOINTS)}, got {self.checkpoint!r}")
         if self.frame_count not in FRAME_COUNTS:

@@ -248,3 +248,17 @@ def test_bad_input_is_one_line_and_writes_nothing(runs, tmp_path, case):
     assert expect in message, message
     assert "\n" not in message.strip()
     assert not (tmp_path / "out.zarr").exists()
+
+
+def test_dpm_solver_from_diffusers_on_the_run_schedule(runs):
+    pytest.importorskip("diffusers")
+    from fdtools.sample import load_run
+
+    run = load_run(runs["vertex"])
+    audio = _audio(2.5)
+    whole = run.sample(audio, sampler="dpmpp", steps=5, window_seconds=60)
+    windowed = run.sample(audio, sampler="dpmpp", steps=5, window_seconds=0.7)  # a fresh solver history per window
+    assert whole.shape == (1, int(2.5 * run.fps), run.n_channels) and np.isfinite(whole).all()
+    np.testing.assert_allclose(windowed, whole, rtol=1e-4, atol=1e-5 * float(np.abs(whole).max()))
+    # one step of DPM-Solver++ from x_T with an x0-predictor returns that prediction: compare with DDIM-1
+    np.testing.assert_allclose(run.sample(audio, sampler="dpmpp", steps=1), run.sample(audio, sampler="ddim", steps=1), rtol=1e-4, atol=1e-5)

@@ -18,7 +18,7 @@ def sample_command(
     all_subjects: bool = typer.Option(False, "--all-subjects", help="Condition on every training subject in turn (the paper's Test-B)."),
     template: Optional[Path] = typer.Option(None, "--template", help="OBJ/PLY neutral face to animate (vertex runs; default: the condition's)."),
     num_samples: int = typer.Option(1, "--num-samples", "-k", min=1, help="Different samples of each audio and condition."),
-    sampler: Optional[str] = typer.Option(None, "--sampler", help="ddpm (ancestral; all steps = the reference) or ddim (default: the pipeline's)."),
+    sampler: Optional[str] = typer.Option(None, "--sampler", help="ddpm (ancestral; all steps = the reference), ddim or dpmpp (DPM-Solver++; default: the pipeline's)."),
     steps: Optional[int] = typer.Option(None, "--steps", min=1, help="Denoising steps (default: the pipeline's; ddpm with fewer steps is respaced)."),
     eta: Optional[float] = typer.Option(None, "--eta", min=0.0, help="DDIM noise (0 = deterministic)."),
     seed: Optional[int] = typer.Option(None, "--seed", help="Base seed; sample k uses seed + k."),

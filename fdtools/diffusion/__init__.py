@@ -7,12 +7,13 @@ from typing import Any
 from fdtools.diffusion.ddim import DDIMScheduler
 from fdtools.diffusion.ddpm import PREDICTION_TYPES, VARIANCE_TYPES, DDPMScheduler, SchedulerOutput
 from fdtools.diffusion.schedules import BETA_SCHEDULES, cosine_betas, linear_betas, make_betas
+from fdtools.diffusion.solvers import DPMSolverPlusPlus
 
-SCHEDULERS = {"ddpm": DDPMScheduler, "ddim": DDIMScheduler}
+SCHEDULERS = {"ddpm": DDPMScheduler, "ddim": DDIMScheduler, "dpmpp": DPMSolverPlusPlus}
 
 
 def make_scheduler(name: str, config: dict[str, Any], **overrides: Any) -> DDPMScheduler:
-    """Build the named scheduler (``ddpm`` or ``ddim``) from a scheduler ``config`` dict."""
+    """Build the named scheduler (``ddpm``, ``ddim`` or ``dpmpp``) from a scheduler ``config`` dict."""
     if name not in SCHEDULERS:
         raise ValueError(f"unknown scheduler {name!r}; known: {', '.join(SCHEDULERS)}")
     return SCHEDULERS[name].from_config(config, **overrides)
@@ -25,6 +26,7 @@ __all__ = [
     "VARIANCE_TYPES",
     "DDIMScheduler",
     "DDPMScheduler",
+    "DPMSolverPlusPlus",
     "SchedulerOutput",
     "cosine_betas",
     "linear_betas",

@@ -13,8 +13,9 @@ How a clip is generated:
   audio features are shared. Sample k of every condition uses seed ``seed + k``, so conditions differ
   only by their conditioning.
 
-Samplers: ``ddpm`` (ancestral; all training steps = the reference, fewer = respaced) and ``ddim``
-(any step count, ``eta`` 0 = deterministic), both on the run's own schedule without retraining.
+Samplers: ``ddpm`` (ancestral; all training steps = the reference, fewer = respaced), ``ddim``
+(any step count, ``eta`` 0 = deterministic) and ``dpmpp`` (DPM-Solver++ 2M from diffusers), all on
+the run's own schedule without retraining.
 """
 
 from __future__ import annotations
@@ -64,6 +65,10 @@ class SamplerSettings:
         steps = steps if steps is not None else (defaults.get("steps") if sampler is None else None)
         if steps is not None and not 1 <= int(steps) <= n_train:
             raise ConfigError(f"--steps must be between 1 and the run's {n_train} training steps, got {steps}")
+        if name == "dpmpp" and steps is None:  # a solver over every training step makes no sense
+            from fdtools.diffusion.solvers import DEFAULT_STEPS
+
+            steps = DEFAULT_STEPS
         eta = float(eta if eta is not None else defaults.get("eta", 0.0))
         return cls(sampler=name, steps=None if steps is None or int(steps) == n_train else int(steps), eta=eta,
                    seed=int(seed if seed is not None else defaults.get("seed", 0)))
@@ -132,11 +137,15 @@ class WindowDenoiser:
         self.model_template = model.model_template(self.template, self.n_items, device)
         if model.config.resolved_target == "absolute" and self.template is None:
             self.model_template = None
-        options = {"eta": settings.eta} if settings.sampler == "ddim" else {}
-        self.scheduler = make_scheduler(settings.sampler, run.checkpoint["scheduler"], **options)
-        self.scheduler.set_timesteps(settings.steps)
+        self.scheduler = self._make_scheduler()
         self.timesteps = [int(t) for t in self.scheduler.timesteps.tolist()]
         self.states: list[torch.Tensor | None] = [None] * len(self.timesteps)
+
+    def _make_scheduler(self) -> Any:
+        options = {"eta": self.settings.eta} if self.settings.sampler == "ddim" else {}
+        scheduler = make_scheduler(self.settings.sampler, self.run.checkpoint["scheduler"], **options)
+        scheduler.set_timesteps(self.settings.steps)
+        return scheduler
 
     def _noise(self, step: int, start: int, n: int) -> torch.Tensor:
         """Standard normal (B, n, C) for frames [start, start + n) at ``step`` (-1 = the initial x_T)."""
@@ -155,6 +164,8 @@ class WindowDenoiser:
         if start % NOISE_BLOCK:
             raise ValueError(f"windows start on multiples of {NOISE_BLOCK} frames, got {start}")
         n = features.shape[1]
+        if getattr(self.scheduler, "stateful", False):  # multistep solvers keep a history per chain
+            self.scheduler = self._make_scheduler()
         feats = features.expand(self.n_items, -1, -1)
         x = self._noise(-1, start, n)
         for j, t in enumerate(self.timesteps):
