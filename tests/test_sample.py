@@ -262,3 +262,19 @@ def test_dpm_solver_from_diffusers_on_the_run_schedule(runs):
     np.testing.assert_allclose(windowed, whole, rtol=1e-4, atol=1e-5 * float(np.abs(whole).max()))
     # one step of DPM-Solver++ from x_T with an x0-predictor returns that prediction: compare with DDIM-1
     np.testing.assert_allclose(run.sample(audio, sampler="dpmpp", steps=1), run.sample(audio, sampler="ddim", steps=1), rtol=1e-4, atol=1e-5)
+
+
+def test_store_sources_are_sampled_at_the_run_fps(runs, tmp_path):
+    """A 60 fps BEAT take sampled by a 30 fps run gets the frames training would keep (every 2nd)."""
+    from fdtools.sample import ClipSource, load_run, sample_to_store
+    from fdtools.store import open_store
+
+    run = load_run(runs["rig"])
+    gt = open_store(runs["rig_store"])["beat"]
+    name = gt.sequences[0]
+    assert gt.fps == 2 * run.fps
+    sample_to_store(run, [ClipSource.from_store_sequence(gt, name)], tmp_path / "p.zarr", steps=2)
+    pred = open_store(tmp_path / "p.zarr")["beat"]
+    row = pred.row(pred.sequences[0])
+    assert row["frame_count"] == len(gt.sequence(name).frames[::2]) and row["fps"] == run.fps
+    assert abs(row["frame_count"] / row["fps"] - row["audio_count"] / 16000) < 1 / run.fps

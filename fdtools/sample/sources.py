@@ -19,12 +19,15 @@ class ClipSource:
 
     ``subject`` is the owner of the animated face (a store sequence's subject; None for a bare audio
     file, whose animation takes its condition's face), ``template`` that face's neutral mesh, and
-    ``n_frames`` the frame count to generate (a ground-truth length; None = from the audio).
+    ``n_frames`` the frame count to generate (a ground-truth length; None = from the audio), counted
+    at ``fps`` (None = the run's motion fps; a store sequence counts at its native fps, which the
+    sampler converts to the run's, e.g. 60 fps BEAT takes for a 30 fps run).
     """
 
     name: str
     audio: np.ndarray
     n_frames: int | None = None
+    fps: float | None = None
     subject: str | None = None
     template: np.ndarray | None = None
     sentence: str | None = None
@@ -43,9 +46,19 @@ class ClipSource:
         """A ground-truth sequence of a store dataset: its audio, frame count, subject and template."""
         seq = dataset.sequence(name)
         row = dataset.row(name)
-        return cls(name=name, audio=seq.audio, n_frames=int(row["frame_count"]), subject=row["subject"],
+        return cls(name=name, audio=seq.audio, n_frames=int(row["frame_count"]), fps=float(row["fps"]), subject=row["subject"],
                    template=seq.template, sentence=row.get("sentence") or None, labels=dict(row.get("labels") or {}),
                    provenance={"store": str(dataset.store.path), "dataset": dataset.name, "sequence": name})
+
+
+    def frames_at(self, fps: float) -> int | None:
+        """``n_frames`` at ``fps``: every ``stride``-th frame for an integer ratio (as training keeps), else floor."""
+        if self.n_frames is None or self.fps is None or abs(self.fps - fps) < 1e-9:
+            return self.n_frames
+        ratio = self.fps / fps
+        if abs(ratio - round(ratio)) < 1e-6 and round(ratio) >= 1:
+            return -(-self.n_frames // int(round(ratio)))
+        return max(1, int(self.n_frames / ratio + 1e-9))
 
 
 def read_audio_file(path: Path) -> tuple[np.ndarray, int]:

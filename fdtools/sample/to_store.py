@@ -169,7 +169,7 @@ def _sample_source(run: "Run", writer: Any, desc: DatasetDescription, source: Cl
                    settings: SamplerSettings, explicit: np.ndarray | None, template_name: str, window_seconds: float | None,
                    context_seconds: float | None, precision: str, memory_budget: int, report: SampleReport) -> None:
     audio = check_audio(source.audio, source.provenance.get("audio_file") or source.name)
-    n_frames = source.n_frames or frames_for_audio(audio.size, run.fps, run.sample_defaults.get("frame_count", "duration"))
+    n_frames = source.frames_at(run.fps) or frames_for_audio(audio.size, run.fps, run.sample_defaults.get("frame_count", "duration"))
     jobs = []  # (condition, face subject, template, k)
     for cond in conds:
         face, tmpl = _face(run, source, cond, explicit, template_name)
