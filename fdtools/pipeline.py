@@ -55,8 +55,10 @@ class AudioSpec:
 class SampleConfig:
     """Sampling defaults (the sampler and ``fdtools sample`` may override them)."""
 
-    scheduler: str = "ddpm"
-    steps: int | None = None  # None = every training step
+    # DDIM 20 steps by measurement (benchmarks/bench_sampler_quality.py); the paper pipelines set the
+    # reference's ancestral DDPM over every step (steps: null)
+    scheduler: str = "ddim"
+    steps: int | None = 20  # None = every training step
     eta: float = 0.0  # DDIM only
     seed: int = 0
     # the run checkpoint sampling reads: "best" (lowest validation loss; fdtools default) or "last"

@@ -38,4 +38,6 @@ train:
   val_unseen_conditions: one
   val_timesteps: 4
   seed: 0
-sample: {scheduler: ddpm, steps: null, seed: 0, checkpoint: best, frame_count: duration}
+# DDIM 20 steps: on the demo models LVE 0.90x and LBE 1.005x of full ancestral DDPM, 4-6x faster
+# (benchmarks/bench_sampler_quality.py); reference: ddpm over every step
+sample: {scheduler: ddim, steps: 20, eta: 0.0, seed: 0, checkpoint: best, frame_count: duration}
