@@ -58,6 +58,7 @@ def main() -> None:
 
     from fdtools.metrics.lip_error import evaluate_lip_error
     from fdtools.pipeline import load_pipeline
+    from fdtools.train.checkpoint import load_checkpoint
     from fdtools.train.loop import train
 
     torch.set_num_threads(args.threads)
@@ -74,7 +75,8 @@ def main() -> None:
             summary = train(pipe, store, work / f"{name}-run", resume=(work / f"{name}-run" / "last.pt").is_file())
             items[head] = summary["global_step"] * pipe.train.batch_size
             result = evaluate_lip_error(store, work / f"{name}-run", pipe, samplers=SAMPLERS)
-            rows[head] = {"single": {"pipeline": name, "epochs": epochs, "steps": summary["global_step"], "batch_size": pipe.train.batch_size,
+            trained = int(load_checkpoint(work / f"{name}-run" / "last.pt")["epoch"]) + 1  # a reused run may hold more
+            rows[head] = {"single": {"pipeline": name, "epochs": trained, "steps": summary["global_step"], "batch_size": pipe.train.batch_size,
                                      "items": items[head], "train_seconds": round(time.perf_counter() - started, 1), **result}}
             print(json.dumps(rows[head]["single"]), flush=True)
         joint_doc = load_pipeline("joint-demo")
