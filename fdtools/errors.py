@@ -20,6 +20,9 @@ class FormatError(FdtoolsError, ValueError):
         self.problem = problem
         super().__init__(f"{self.path}: {problem}")
 
+    def __reduce__(self):  # survive pickling back from an ingest worker process
+        return (type(self), (self.path, self.problem))
+
 
 class SourceNotFoundError(FdtoolsError, FileNotFoundError):
     """A source tree, file or store does not exist or has none of the expected content."""
@@ -44,6 +47,9 @@ class ValidationError(StoreError):
         self.path = str(path)
         self.problems = list(problems)
         super().__init__(f"{self.path}: {len(self.problems)} problem(s): " + "; ".join(self.problems[:5]))
+
+    def __reduce__(self):
+        return (type(self), (self.path, self.problems))
 
 
 class SplitError(FdtoolsError, ValueError):

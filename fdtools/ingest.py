@@ -19,11 +19,13 @@ from __future__ import annotations
 import hashlib
 import json
 import multiprocessing
+import os
 import sys
 import time
 import warnings
 from collections import deque
 from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable
@@ -116,16 +118,71 @@ class LoadedSequence:
     stats: RunningStats
 
 
+def _item_path(reader: FormatReader, item: SourceItem) -> str:
+    return str(Path(reader.root) / item.paths[0]) if item.paths else str(reader.root)
+
+
 def _load(reader: FormatReader, item: SourceItem, max_mismatch: float) -> LoadedSequence | FormatError:
     """Parse, align and summarise one sequence; runs in a worker, so the writer only writes."""
     try:
         seq, warning = align_audio_and_frames(reader.load(item), max_mismatch)
     except FormatError as err:  # returned, not raised, so the parent decides (skip or fail)
         return err
+    except SourceNotFoundError as err:  # a file the item names vanished or is missing
+        return FormatError(_item_path(reader, item), str(err))
+    except MemoryError:
+        return FormatError(_item_path(reader, item), "too large to load into memory")
+    except (OSError, ValueError, TypeError, IndexError, KeyError, OverflowError, RecursionError, EOFError, UnicodeError) as err:
+        # a reader bug or an input it did not anticipate: still name the file, never a bare traceback
+        return FormatError(_item_path(reader, item), f"unreadable ({type(err).__name__}: {err})")
     seq.frames = np.ascontiguousarray(seq.frames, dtype=np.float32)
     stats = RunningStats(seq.frames.shape[1] if seq.frames.ndim == 2 else 0)
     stats.update(seq.frames)
     return LoadedSequence(seq, warning, stats)
+
+
+def _watch_parent(parent_pid: int) -> None:
+    """Worker initializer: exit when the ingesting process is gone (no orphans after a kill -9)."""
+    import threading
+
+    def watch() -> None:
+        while True:
+            time.sleep(0.5)
+            try:
+                os.kill(parent_pid, 0)
+            except ProcessLookupError:
+                os._exit(1)
+            except PermissionError:  # the pid was reused by another user's process: ours is gone
+                os._exit(1)
+
+    threading.Thread(target=watch, name="fdtools-parent-watch", daemon=True).start()
+
+
+def _parallel_load(reader: FormatReader, todo: list[SourceItem], workers: int, max_mismatch: float, handle: Callable[[SourceItem, Any], None]) -> None:
+    """Load ``todo`` in ``workers`` processes, handing results to ``handle`` in order (bounded in flight)."""
+    context = multiprocessing.get_context("forkserver")
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_watch_parent, initargs=(os.getpid(),))
+    pending: deque[tuple[SourceItem, Future]] = deque()
+    try:
+        queue = iter(todo)
+        for item in queue:
+            pending.append((item, pool.submit(_load, reader, item, max_mismatch)))
+            if len(pending) >= workers + 1:
+                break
+        while pending:
+            item, future = pending.popleft()
+            try:
+                result = future.result()
+            except BrokenProcessPool as err:  # a worker died (killed, out of memory, crashed in C code)
+                raise FormatError(_item_path(reader, item), f"the reader process died while loading this item ({err})") from None
+            handle(item, result)
+            nxt = next(queue, None)
+            if nxt is not None:
+                pending.append((nxt, pool.submit(_load, reader, nxt, max_mismatch)))
+    finally:
+        for _, future in pending:
+            future.cancel()
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _size_on_disk(path: Path) -> int:
@@ -217,20 +274,7 @@ def ingest(
             for item in todo:
                 handle(item, _load(reader, item, max_mismatch))
         else:
-            context = multiprocessing.get_context("forkserver")
-            with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-                pending: deque[tuple[SourceItem, Future]] = deque()
-                queue = iter(todo)
-                for item in queue:
-                    pending.append((item, pool.submit(_load, reader, item, max_mismatch)))
-                    if len(pending) >= workers + 1:
-                        break
-                while pending:
-                    item, future = pending.popleft()
-                    handle(item, future.result())
-                    nxt = next(queue, None)
-                    if nxt is not None:
-                        pending.append((nxt, pool.submit(_load, reader, nxt, max_mismatch)))
+            _parallel_load(reader, todo, workers, max_mismatch, handle)
         writer.provenance["warnings"] = report.warnings
         writer.commit()
     except BaseException:
