@@ -82,7 +82,8 @@ def align_audio_and_frames(seq: SourceSequence, max_mismatch: float = DEFAULT_MA
     stamps = seq.timestamps[:keep_frames] if seq.timestamps is not None else None
     if keep_frames == 0:
         raise FormatError(seq.source_file, f"audio ({audio_seconds:.3f} s) is shorter than one frame")
-    return replace(seq, frames=seq.frames[:keep_frames], audio=seq.audio[:keep_samples], timestamps=stamps, notes=notes), warning
+    valid = seq.valid[:keep_frames] if seq.valid is not None else None
+    return replace(seq, frames=seq.frames[:keep_frames], audio=seq.audio[:keep_samples], timestamps=stamps, valid=valid, notes=notes), warning
 
 
 def check_description(desc: DatasetDescription, where: str) -> None:

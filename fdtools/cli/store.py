@@ -47,11 +47,12 @@ def info(
 def validate(
     store: Path = typer.Argument(..., help="Store directory (or packed .zip)."),
     json_out: bool = typer.Option(False, "--json", help="Print {valid, problems} as JSON."),
+    quick: bool = typer.Option(False, "--quick", help="Check chunk files' presence and sizes only; skip reading the data (checksums, NaN/Inf)."),
 ) -> None:
-    """Check a store completely; exit non-zero and list every problem found."""
+    """Check a store completely (every chunk against its checksum); exit non-zero and list every problem found."""
     from fdtools.store.validate import validate_store
 
-    problems = validate_store(store)
+    problems = validate_store(store, quick=quick)
     if json_out:
         print_json({"store": str(store), "valid": not problems, "problems": problems})
     elif problems:

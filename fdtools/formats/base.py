@@ -107,6 +107,7 @@ class SourceSequence:
     labels: dict[str, Any] = field(default_factory=dict)  # emotion, language, take, ...
     timestamps: np.ndarray | None = None  # (T,) seconds from the source (BEAT time, LLF timecode, ...)
     notes: dict[str, Any] = field(default_factory=dict)  # gaps, source frame ids, warnings
+    valid: np.ndarray | None = None  # (T,) bool: False where the reader filled a frame; None = all real
 
 
 class FormatReader:

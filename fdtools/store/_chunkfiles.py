@@ -52,6 +52,13 @@ class ChunkFiles:
     def _chunk_path(self, index: int) -> Path:
         return self.directory.joinpath("c", str(index), *(["0"] * len(self.row_shape)))
 
+    def chunk_size(self, index: int) -> int | None:
+        """Bytes of chunk file ``index`` (None when it does not exist)."""
+        try:
+            return self._chunk_path(index).stat().st_size
+        except FileNotFoundError:
+            return None
+
     def read(self, start: int, stop: int) -> np.ndarray:
         out = np.empty((stop - start,) + self.row_shape, dtype=self.dtype.newbyteorder("="))
         flat = out.reshape(stop - start, self.row_items) if self.row_shape else out.reshape(-1, 1)

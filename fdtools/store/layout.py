@@ -7,6 +7,12 @@ On disk (a zarr v3 directory store)::
         frames        (N, C) float32   all frames of all sequences, chunked along time
         audio         (S,)   float32   mono 16 kHz PCM of all sequences
         timestamps    (N,)   float64   source time of each frame in seconds (NaN where unknown)
+        valid         (N,)   uint8     1 where the frame holds source data, 0 where ingest filled it
+                                       (tracking loss, a frame missing inside a sequence); see
+                                       the sequence notes ("filled_frames") for how it was filled
+        checksums/<a> (n_chunks,) uint32   CRC-32 of each chunk of array <a> (frames, audio,
+                                       timestamps, valid): of the chunk's logical rows, as
+                                       little-endian bytes, whatever codec or storage holds them
         sequences/    one 1-D array per column of the sequence table (n_seq rows)
         templates     (n_subj, V, 3) float32   per-subject neutral templates (vertex datasets)
         faces         (F, 3) int32             triangles (vertex datasets)
@@ -29,6 +35,10 @@ AUDIO_SAMPLE_RATE = 16_000
 FRAMES = "frames"
 AUDIO = "audio"
 TIMESTAMPS = "timestamps"
+VALID = "valid"
+CHECKSUMS = "checksums"
+CHECKSUMMED = (FRAMES, AUDIO, TIMESTAMPS, VALID)  # every bulk array carries per-chunk checksums
+CHECKSUM_ALGORITHM = "crc32"
 SEQUENCES = "sequences"
 TEMPLATES = "templates"
 FACES = "faces"

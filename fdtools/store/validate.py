@@ -2,9 +2,17 @@
 
 Checks, per dataset: metadata against the JSON Schemas; array shapes; the sequence table (column
 lengths, offsets contiguous, monotone and in range); audio length consistent with the frame count;
-no NaN/Inf in frames, audio, templates or stats (streamed chunk by chunk); templates for every
-subject; faces and region indices in range; splits naming existing sequences. Debris of an
-interrupted write (a ``.partial`` sibling) is reported, never taken for a complete dataset.
+every chunk of frames, audio, timestamps and the validity mask present, of the right size and
+matching its stored CRC-32 (:mod:`fdtools.store.checksums`), damaged chunks reported with the
+sequences they hold; no NaN/Inf in frames, audio, templates or stats; the validity mask agreeing
+with the sequence notes; templates for every subject; faces and region indices in range; splits
+naming existing sequences. Debris of an interrupted write (a ``.partial`` sibling) is reported,
+never taken for a complete dataset.
+
+The bulk arrays are streamed once, chunk-aligned (~16 MiB at a time); ``quick=True`` skips that read
+and checks only presence and sizes of the chunk files. Work is bounded by the store's real size: an
+array whose metadata declares far more chunks than exist is reported, not read, and no array is
+read whose declared size is far beyond the bytes that hold it.
 """
 
 from __future__ import annotations
@@ -16,27 +24,137 @@ from typing import Any
 import numpy as np
 import zarr
 
+from zarr.core.sync import sync
+
 from fdtools._resources import validate_against
 from fdtools.store import layout as L
+from fdtools.store._chunkfiles import ChunkFiles
+from fdtools.store.checksums import fill_crc, rows_crc
 
 # Audio may differ from frames by this much (one frame plus resampler rounding) after alignment.
 AUDIO_TOLERANCE_FRAMES = 1.0
 
 
-def _stream_finite(array: zarr.Array, what: str, problems: list[str], block_rows: int | None = None) -> None:
-    n = array.shape[0]
-    row_bytes = array.dtype.itemsize * int(np.prod(array.shape[1:], dtype=np.int64))
-    rows = block_rows or array.chunks[0] * max(1, (16 << 20) // (row_bytes * array.chunks[0]))  # ~16 MiB blocks
-    for start in range(0, n, rows):
-        block = array[start:start + rows]
-        if not np.isfinite(block).all():
-            bad = np.argwhere(~np.isfinite(block.reshape(len(block), -1)).all(axis=1))[:, 0]
-            problems.append(f"{what}: NaN/Inf values (first at row {start + int(bad[0])})")
-            return
+BLOCK_BYTES = 16 << 20
+MAX_LISTED = 20  # damaged chunks listed one by one; the damaged sequences are always all named
+# An array may declare this many more chunks than exist (zarr skips chunks holding only the fill
+# value) before its metadata is taken for corrupt and the array is not read.
+SPARSE_FACTOR, SPARSE_SLACK = 4, 1024
 
 
-def validate_store(path: str | Path) -> list[str]:
-    """Return every problem found in the store at ``path`` (an empty list means valid)."""
+def _list_keys(array: zarr.Array, prefix: str) -> list[str]:
+    async def collect() -> list[str]:
+        return [key async for key in array.store.list_prefix(prefix)]
+
+    return sync(collect())
+
+
+def _chunk_indices(array: zarr.Array) -> dict[int, str] | None:
+    """Index along axis 0 -> store key of every chunk that exists (None when the key layout is not ours)."""
+    encoding = array.metadata.chunk_key_encoding
+    if type(encoding).__name__ != "DefaultChunkKeyEncoding" or getattr(encoding, "separator", None) != "/":
+        return None
+    prefix = f"{array.path}/c/"
+    found: dict[int, str] = {}
+    for key in _list_keys(array, prefix):
+        head = key[len(prefix):].split("/")[0]
+        if head.isdigit():
+            found[int(head)] = key
+    return found
+
+
+def _owners(offsets: np.ndarray | None, counts: np.ndarray | None, names: list[str], start: int, stop: int) -> list[str]:
+    """Names of the sequences whose rows overlap [start, stop)."""
+    if offsets is None or counts is None or not len(names):
+        return []
+    first = max(0, int(np.searchsorted(offsets, start, side="right")) - 1)
+    last = int(np.searchsorted(offsets, stop, side="left"))
+    return [names[i] for i in range(first, min(last, len(names))) if counts[i] > 0 and offsets[i] < stop and offsets[i] + counts[i] > start]
+
+
+def check_chunks(group: zarr.Group, name: str, problems: list[str], *, offsets: np.ndarray | None, counts: np.ndarray | None,
+                 names: list[str], finite: bool, quick: bool = False) -> set[str]:
+    """Verify every chunk of bulk array ``name``; returns the names of the sequences it found damaged."""
+    array = group[name]
+    n, chunk_rows = int(array.shape[0]), int(array.chunks[0])
+    declared = -(-n // chunk_rows)
+    present = _chunk_indices(array)
+    if present is not None and declared > SPARSE_FACTOR * len(present) + SPARSE_SLACK:
+        problems.append(f"{name}: metadata declares {n} rows ({declared} chunks) but only {len(present)} chunk files exist; corrupt metadata or lost data, not read")
+        return set(names)
+    expected: np.ndarray | None = None
+    sums = group[L.CHECKSUMS] if L.CHECKSUMS in group else None
+    if sums is None or name not in sums:
+        problems.append(f"{name}: no checksums stored ({L.CHECKSUMS}/{name}); lost or altered chunks cannot be detected")
+    elif sums[name].shape != (declared,):
+        problems.append(f"{name}: {sums[name].shape[0]} checksums stored for {declared} chunks")
+    else:
+        expected = sums[name][:]
+    row_shape = tuple(array.shape[1:])
+    row_items = int(np.prod(row_shape, dtype=np.int64))
+    damaged: dict[int, str] = {}
+
+    def rows_of(index: int) -> int:
+        return min(n, (index + 1) * chunk_rows) - index * chunk_rows
+
+    if present is not None:
+        for index in range(declared):
+            if index not in present and (expected is None or expected[index] != fill_crc(rows_of(index), row_shape, array.dtype, array.fill_value)):
+                damaged[index] = "chunk file missing"
+        raw = ChunkFiles.for_array(array)
+        if raw is not None:  # uncompressed chunk files are exactly one full chunk of raw bytes
+            full = chunk_rows * row_items * array.dtype.itemsize
+            for index in range(declared):
+                if index in present and index not in damaged:
+                    size = raw.chunk_size(index)
+                    if size != full:
+                        damaged[index] = f"chunk file has {size} bytes, expected {full}"
+    first_nonfinite: int | None = None
+    if not quick:
+        row_bytes = max(1, row_items * array.dtype.itemsize)
+        per_block = max(1, BLOCK_BYTES // (row_bytes * chunk_rows))
+        for first in range(0, declared, per_block):
+            chunk_ids = range(first, min(declared, first + per_block))
+            try:
+                block = array[first * chunk_rows:min(n, (chunk_ids[-1] + 1) * chunk_rows)]
+            except Exception:
+                block = None  # find the unreadable chunk(s) one by one
+            for index in chunk_ids:
+                lo = (index - first) * chunk_rows
+                if block is not None:
+                    rows = block[lo:lo + rows_of(index)]
+                else:
+                    try:
+                        rows = array[index * chunk_rows:index * chunk_rows + rows_of(index)]
+                    except Exception as err:
+                        damaged.setdefault(index, f"unreadable ({type(err).__name__})")
+                        continue
+                if expected is not None and index not in damaged and rows_crc(rows) != int(expected[index]):
+                    damaged[index] = "checksum mismatch"
+                if finite and first_nonfinite is None and not np.isfinite(rows).all():
+                    bad = np.argwhere(~np.isfinite(rows.reshape(len(rows), -1)).all(axis=1))[:, 0]
+                    first_nonfinite = index * chunk_rows + int(bad[0])
+    if first_nonfinite is not None:
+        problems.append(f"{name}: NaN/Inf values (first at row {first_nonfinite})")
+    lost: set[str] = set()
+    for count, index in enumerate(sorted(damaged)):
+        start, stop = index * chunk_rows, index * chunk_rows + rows_of(index)
+        owners = _owners(offsets, counts, names, start, stop)
+        lost.update(owners)
+        if count < MAX_LISTED:
+            problems.append(f"{name}: chunk {index} (rows {start}..{stop - 1}) {damaged[index]}; holds {', '.join(owners[:10]) or 'no sequence'}")
+    if len(damaged) > MAX_LISTED:
+        problems.append(f"{name}: {len(damaged) - MAX_LISTED} more damaged chunk(s)")
+    if lost:
+        problems.append(f"{name}: damaged sequences: {', '.join(sorted(lost))}")
+    return lost
+
+
+def validate_store(path: str | Path, *, quick: bool = False) -> list[str]:
+    """Return every problem found in the store at ``path`` (an empty list means valid).
+
+    ``quick``: check chunk presence and sizes but do not read the bulk data (no checksum or NaN check).
+    """
     path = Path(path)
     problems: list[str] = []
     partials = sorted(p.name for p in path.parent.glob(f".{path.name}.*.partial")) if path.parent.exists() else []
@@ -68,7 +186,7 @@ def validate_store(path: str | Path) -> list[str]:
             problems.append(f"{name}: listed in the root metadata but missing")
             continue
         try:
-            problems += [f"{name}: {p}" for p in _validate_dataset(root[name])]
+            problems += [f"{name}: {p}" for p in _validate_dataset(root[name], quick=quick)]
         except Exception as err:  # a broken array must not hide the other problems
             problems.append(f"{name}: unreadable ({type(err).__name__}: {err})")
     if isinstance(zstore, zarr.storage.ZipStore):
@@ -76,7 +194,7 @@ def validate_store(path: str | Path) -> list[str]:
     return problems
 
 
-def _validate_dataset(group: zarr.Group) -> list[str]:
+def _validate_dataset(group: zarr.Group, quick: bool = False) -> list[str]:
     problems: list[str] = []
     attrs = dict(group.attrs.get(L.ATTRS_KEY, {}))
     problems += validate_against("dataset-v1", attrs)
@@ -154,10 +272,18 @@ def _validate_dataset(group: zarr.Group) -> list[str]:
                 problems.append(f"{names[i]}: {col} is not valid JSON")
                 break
 
-    # data values
-    _stream_finite(frames, "frames", problems)
-    if n_samples:
-        _stream_finite(audio, "audio", problems, block_rows=audio.chunks[0] * 16)
+    # every chunk of the bulk arrays: present, sized, matching its checksum; values finite
+    ranges = {kind: (cols.get(f"{kind}_offset"), cols.get(f"{kind}_count")) for kind in ("frame", "audio")}
+    for array_name in L.CHECKSUMMED:
+        if array_name not in members:
+            if array_name == L.VALID:
+                problems.append(f"missing {L.VALID}")
+            continue
+        offsets, counts = ranges["audio" if array_name == L.AUDIO else "frame"]
+        check_chunks(group, array_name, problems, offsets=offsets, counts=counts, names=names,
+                     finite=array_name in (L.FRAMES, L.AUDIO), quick=quick)
+    if L.VALID in members and not quick:
+        _check_valid_mask(group[L.VALID], cols, names, n_frames, problems)
 
     # templates, topology, regions
     if attrs.get("kind") == "vertex":
@@ -225,3 +351,28 @@ def _validate_dataset(group: zarr.Group) -> list[str]:
             if not members_:
                 problems.append(f"splits: {scheme}/{split} is empty")
     return problems
+
+
+def _check_valid_mask(valid: zarr.Array, cols: dict[str, np.ndarray], names: list[str], n_frames: int, problems: list[str]) -> None:
+    """The mask has one 0/1 entry per frame, and each sequence's filled count matches its notes."""
+    if valid.shape != (n_frames,):
+        problems.append(f"{L.VALID}: shape {valid.shape}, expected ({n_frames},)")
+        return
+    offsets, counts, notes = cols.get("frame_offset"), cols.get("frame_count"), cols.get("notes")
+    if offsets is None or counts is None or notes is None:
+        return
+    if valid.nbytes > 64 * BLOCK_BYTES:
+        return  # only reachable with corrupt metadata, which check_chunks reported
+    whole = valid[:]
+    for i, name in enumerate(names):
+        mask = whole[int(offsets[i]):int(offsets[i]) + int(counts[i])]
+        if mask.size and mask.max(initial=0) > 1:
+            problems.append(f"{name}: {L.VALID} holds values other than 0 and 1")
+            continue
+        try:
+            claimed = int(json.loads(notes[i]).get("filled_frames", 0))
+        except (ValueError, AttributeError, TypeError):
+            continue
+        filled = int(mask.size - int(mask.sum()))
+        if filled != claimed:
+            problems.append(f"{name}: {filled} frame(s) marked filled in {L.VALID} but the notes say {claimed}")

@@ -34,6 +34,7 @@ from fdtools.store import layout as L
 from fdtools.store._json import to_jsonable, update_zarr_attrs, write_json_atomic
 from fdtools.store._lock import WriterLock, metadata_lock
 from fdtools.store._chunkfiles import ChunkFiles
+from fdtools.store.checksums import ChunkDigests, rows_crc
 from fdtools.store.stats import RunningStats, load_stats, save_stats
 
 JOURNAL = "journal.json"
@@ -55,10 +56,17 @@ class _AppendBuffer:
     middle of each appended block is written straight from the caller's array.
     """
 
-    def __init__(self, array: zarr.Array, chunk_rows: int, written: int) -> None:
+    def __init__(self, array: zarr.Array, chunk_rows: int, written: int, digests: list[int] | None = None) -> None:
         self.array, self.chunk_rows, self.written = array, chunk_rows, written
         self.tail: np.ndarray | None = None
         self.raw = ChunkFiles.for_array(array)  # direct chunk-file writes when the layout allows
+        # checksums of the completed chunks come from the journal; the chunk in progress is re-read
+        complete = written // chunk_rows
+        known = (digests or [])[:complete]
+        if len(known) != complete:  # a journal without them: recompute, one chunk at a time
+            known = [rows_crc(array[i * chunk_rows:(i + 1) * chunk_rows]) for i in range(complete)]
+        partial = array[complete * chunk_rows:written] if written % chunk_rows else None
+        self.checksums = ChunkDigests(chunk_rows, known, partial)
 
     def _write(self, rows: np.ndarray) -> None:
         end = self.written + len(rows)
@@ -70,6 +78,7 @@ class _AppendBuffer:
         else:
             with zarr.config.set({"async.concurrency": WRITE_CONCURRENCY}):
                 self.array[self.written:end] = rows
+        self.checksums.update(np.asarray(rows, dtype=self.array.dtype))
         self.written = end
 
     def append(self, rows: np.ndarray) -> None:
@@ -109,6 +118,10 @@ class _AppendBuffer:
     @property
     def total(self) -> int:
         return self.written + (0 if self.tail is None else len(self.tail))
+
+    def journal_digests(self, rows: int) -> list[int]:
+        """Checksums of the chunks entirely below row ``rows`` (what a resumed run keeps)."""
+        return self.checksums.digests[: rows // self.chunk_rows]
 
 
 class DatasetWriter:
@@ -183,10 +196,12 @@ class DatasetWriter:
         frames = group.create_array(L.FRAMES, shape=(0, self.n_channels), chunks=(rows, self.n_channels), dtype="float32", compressors=self.compressors, fill_value=0.0, dimension_names=("frame", "channel"))
         audio = group.create_array(L.AUDIO, shape=(0,), chunks=(L.AUDIO_CHUNK_SAMPLES,), dtype="float32", compressors=self.compressors, fill_value=0.0, dimension_names=("sample",))
         stamps = group.create_array(L.TIMESTAMPS, shape=(0,), chunks=(max(rows, 4096),), dtype="float64", compressors=self.compressors, fill_value=float("nan"), dimension_names=("frame",))
+        valid = group.create_array(L.VALID, shape=(0,), chunks=(max(rows, 4096),), dtype="uint8", compressors=self.compressors, fill_value=0, dimension_names=("frame",))
         self.group = group
         self._frames = _AppendBuffer(frames, rows, 0)
         self._audio = _AppendBuffer(audio, L.AUDIO_CHUNK_SAMPLES, 0)
         self._stamps = _AppendBuffer(stamps, stamps.chunks[0], 0)
+        self._valid = _AppendBuffer(valid, valid.chunks[0], 0)
         self.subject_stats: dict[str, RunningStats] = {}
         self._names: set[str] = set()
         self._write_journal()
@@ -195,13 +210,16 @@ class DatasetWriter:
         group = zarr.open_group(str(self.path), mode="r+", zarr_format=3)
         self.group = group
         n_frames, n_samples = int(journal["n_frames"]), int(journal["n_samples"])
-        frames, audio, stamps = group[L.FRAMES], group[L.AUDIO], group[L.TIMESTAMPS]
+        frames, audio, stamps, valid = group[L.FRAMES], group[L.AUDIO], group[L.TIMESTAMPS], group[L.VALID]
         frames.resize((n_frames, self.n_channels))  # drop anything written after the checkpoint
         audio.resize((n_samples,))
         stamps.resize((n_frames,))
-        self._frames = _AppendBuffer(frames, frames.chunks[0], n_frames)
-        self._audio = _AppendBuffer(audio, audio.chunks[0], n_samples)
-        self._stamps = _AppendBuffer(stamps, stamps.chunks[0], n_frames)
+        valid.resize((n_frames,))
+        digests = journal.get("checksums", {})
+        self._frames = _AppendBuffer(frames, frames.chunks[0], n_frames, digests.get(L.FRAMES))
+        self._audio = _AppendBuffer(audio, audio.chunks[0], n_samples, digests.get(L.AUDIO))
+        self._stamps = _AppendBuffer(stamps, stamps.chunks[0], n_frames, digests.get(L.TIMESTAMPS))
+        self._valid = _AppendBuffer(valid, valid.chunks[0], n_frames, digests.get(L.VALID))
         self.rows = journal["rows"]
         self.skipped = journal["skipped"]
         stats_file = journal.get("stats_file")
@@ -254,6 +272,12 @@ class DatasetWriter:
         stamps = np.full(frames.shape[0], np.nan) if seq.timestamps is None else np.asarray(seq.timestamps, np.float64)
         if stamps.shape != (frames.shape[0],):
             raise StoreError(f"{seq.name}: {stamps.shape[0]} timestamps for {frames.shape[0]} frames")
+        valid = np.ones(frames.shape[0], np.uint8) if seq.valid is None else np.asarray(seq.valid, dtype=bool).astype(np.uint8)
+        if valid.shape != (frames.shape[0],):
+            raise StoreError(f"{seq.name}: validity mask of {valid.shape[0]} entries for {frames.shape[0]} frames")
+        filled = int(frames.shape[0] - int(valid.sum()))
+        if filled:
+            row["notes"] = {**row["notes"], "filled_frames": filled}
         self._wait_stats()
         subject_stats = self.subject_stats.setdefault(seq.subject, RunningStats(self.n_channels))
         if stats is not None:
@@ -265,6 +289,7 @@ class DatasetWriter:
         self._frames.append(frames)
         self._audio.append(audio)
         self._stamps.append(stamps)
+        self._valid.append(valid)
         self.rows.append(to_jsonable(row))
         self._names.add(seq.name)
         if time.monotonic() - self._last_checkpoint > self.checkpoint_seconds:
@@ -282,7 +307,7 @@ class DatasetWriter:
 
     def checkpoint(self) -> None:
         """Flush everything and record it in the journal: a resumed run continues from here."""
-        for buf in (self._frames, self._audio, self._stamps):
+        for buf in self._buffers():
             buf.flush()
         self._wait_stats()
         # The stats file is named by its row count and referenced from the journal, so a crash
@@ -295,14 +320,19 @@ class DatasetWriter:
                 old.unlink(missing_ok=True)
         self._last_checkpoint = time.monotonic()
 
+    def _buffers(self) -> tuple[_AppendBuffer, ...]:
+        return (self._frames, self._audio, self._stamps, self._valid)
+
     def _write_journal(self, stats_file: str | None = None) -> None:
         # Counts come from the rows, so frames of a half-added sequence are truncated on resume.
         n_frames = sum(r["frame_count"] for r in self.rows)
         n_samples = sum(r["audio_count"] for r in self.rows)
+        checksums = {L.FRAMES: self._frames.journal_digests(n_frames), L.AUDIO: self._audio.journal_digests(n_samples),
+                     L.TIMESTAMPS: self._stamps.journal_digests(n_frames), L.VALID: self._valid.journal_digests(n_frames)}
         write_json_atomic(
             self.path / JOURNAL,
             {"resume_key": self.resume_key, "n_frames": n_frames, "n_samples": n_samples, "rows": self.rows, "skipped": self.skipped,
-             "stats_file": stats_file},
+             "stats_file": stats_file, "checksums": checksums},
         )
 
     # -- finishing -----------------------------------------------------------------------------
@@ -327,6 +357,12 @@ class DatasetWriter:
             arr = seqs.create_array(col, shape=(n,), chunks=(max(1, n),), dtype=dtype, overwrite=True)
             if n:
                 arr[:] = data
+        sums = group.require_group(L.CHECKSUMS)
+        for array_name, buf in zip(L.CHECKSUMMED, self._buffers()):
+            digests = np.array(buf.checksums.final(), dtype=np.uint32)
+            carr = sums.create_array(array_name, shape=digests.shape, chunks=(max(1, len(digests)),), dtype="uint32", overwrite=True)
+            if len(digests):
+                carr[:] = digests
         subjects = sorted({r["subject"] for r in self.rows})
         attrs: dict[str, Any] = {
             "format": L.DATASET_FORMAT_NAME,
@@ -345,6 +381,8 @@ class DatasetWriter:
             "n_samples": self._audio.written,
             "subjects": subjects,
             "frame_alignment": "frame i of a sequence is aligned to audio time i / fps",
+            "n_filled_frames": sum(int(r["notes"].get("filled_frames", 0)) for r in self.rows),
+            "checksums": {"algorithm": L.CHECKSUM_ALGORITHM, "arrays": list(L.CHECKSUMMED), "of": "each chunk's logical rows, little-endian"},
             "stats": {"count": 0, "names": list(L.STAT_NAMES)},
             "splits": {},
             "features": {},
@@ -403,7 +441,7 @@ class DatasetWriter:
     def _commit(self) -> Path:
         if not self.rows:
             raise StoreError(f"{self.name}: no sequence could be written" + (f" ({len(self.skipped)} skipped)" if self.skipped else ""))
-        for buf in (self._frames, self._audio, self._stamps):
+        for buf in self._buffers():
             buf.finalize()
         attrs = self._write_static()
         self.group.attrs[L.ATTRS_KEY] = to_jsonable(attrs)
