@@ -60,6 +60,10 @@ class ConfigError(FdtoolsError, ValueError):
     """A pipeline file or command-line override is invalid."""
 
 
+class TrainingError(FdtoolsError, RuntimeError):
+    """Training cannot go on meaningfully: non-finite data or loss, a checkpoint that does not fit."""
+
+
 class MissingDependencyError(FdtoolsError, ImportError):
     """An optional dependency is needed for this feature."""
 

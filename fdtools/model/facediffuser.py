@@ -166,11 +166,19 @@ class FaceDiffuser(nn.Module):
         return state
 
     def load_checkpoint_state(self, state: dict[str, torch.Tensor]) -> None:
+        """Load a checkpoint's weights; TrainingError listing the tensors whose shapes differ."""
+        from fdtools.errors import TrainingError
+
+        own = self.state_dict()
+        differ = [f"{k} {tuple(v.shape)} in the checkpoint vs {tuple(own[k].shape)} in the model"
+                  for k, v in state.items() if k in own and hasattr(v, "shape") and tuple(v.shape) != tuple(own[k].shape)]
+        if differ:
+            raise TrainingError(f"checkpoint does not match the model: {len(differ)} tensor shape(s) differ: " + "; ".join(differ[:5]))
         missing, unexpected = self.load_state_dict(state, strict=False)
         frozen_prefix = "audio_encoder.backbone."
         missing = [k for k in missing if not (k.startswith(frozen_prefix) and getattr(self.audio_encoder, "freeze", None) == "all")]
         if missing or unexpected:
-            raise ValueError(f"checkpoint does not match the model: missing {missing[:5]}, unexpected {unexpected[:5]}")
+            raise TrainingError(f"checkpoint does not match the model: missing {missing[:5]}, unexpected {unexpected[:5]}")
 
 
 def build_model(config: ModelConfig, encoder_spec: str = "logmel", encoder_options: dict | None = None) -> FaceDiffuser:

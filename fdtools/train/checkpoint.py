@@ -97,10 +97,23 @@ def append_metrics(run_dir: str | Path, record: dict[str, Any]) -> None:
 
 
 def read_metrics(run_dir: str | Path) -> list[dict[str, Any]]:
+    """The records of ``RUN/metrics.jsonl``; a torn last line (a run killed mid-write) is left out."""
     path = Path(run_dir) / METRICS
     if not path.is_file():
         return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    lines = [(number, line) for number, line in enumerate(path.read_text(errors="replace").splitlines(), start=1) if line.strip()]
+    records = []
+    for i, (number, line) in enumerate(lines):
+        try:
+            record = json.loads(line)
+        except ValueError:
+            if i == len(lines) - 1:
+                break  # torn by an interrupted write; the resumed run rewrites that epoch
+            raise FormatError(path, f"line {number} is not a JSON record") from None
+        if not isinstance(record, dict):
+            raise FormatError(path, f"line {number} is not a JSON object")
+        records.append(record)
+    return records
 
 
 def truncate_metrics(run_dir: str | Path, last_epoch: int) -> None:

@@ -30,7 +30,7 @@ from fdtools.audio.align import frames_per_motion_frame
 from fdtools.audio.encoders import get_encoder
 from fdtools.audio.features import ensure_features
 from fdtools.diffusion import DDPMScheduler
-from fdtools.errors import ConfigError, SplitError, StoreError
+from fdtools.errors import ConfigError, SplitError, StoreError, TrainingError
 from fdtools.model.facediffuser import FaceDiffuser
 from fdtools.pipeline import Pipeline
 from fdtools.train import checkpoint as ckpt_io
@@ -88,6 +88,12 @@ def normalization_stats(ds: Any, target: str, normalize: str, std_floor: float, 
     scale = float(std.mean())
     floor = std_floor * scale if scale > 0 else 1.0
     return mean.astype(np.float32), np.maximum(std, max(floor, 1e-8)).astype(np.float32)
+
+
+def _bad_items(batch: dict[str, Any]) -> list[str]:
+    """Names of the batch items whose frames hold NaN/Inf."""
+    finite = torch.isfinite(batch["frames"].reshape(batch["frames"].shape[0], -1)).all(dim=1)
+    return [str(name) for name, ok in zip(batch["names"], finite.tolist()) if not ok][:5]
 
 
 def _pick_dataset(store: Any, name: str | None) -> Any:
@@ -168,6 +174,8 @@ class Trainer:
         self.model_cfg = model_cfg
         self.model = FaceDiffuser(model_cfg, encoder).to(self.device)
         mean, std = normalization_stats(ds, model_cfg.resolved_target, model_cfg.normalize, model_cfg.std_floor, self.train_members)
+        if not (np.isfinite(mean).all() and np.isfinite(std).all()):
+            raise TrainingError(f"{ds.name}: the training split's frames hold NaN/Inf values; run `fdtools validate {self.store_path}`")
         self.model.set_normalization(torch.from_numpy(mean), torch.from_numpy(std))
         self.scheduler = DDPMScheduler.from_config(pipeline.diffusion)
         self.step_module: nn.Module = DenoiserStep(self.model)
@@ -213,7 +221,10 @@ class Trainer:
         }
 
     def _restore(self, ckpt: dict[str, Any]) -> None:
-        self.model.load_checkpoint_state(ckpt["model"])
+        try:
+            self.model.load_checkpoint_state(ckpt["model"])
+        except TrainingError as err:
+            raise TrainingError(f"{self.out_dir / ckpt_io.LAST}: {err}") from None
         self.optimizer.load_state_dict(ckpt["optimizer"])
         self.start_epoch = int(ckpt["epoch"]) + 1
         self.global_step = int(ckpt["global_step"])
@@ -248,6 +259,8 @@ class Trainer:
             return module(x_t, t, batch, template).float()
 
     def train_step(self, batch: dict[str, Any]) -> float:
+        if not torch.isfinite(batch["frames"]).all():
+            raise TrainingError(f"{self.ds_name}: NaN/Inf frames in {', '.join(_bad_items(batch))}; fix the data (fdtools validate) before training")
         x0, template, batch = self._prepare(batch)
         b = x0.shape[0]
         t = torch.randint(0, self.scheduler.num_train_timesteps, (b,), generator=self.generator)
@@ -256,6 +269,9 @@ class Trainer:
         pred = self._forward(x_t, t.to(self.device), batch, template)
         target = x0 if self.scheduler.prediction_type == "sample" else (noise if self.scheduler.prediction_type == "epsilon" else self.scheduler.get_velocity(x0, noise, t))
         loss = masked_loss(pred, target, batch["mask"], self.cfg.loss, self.cfg.huber_delta)
+        if not torch.isfinite(loss.detach()):
+            raise TrainingError(f"non-finite training loss ({float(loss.detach())}) at step {self.global_step} on {', '.join(batch['names'][:5])};"
+                                " lower train.lr, set train.grad_clip or check the data")
         self.optimizer.zero_grad(set_to_none=True)
         if self.scaler is not None:
             self.scaler.scale(loss).backward()
@@ -336,6 +352,8 @@ class Trainer:
             train_sum = all_reduce_sum(torch.tensor([sum(losses), len(losses)], dtype=torch.float64), self.dist)
             train_loss = float(train_sum[0] / max(train_sum[1], 1))
             val_loss = self.validate()
+            if val_loss is not None and not math.isfinite(val_loss):
+                raise TrainingError(f"non-finite validation loss ({val_loss}) after epoch {epoch}; lower train.lr or check the data")
             metric = val_loss if self.val_members else train_loss
             improved = self.best["value"] is None or (metric is not None and math.isfinite(metric) and metric < self.best["value"])
             if improved:
