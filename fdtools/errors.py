@@ -36,6 +36,10 @@ class StoreError(FdtoolsError, ValueError):
     """A store is missing, incomplete, of another format version, or used the wrong way."""
 
 
+class StaleStoreError(StoreError):
+    """A store handle refers to a dataset that was replaced or removed after it was opened."""
+
+
 class StoreVersionError(StoreError):
     """The store was written by an incompatible format version."""
 

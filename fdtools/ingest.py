@@ -55,6 +55,7 @@ class IngestReport:
     skipped: list[dict[str, Any]] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     resumed_from: int = 0
+    n_filled_frames: int = 0  # frames filled by a reader (tracking loss, gaps); 0 in the validity mask
     seconds: float = 0.0
     source_bytes: int = 0
 
@@ -117,16 +118,52 @@ class LoadedSequence:
     sequence: SourceSequence
     warning: str | None
     stats: RunningStats
+    fill_warning: str | None = None  # frames the reader filled (tracking loss, gaps), counted
+
+
+@dataclass(frozen=True)
+class DatasetChecks:
+    """What every loaded sequence must agree with (from the reader's description)."""
+
+    fps: float
+    channel_ranges: tuple[tuple[int, str, float, float], ...] = ()  # (column, name, low, high)
+
+    @classmethod
+    def of(cls, desc: DatasetDescription) -> "DatasetChecks":
+        names = desc.channel_names or []
+        ranges = tuple((i, n, float(desc.channel_ranges[n][0]), float(desc.channel_ranges[n][1]))
+                       for i, n in enumerate(names) if desc.channel_ranges and n in desc.channel_ranges)
+        return cls(float(desc.fps), ranges)
+
+
+# Values may leave a channel's declared range by this fraction of its width (exporters overshoot a little).
+RANGE_TOLERANCE = 0.05
+
+
+def check_sequence(seq: SourceSequence, checks: DatasetChecks, path: str) -> None:
+    """FormatError naming the file when a sequence disagrees with its dataset: frame rate, value ranges."""
+    if checks.fps > 0 and abs(seq.fps - checks.fps) > 1e-3 * checks.fps:
+        raise FormatError(path, f"frames are at {seq.fps:g} fps but the dataset is {checks.fps:g} fps; ingest such takes as a separate dataset (or give --fps)")
+    frames = np.asarray(seq.frames)
+    for column, name, low, high in checks.channel_ranges:
+        slack = RANGE_TOLERANCE * (high - low)
+        values = frames[:, column] if seq.valid is None else frames[np.asarray(seq.valid, bool), column]
+        if values.size and (values.min() < low - slack or values.max() > high + slack):
+            worst = float(values.min()) if values.min() < low - slack else float(values.max())
+            raise FormatError(path, f"channel {name} holds {worst:g}, outside its range [{low:g}, {high:g}]")
 
 
 def _item_path(reader: FormatReader, item: SourceItem) -> str:
     return str(Path(reader.root) / item.paths[0]) if item.paths else str(reader.root)
 
 
-def _load(reader: FormatReader, item: SourceItem, max_mismatch: float) -> LoadedSequence | FormatError:
-    """Parse, align and summarise one sequence; runs in a worker, so the writer only writes."""
+def _load(reader: FormatReader, item: SourceItem, max_mismatch: float, checks: DatasetChecks | None = None) -> LoadedSequence | FormatError:
+    """Parse, check, align and summarise one sequence; runs in a worker, so the writer only writes."""
     try:
-        seq, warning = align_audio_and_frames(reader.load(item), max_mismatch)
+        loaded = reader.load(item)
+        if checks is not None:
+            check_sequence(loaded, checks, _item_path(reader, item))
+        seq, warning = align_audio_and_frames(loaded, max_mismatch)
     except FormatError as err:  # returned, not raised, so the parent decides (skip or fail)
         return err
     except SourceNotFoundError as err:  # a file the item names vanished or is missing
@@ -139,7 +176,17 @@ def _load(reader: FormatReader, item: SourceItem, max_mismatch: float) -> Loaded
     seq.frames = np.ascontiguousarray(seq.frames, dtype=np.float32)
     stats = RunningStats(seq.frames.shape[1] if seq.frames.ndim == 2 else 0)
     stats.update(seq.frames)
-    return LoadedSequence(seq, warning, stats)
+    fill_warning = None
+    if seq.valid is not None and not np.all(seq.valid):
+        filled = int(len(seq.valid) - np.count_nonzero(seq.valid))
+        fill_warning = f"{seq.source_file}: {filled} of {len(seq.valid)} frames filled ({_fill_reason(seq.notes)}); marked invalid in the store"
+    return LoadedSequence(seq, warning, stats, fill_warning)
+
+
+def _fill_reason(notes: dict[str, Any]) -> str:
+    parts = [f"{notes[k]} {label}" for k, label in (("tracking_loss_rows", "tracking-loss rows"), ("dropped_rows", "dropped rows"),
+                                                    ("interpolated_frames", "missing frames")) if notes.get(k)]
+    return ", ".join(parts) or "missing frames"
 
 
 def _watch_parent(parent_pid: int) -> None:
@@ -159,7 +206,8 @@ def _watch_parent(parent_pid: int) -> None:
     threading.Thread(target=watch, name="fdtools-parent-watch", daemon=True).start()
 
 
-def _parallel_load(reader: FormatReader, todo: list[SourceItem], workers: int, max_mismatch: float, handle: Callable[[SourceItem, Any], None]) -> None:
+def _parallel_load(reader: FormatReader, todo: list[SourceItem], workers: int, max_mismatch: float, checks: DatasetChecks,
+                   handle: Callable[[SourceItem, Any], None]) -> None:
     """Load ``todo`` in ``workers`` processes, handing results to ``handle`` in order (bounded in flight)."""
     context = multiprocessing.get_context("forkserver")
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_watch_parent, initargs=(os.getpid(),))
@@ -167,7 +215,7 @@ def _parallel_load(reader: FormatReader, todo: list[SourceItem], workers: int, m
     try:
         queue = iter(todo)
         for item in queue:
-            pending.append((item, pool.submit(_load, reader, item, max_mismatch)))
+            pending.append((item, pool.submit(_load, reader, item, max_mismatch, checks)))
             if len(pending) >= workers + 1:
                 break
         while pending:
@@ -179,7 +227,7 @@ def _parallel_load(reader: FormatReader, todo: list[SourceItem], workers: int, m
             handle(item, result)
             nxt = next(queue, None)
             if nxt is not None:
-                pending.append((nxt, pool.submit(_load, reader, nxt, max_mismatch)))
+                pending.append((nxt, pool.submit(_load, reader, nxt, max_mismatch, checks)))
     finally:
         for _, future in pending:
             future.cancel()
@@ -232,6 +280,7 @@ def ingest(
             raise FormatError(regions, "--regions applies to vertex datasets; rig datasets carry channel groups")
         desc.regions.update(load_regions(Path(regions), int(desc.n_vertices)))
     check_description(desc, str(source))
+    checks = DatasetChecks.of(desc)
     items = reader.items()
     if not items:
         raise SourceNotFoundError(f"{source}: no {format_name} sequences found")
@@ -261,9 +310,12 @@ def ingest(
                 raise result
             writer.skip(item.name, result.path, result.problem)
         else:
-            if result.warning:
-                report.warnings.append(result.warning)
-                warnings.warn(result.warning, FdtoolsDataWarning, stacklevel=2)
+            for message in (result.warning, result.fill_warning):
+                if message:
+                    report.warnings.append(message)
+                    warnings.warn(message, FdtoolsDataWarning, stacklevel=2)
+            if result.sequence.valid is not None:
+                report.n_filled_frames += int(len(result.sequence.valid) - np.count_nonzero(result.sequence.valid))
             writer.add(result.sequence, stats=result.stats)
         report.source_bytes += sum(_size_on_disk(source / p) for p in item.paths)
         completed += 1
@@ -273,9 +325,9 @@ def ingest(
     try:
         if workers <= 1:
             for item in todo:
-                handle(item, _load(reader, item, max_mismatch))
+                handle(item, _load(reader, item, max_mismatch, checks))
         else:
-            _parallel_load(reader, todo, workers, max_mismatch, handle)
+            _parallel_load(reader, todo, workers, max_mismatch, checks, handle)
         writer.provenance["warnings"] = report.warnings
         writer.commit()
     except BaseException:

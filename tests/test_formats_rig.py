@@ -457,7 +457,9 @@ def test_real_live_link_capture():
     [item] = reader.items()
     assert item.name == "S07-001"
     seq = reader.load(item)
-    assert seq.frames.shape == (2028, 61) and seq.fps == 30.0
+    # 2028 rows; the timecodes skip two frames, which are filled (not compacted) and marked invalid
+    assert seq.frames.shape == (2030, 61) and seq.fps == 30.0
+    assert seq.notes["dropped_rows"] == 2 and int((~seq.valid).sum()) == 2
     assert seq.timestamps[0] == 0.0 and seq.timestamps[-1] == pytest.approx(67.624, abs=0.01)
     assert seq.notes["timecode_start"] == "12:27:47:47.169"
     assert seq.audio is None
@@ -520,7 +522,12 @@ def test_live_link_variants(tmp_path, variant, n_channels):
 def test_live_link_mixed_tree_keeps_common_channels(tmp_path):
     synth_livelink.write(tmp_path / "a", subjects=1, sentences=1, seconds=2.0, vertices=None, seed=0)
     synth_livelink.write(tmp_path / "b", subjects=1, sentences=1, seconds=2.0, vertices=None, seed=1, variant="facediffuser51")
-    reader = get_reader("livelink")(tmp_path)
+    # by default a take lacking channels other takes have is an error, never a silent drop from every take
+    strict = get_reader("livelink")(tmp_path)
+    assert len(strict.describe().channel_names) == 61
+    with pytest.raises(FormatError, match="lacks channel"):
+        strict.load(strict.items()[1])
+    reader = get_reader("livelink")(tmp_path, missing_channels="drop")
     desc = reader.describe()
     assert desc.channel_names == list(ARKIT_51)
     assert desc.extra["dropped_channels"] == ["tongueOut", *HEAD_EYE_ROTATIONS]

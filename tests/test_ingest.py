@@ -169,7 +169,8 @@ def test_real_live_link_capture(tmp_path, shared_data):
     report = ingest("livelink", src, tmp_path / "s.zarr")
     ds = fdtools.open_store(tmp_path / "s.zarr")["livelink"]
     seq = ds.sequence("S07-001")
-    assert report.n_frames == 2028 and seq.fps == 30.0 and ds.n_channels == 61
+    assert report.n_frames == 2030 and seq.fps == 30.0 and ds.n_channels == 61  # 2028 rows + 2 dropped frames, filled
+    assert report.n_filled_frames == 2 and int((seq.valid == 0).sum()) == 2 and ds.attrs["n_filled_frames"] == 2
     assert seq.n_samples == 0 and abs(seq.duration - 67.6) < 0.1
     assert "jawOpen" in ds.channel_names and validate_store(tmp_path / "s.zarr") == []
 

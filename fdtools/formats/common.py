@@ -35,6 +35,53 @@ def frame_number_notes(numbers: Sequence[int]) -> dict[str, Any]:
     return notes
 
 
+def frame_gaps(ids: np.ndarray) -> list[dict[str, int]]:
+    """The runs of frame numbers missing between consecutive ones of the sorted ``ids``."""
+    ids = np.asarray(ids)
+    return [{"after": int(a), "before": int(b), "missing": int(b - a - 1)} for a, b in zip(ids[:-1], ids[1:]) if b - a > 1]
+
+
+def gap_error(path: str | Path, ids: np.ndarray, what: str = "frame") -> FormatError:
+    """The error for a sequence with frames missing inside it (which would shift later frames against the audio)."""
+    gaps = frame_gaps(ids)
+    listed = ", ".join(f"{g['after'] + 1}..{g['before'] - 1}" if g["missing"] > 1 else str(g["after"] + 1) for g in gaps[:5])
+    more = f" and {len(gaps) - 5} more gap(s)" if len(gaps) > 5 else ""
+    total = sum(g["missing"] for g in gaps)
+    return FormatError(path, f"{total} {what}(s) missing inside the sequence ({what} numbers {listed}{more}); later frames would shift "
+                             "against the audio: re-export it, or ingest with --fill-gaps (interpolated, marked invalid in the store)")
+
+
+def place_frames(values: np.ndarray, positions: np.ndarray, length: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Frames at integer ``positions`` (sorted, unique, from 0) -> (``length`` frames, validity mask).
+
+    Missing frames are interpolated linearly between the nearest real neighbours (held at the
+    ends); the mask is False exactly there, so nothing filled passes for data.
+    """
+    positions = np.asarray(positions, dtype=np.int64)
+    length = int(positions[-1]) + 1 if length is None else int(length)
+    out = np.empty((length, *values.shape[1:]), dtype=np.float32)
+    valid = np.zeros(length, dtype=bool)
+    out[positions] = values
+    valid[positions] = True
+    after = np.searchsorted(positions, np.flatnonzero(~valid))  # index of the first real frame after each missing one
+    for k, hi in zip(np.flatnonzero(~valid), after):
+        lo = hi - 1
+        if lo < 0:
+            out[k] = values[hi]
+        elif hi >= len(positions):
+            out[k] = values[lo]
+        else:
+            w = (k - positions[lo]) / (positions[hi] - positions[lo])
+            out[k] = (1.0 - w) * values[lo] + w * values[hi]
+    return out, valid
+
+
+def fill_gaps_option(default: bool = False) -> FormatOption:
+    """The ``fill_gaps`` option shared by the frame-numbered formats."""
+    return FormatOption("fill_gaps", bool, default, "fill frames missing inside a sequence by linear interpolation (marked invalid in the "
+                                                    "store's validity mask); else such a sequence is an error")
+
+
 def open_npy(path: Path) -> np.ndarray:
     """Memory-map a ``.npy`` file (never unpickling object arrays); FormatError when it is unreadable."""
     try:
@@ -53,4 +100,4 @@ def vertices_option(default: int, topology: str) -> FormatOption:
     )
 
 
-__all__ = ["frame_number_notes", "load_sequence_audio", "open_npy", "vertices_option"]
+__all__ = ["fill_gaps_option", "frame_gaps", "frame_number_notes", "gap_error", "load_sequence_audio", "open_npy", "place_frames", "vertices_option"]

@@ -41,6 +41,7 @@ from fdtools.formats.base import (
     check_finite,
     sha256_file,
 )
+from fdtools.formats.common import place_frames
 from fdtools.rigs.arkit import ARKIT_52, HEAD_EYE_ROTATIONS, arkit_channel_groups, canonicalize_names
 
 TIMECODE = re.compile(r"^(?P<h>\d+):(?P<m>\d{1,2}):(?P<s>\d{1,2})[:;](?P<ff>\d+(?:\.\d*)?)$")
@@ -106,6 +107,8 @@ class LiveLinkReader(FormatReader):
         FormatOption("timecode_fps", float, 60.0, "frame base of the FF timecode field"),
         FormatOption("rotations", str, "include", "keep the 9 head/eye rotation channels", choices=("include", "drop")),
         FormatOption("subject", str, None, "subject name for every take; default: the folder holding the CSV"),
+        FormatOption("missing_channels", str, "fail", "a channel some takes lack: fail on those takes, or drop it from every take",
+                     choices=("fail", "drop")),
     )
 
     def __init__(self, root: str | Path, **options: Any) -> None:
@@ -114,6 +117,8 @@ class LiveLinkReader(FormatReader):
             raise ConfigError(f"livelink: rotations must be include or drop, got {self.opts['rotations']!r}")
         if not float(self.opts["timecode_fps"]) > 0:
             raise ConfigError(f"livelink: timecode_fps must be positive, got {self.opts['timecode_fps']}")
+        if self.opts["missing_channels"] not in ("fail", "drop"):
+            raise ConfigError(f"livelink: missing_channels must be fail or drop, got {self.opts['missing_channels']!r}")
         if self.opts["fps"] is not None and not float(self.opts["fps"]) > 0:
             raise ConfigError(f"livelink: fps must be positive, got {self.opts['fps']}")
         self._channels: list[str] | None = None
@@ -154,8 +159,9 @@ class LiveLinkReader(FormatReader):
             columns, _ = header_channels(path, _read_header(path))
             common &= set(columns)
             seen |= set(columns)
-        self._channels = [n for n in wanted if n in common]
-        self._dropped = [n for n in wanted if n in seen and n not in common]
+        keep = common if self.opts["missing_channels"] == "drop" else seen
+        self._channels = [n for n in wanted if n in keep]
+        self._dropped = [n for n in wanted if n in seen and n not in keep]
         if not self._channels:
             raise FormatError(self.root, "the takes share no blendshape column")
         return self._channels
@@ -199,9 +205,12 @@ class LiveLinkReader(FormatReader):
             name = path.stem if stems.count(path.stem) == 1 else "_".join(rel.with_suffix("").parts)
             paths = [rel.as_posix()]
             wav = path.with_suffix(".wav")
-            if wav.is_file():
+            if wav.is_file() or wav.is_symlink():
                 paths.append(wav.relative_to(base).as_posix())
             items.append(SourceItem(name=name, subject=subject, paths=tuple(paths)))
+        if any(len(it.paths) > 1 for it in items):  # takes with audio: one without has lost its file
+            items = [it if len(it.paths) > 1 else SourceItem(it.name, it.subject, it.paths, (("audio_missing", Path(it.paths[0]).with_suffix(".wav").as_posix()),))
+                     for it in items]
         names = [it.name for it in items]
         duplicates = sorted({n for n in names if names.count(n) > 1})
         if duplicates:
@@ -211,12 +220,17 @@ class LiveLinkReader(FormatReader):
     def _read_rows(self, path: Path, names: list[str], max_rows: int | None = None) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
         header = _read_header(path)
         columns, count_column = header_channels(path, header)
+        absent = [n for n in names if n not in columns]
+        if absent:
+            raise FormatError(path, f"take lacks channel(s) {absent[:8]}{' ...' if len(absent) > 8 else ''} that other takes have; "
+                                    "ingest with --missing-channels drop to keep only the channels every take has")
         index = [columns[n] for n in names]
         tc_fps = float(self.opts["timecode_fps"])
         values: list[list[float]] = []
         times: list[float] = []
         info: dict[str, Any] = {}
         counts: set[str] = set()
+        lost: list[bool] = []  # tracking-loss rows: a timecode and a zero count, no values
         try:
             with open(path, encoding="utf-8-sig", newline="") as fh:
                 reader = csv.reader(fh)
@@ -224,12 +238,20 @@ class LiveLinkReader(FormatReader):
                 for number, row in enumerate(reader, start=2):
                     if not row or all(not c.strip() for c in row):
                         continue
-                    if len(row) != len(header):
+                    tracking_lost = (count_column is not None and len(row) > count_column and row[count_column].strip() == "0"
+                                     and all(not c.strip() for c in row[count_column + 1:]))
+                    if len(row) != len(header) and not tracking_lost:
                         raise FormatError(path, f"line {number}: {len(row)} columns, expected {len(header)}")
                     try:
                         times.append(parse_timecode(row[0], tc_fps))
                     except ValueError as err:
                         raise FormatError(path, f"line {number}: {err}") from None
+                    lost.append(tracking_lost)
+                    if tracking_lost:
+                        values.append([np.nan] * len(index))
+                        if max_rows is not None and len(values) >= max_rows:
+                            break
+                        continue
                     try:
                         values.append([float(row[i]) for i in index])
                     except ValueError:
@@ -244,7 +266,11 @@ class LiveLinkReader(FormatReader):
         if not values:
             raise FormatError(path, "no data rows")
         data = np.asarray(values, dtype=np.float32)
-        check_finite(path, data, "channel values")
+        lost_rows = np.asarray(lost, dtype=bool)
+        if lost_rows.all():
+            raise FormatError(path, f"all {len(lost_rows)} rows are tracking-loss rows (no values)")
+        check_finite(path, data[~lost_rows], "channel values")
+        info["lost_rows"] = lost_rows
         t = np.asarray(times, dtype=np.float64)
         rolled = np.flatnonzero(np.diff(t) < -_SECONDS_PER_DAY / 2)
         for i in rolled:  # the take ran past midnight
@@ -279,9 +305,7 @@ class LiveLinkReader(FormatReader):
         relative = times - times[0]
         steps = np.diff(relative)
         if steps.size and (steps <= 0).any():
-            notes["timecode_not_increasing_at"] = np.flatnonzero(steps <= 0)[:20].tolist()
-            warnings.warn(f"{path}: timecodes do not increase at {len(notes['timecode_not_increasing_at'])} row(s)",
-                          FdtoolsDataWarning, stacklevel=2)  # fmt: skip
+            notes["timecode_not_increasing_at"] = np.flatnonzero(steps <= 0)[:20].tolist()  # an error below, once fps is known
         estimate = self._infer_fps(times)
         notes["fps_from_timecode"] = estimate
         if self.opts["fps"] is not None:
@@ -290,15 +314,24 @@ class LiveLinkReader(FormatReader):
             fps = estimate
         else:
             raise FormatError(path, "cannot infer the frame rate from the timecodes; give --fps")
-        if steps.size:
+        if self.opts["fps"] is not None:  # the user's rate: rows are consecutive frames, whatever the timecodes say
+            lost = info["lost_rows"]
             deviation = float(np.abs(relative - np.arange(len(relative)) / fps).max())
             notes["timecode_max_deviation_s"] = deviation
             if deviation > 0.5 / fps:
-                notes["timecode_irregular"] = True  # dropped frames or a variable capture rate
+                notes["timecode_irregular"] = True  # the timecodes disagree with the given rate
+            frames, valid = place_frames(frames[~lost], np.flatnonzero(~lost), len(lost))
+            if lost.any():
+                notes["tracking_loss_rows"] = int(lost.sum())
+                notes["fill"] = "linear interpolation between the nearest tracked frames (held at the ends)"
+        else:
+            frames, valid, relative = self._place_on_grid(path, frames, relative, info["lost_rows"], fps, notes)
         audio = rate = None
         audio_file = item.paths[1] if len(item.paths) > 1 else None
         if audio_file is not None:
             audio, rate = load_audio_16k(base / audio_file)
+        elif item.hint("audio_missing"):
+            raise FormatError(base / item.hint("audio_missing"), "audio file missing (the other takes of this tree have their .wav)")
         return SourceSequence(
             name=item.name,
             subject=item.subject,
@@ -313,7 +346,35 @@ class LiveLinkReader(FormatReader):
             labels={"take": item.name},
             timestamps=relative,
             notes=notes,
+            valid=None if valid.all() else valid,
         )
+
+    @staticmethod
+    def _place_on_grid(path: Path, frames: np.ndarray, relative: np.ndarray, lost: np.ndarray, fps: float,
+                       notes: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Put each row at frame round(t * fps) of its timecode; frames no row holds (dropped rows,
+        tracking-loss rows) are interpolated and marked invalid, so later frames never shift."""
+        position = np.round(relative * fps).astype(np.int64)
+        residual = np.abs(relative * fps - position)
+        if residual.size and float(residual.max()) > 0.35:
+            raise FormatError(path, f"timecodes do not fit a {fps:g} fps frame grid (a row is {float(residual.max()):.2f} frames off); give --fps")
+        notes["timecode_max_deviation_s"] = float(residual.max() / fps) if residual.size else 0.0
+        keep = ~lost
+        if (np.diff(position[keep]) <= 0).any():
+            bad = int(np.flatnonzero(np.diff(position[keep]) <= 0)[0])
+            raise FormatError(path, f"two rows fall on the same {fps:g} fps frame or go back in time (data row {bad + 2}); give --fps")
+        length = int(position.max()) + 1
+        placed, valid = place_frames(frames[keep], position[keep], length)
+        n_lost, n_dropped = int(lost.sum()), int(length - len(position))
+        if n_lost:
+            notes["tracking_loss_rows"] = n_lost
+        if n_dropped:
+            notes["dropped_rows"] = n_dropped  # frames the timecodes skip: no row at all
+        if n_lost or n_dropped:
+            notes["fill"] = "linear interpolation between the nearest tracked frames (held at the ends)"
+        stamps = np.arange(length, dtype=np.float64) / fps
+        stamps[position[keep]] = relative[keep]
+        return placed, valid, stamps
 
 
 def _is_float(text: str) -> bool:

@@ -19,7 +19,7 @@ from typing import Any, Iterable, Iterator, Literal
 import numpy as np
 import zarr
 
-from fdtools.errors import StoreError, StoreVersionError
+from fdtools.errors import StaleStoreError, StoreError, StoreVersionError
 from fdtools.store import layout as L
 from fdtools.store._json import to_jsonable, update_zarr_attrs
 from fdtools.store._lock import metadata_lock
@@ -123,6 +123,24 @@ class Dataset:
         self._frames_raw = ChunkFiles.for_array(self._frames)
         self._audio_raw = ChunkFiles.for_array(self._audio)
         self._index = {n: i for i, n in enumerate(self.sequences)}
+        self._identity = self._folder_identity()
+
+    # -- staleness ------------------------------------------------------------------------------
+    def _folder_identity(self) -> tuple[int, int] | None:
+        """(device, inode) of the dataset folder: an --overwrite moves a new folder in, with a new inode."""
+        if self.store.is_zip:
+            return None  # a packed store is never rewritten in place
+        try:
+            st = os.stat(self.store.path / self.name)
+        except FileNotFoundError:
+            return (-1, -1)
+        return (st.st_dev, st.st_ino)
+
+    def check_fresh(self) -> None:
+        """StaleStoreError when the dataset was replaced (or removed) since this handle opened it."""
+        if self._identity is not None and self._folder_identity() != self._identity:
+            raise StaleStoreError(f"{self.store.path}/{self.name}: the dataset was replaced or removed after this handle opened it "
+                                  "(an --overwrite ingest?); open the store again")
 
     # -- metadata -------------------------------------------------------------------------------
     kind = property(lambda self: self.attrs["kind"])
@@ -408,6 +426,7 @@ class Sequence:
         start, stop = max(0, int(start)), min(self.n_frames, int(stop))
         if stop <= start:
             return np.zeros((0, self.dataset.n_channels), np.float32)
+        self.dataset.check_fresh()
         if self.dataset._frames_raw is not None:
             return self.dataset._frames_raw.read(self._f0 + start, self._f0 + stop)
         with zarr.config.set({"async.concurrency": READ_CONCURRENCY}):
@@ -427,6 +446,7 @@ class Sequence:
         start, stop = max(0, int(start)), min(self.n_samples, int(stop))
         if stop <= start:
             return np.zeros(0, np.float32)
+        self.dataset.check_fresh()
         if self.dataset._audio_raw is not None:
             return self.dataset._audio_raw.read(self._a0 + start, self._a0 + stop)
         return self.dataset._audio[self._a0 + start:self._a0 + stop]
@@ -439,8 +459,17 @@ class Sequence:
 
     @property
     def timestamps(self) -> np.ndarray | None:
+        self.dataset.check_fresh()
         stamps = self.dataset.group[L.TIMESTAMPS][self._f0:self._f0 + self.n_frames]
         return None if np.isnan(stamps).all() else stamps
+
+    @property
+    def valid(self) -> np.ndarray:
+        """(T,) uint8: 1 where the frame holds source data, 0 where ingest filled it (tracking loss, gaps)."""
+        self.dataset.check_fresh()
+        if L.VALID not in self.dataset.group:
+            return np.ones(self.n_frames, np.uint8)
+        return self.dataset.group[L.VALID][self._f0:self._f0 + self.n_frames]
 
     @property
     def template(self) -> np.ndarray | None:
