@@ -338,10 +338,14 @@ def test_maya_sorts_by_start_frame_not_by_name(maya_copy):
         _write_rows(folder / f"head_3_{start}-{start + 4}-v2.csv", range(start, start + 5))
     reader = get_reader("maya")(maya_copy)
     item = next(it for it in reader.items() if it.name == "actor3_2020-05-05_S2_T7")
-    seq = reader.load(item)
-    assert seq.frames[:, 0].tolist() == [float(i) for i in [*range(15), *range(100, 105)]]
+    with pytest.raises(FormatError, match="85 frame.s. missing inside the sequence"):  # never concatenated across the gap
+        reader.load(item)
+    seq = get_reader("maya")(maya_copy, fill_gaps=True).load(item)
+    real = seq.valid
+    assert seq.frames[real, 0].tolist() == [float(i) for i in [*range(15), *range(100, 105)]]
+    assert len(seq.frames) == 105 and int((~real).sum()) == 85 and seq.notes["interpolated_frames"] == 85
     assert seq.notes["gaps"] == [{"after_frame": 14, "missing": 85}]
-    assert seq.timestamps[15] == pytest.approx(100 / 30.0)
+    assert seq.timestamps[100] == pytest.approx(100 / 30.0)
     assert seq.audio is None and seq.audio_source_rate is None
 
 

@@ -114,8 +114,11 @@ def test_biwi_unpadded_frame_numbers_sort_numerically(tmp_path):
         write_vl(root / "faces" / "F3" / "e05" / f"frame_{number}.vl", vertices + number)
     write_wav(root / "audio" / "F3_e05_cut.wav", np.zeros(4410), 44100)
     reader = get_reader("biwi")(root, vertices=20)
-    seq = reader.load(reader.items()[0])
-    offsets = seq.frames.reshape(5, 20, 3)[:, 0, 0] - vertices[0, 0]
+    with pytest.raises(FormatError, match="28 frame.s. missing inside the sequence"):  # gaps would shift frames against the audio
+        reader.load(reader.items()[0])
+    seq = get_reader("biwi")(root, vertices=20, fill_gaps=True).load(reader.items()[0])
+    assert len(seq.frames) == 33 and np.flatnonzero(seq.valid).tolist() == [0, 1, 8, 9, 32]
+    offsets = seq.frames.reshape(33, 20, 3)[seq.valid, 0, 0] - vertices[0, 0]
     np.testing.assert_allclose(offsets, [1, 2, 9, 10, 33], rtol=1e-5)
     assert seq.notes["missing_frame_ids"][:3] == [3, 4, 5]
 
@@ -319,9 +322,9 @@ def test_multiface_names_gaps_timestamps(trees):
     assert seq.audio_source_rate == 48000 and abs(len(seq.audio) - 16000 * len(seq.frames) / 30) <= 2
     assert seq.labels == {"sentence": "SEN_alfalfa_is_healthy_for_you", "sentence_index": 1}
 
-    compact = get_reader("multiface")(trees / "multiface", vertices=400, fill_gaps=False).load(item)
-    assert len(compact.frames) == len(seq.frames) - 1
-    assert np.isclose(np.diff(compact.timestamps).max(), 2 / 30)
+    assert np.flatnonzero(~seq.valid).tolist() == [k]
+    with pytest.raises(FormatError, match="1 frame.s. missing inside the sequence"):  # never compacted against the audio
+        get_reader("multiface")(trees / "multiface", vertices=400, fill_gaps=False).load(item)
 
 
 def test_multiface_obj_fallback_and_template_fallback(trees, tmp_path):

@@ -119,3 +119,29 @@ def test_handle_opened_before_an_overwrite_raises_stale(tmp_path):
             read()
     fresh = fdtools.open_store(store)["beat"]
     np.testing.assert_array_equal(fresh.sequence(fresh.sequences[0]).read_frames(0, 5), before)
+
+
+# -- frames missing inside a sequence --------------------------------------------------------------
+
+def test_maya_file_with_lost_rows_fails_naming_it(tmp_path):
+    src = _synth(tmp_path, "maya", "--subjects", "1", "--sentences", "1", "--seconds", "2")
+    path = sorted(src.rglob("*-v2.csv"))[0]
+    lines = path.read_text().splitlines()
+    del lines[5]
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(FormatError) as info:
+        ingest("maya", src, tmp_path / "s.zarr")
+    assert path.name in str(info.value) and "rows" in str(info.value)
+
+
+def test_meshseq_missing_frame_fails_or_fills(tmp_path):
+    src = _synth(tmp_path, "meshseq", "--subjects", "1", "--sentences", "1", "--seconds", "1", "--vertices", "50")
+    folder = next(p for p in sorted(src.iterdir()) if p.is_dir() and any(p.glob("*.obj")) and p.name not in ("templates", "regions"))
+    frames = sorted(p for p in folder.iterdir() if p.suffix in (".obj", ".ply"))
+    frames[3].unlink()
+    with pytest.raises(FormatError, match="missing inside the sequence"):
+        ingest("meshseq", src, tmp_path / "s.zarr")
+    report = ingest("meshseq", src, tmp_path / "s.zarr", options={"fill_gaps": True})
+    seq = fdtools.open_store(tmp_path / "s.zarr")["meshseq"].sequence(folder.name)
+    assert report.n_filled_frames == 1 and seq.valid.tolist().count(0) == 1 and seq.n_frames == len(frames)
+    assert validate_store(tmp_path / "s.zarr") == []

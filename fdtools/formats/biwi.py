@@ -39,7 +39,7 @@ from fdtools.formats.base import (
     check_finite,
     sha256_file,
 )
-from fdtools.formats.common import frame_number_notes, load_sequence_audio, open_npy, vertices_option
+from fdtools.formats.common import complete_numbered_frames, fill_gaps_option, frame_number_notes, load_sequence_audio, open_npy, vertices_option
 from fdtools.formats.meshes import read_mesh, surface_area
 from fdtools.formats.safe_pickle import safe_load
 
@@ -183,6 +183,7 @@ class BiwiReader(FormatReader):
             ("none", "codetalker"),
         ),
         vertices_option(BIWI_VERTICES, "BIWI"),
+        fill_gaps_option(),
         FormatOption("layout", str, "auto", "source layout: raw release, FaceFormer processed, or detect", ("auto", "raw", "processed")),
     )
 
@@ -360,6 +361,7 @@ class BiwiReader(FormatReader):
             frames, source_sha, notes = self._load_raw_frames(item)
         else:
             frames, source_sha, notes = self._load_processed_frames(item)
+        valid = notes.pop("_valid", None)
         audio, rate = load_sequence_audio(self.root, item.paths[1], item.name)
         token = item.hint("token")
         return SourceSequence(
@@ -375,6 +377,7 @@ class BiwiReader(FormatReader):
             audio_file=item.paths[1],
             labels={"emotional": bool(item.hint("emotional")), "sentence_token": token, "sentence_index": int(item.hint("index"))},
             notes=notes,
+            valid=valid,
         )
 
     def _load_raw_frames(self, item: SourceItem) -> tuple[np.ndarray, str, dict[str, Any]]:
@@ -402,6 +405,9 @@ class BiwiReader(FormatReader):
             frames[k] = vertices
         check_finite(source, frames, "vertex coordinates")
         notes = frame_number_notes([n for n, _, _ in numbered])
+        frames, valid = complete_numbered_frames(source, frames, [n for n, _, _ in numbered], bool(self.opts["fill_gaps"]), notes)
+        if valid is not None:
+            notes["_valid"] = valid  # handed to load(), not stored in the notes
         if self.opts["normalize"] == "codetalker":
             faces = self._template_faces(item.subject)
             try:

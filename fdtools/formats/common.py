@@ -76,6 +76,24 @@ def place_frames(values: np.ndarray, positions: np.ndarray, length: int | None =
     return out, valid
 
 
+def complete_numbered_frames(path: str | Path, frames: np.ndarray, numbers: Sequence[int], fill_gaps: bool,
+                             notes: dict[str, Any]) -> tuple[np.ndarray, np.ndarray | None]:
+    """Frames numbered ``numbers`` (sorted, unique) -> every frame from the first number to the last.
+
+    Without gaps the frames come back unchanged (mask None). With gaps: ``fill_gaps`` fills them
+    (:func:`place_frames`, counted in ``notes["interpolated_frames"]``), otherwise FormatError.
+    """
+    ids = np.asarray(numbers, dtype=np.int64)
+    if len(ids) < 2 or bool((np.diff(ids) == 1).all()):
+        return frames, None
+    if not fill_gaps:
+        raise gap_error(path, ids)
+    placed, valid = place_frames(frames.reshape(len(frames), -1), ids - ids[0])
+    notes["interpolated_frames"] = int((~valid).sum())
+    notes["fill"] = "linear interpolation between the nearest captured frames"
+    return placed.reshape((len(placed),) + frames.shape[1:]), valid
+
+
 def fill_gaps_option(default: bool = False) -> FormatOption:
     """The ``fill_gaps`` option shared by the frame-numbered formats."""
     return FormatOption("fill_gaps", bool, default, "fill frames missing inside a sequence by linear interpolation (marked invalid in the "
@@ -100,4 +118,4 @@ def vertices_option(default: int, topology: str) -> FormatOption:
     )
 
 
-__all__ = ["fill_gaps_option", "frame_gaps", "frame_number_notes", "gap_error", "load_sequence_audio", "open_npy", "place_frames", "vertices_option"]
+__all__ = ["complete_numbered_frames", "fill_gaps_option", "frame_gaps", "frame_number_notes", "gap_error", "load_sequence_audio", "open_npy", "place_frames", "vertices_option"]

@@ -5,9 +5,10 @@ Layout (FaceDiffuser utils/maya_damm_import.py)::
     <root>/<date>/Session<N>/Take<M>/head_<actor>/head_<actor>_<start>-<end>-v2.csv
 
 Only ``-v2`` files are read and any path containing ``60fps`` is skipped (the 30 fps export is the
-one used). The files of one take are sorted by start frame and concatenated; gaps and overlaps
-between their frame ranges are recorded in the sequence notes (overlapping frames are kept once,
-from the earlier file). Rows are header-less comma-separated floats ending with a ``#EOF`` line; a
+one used). The files of one take are sorted by start frame and concatenated; overlapping frames are
+kept once, from the earlier file (recorded in the notes). A gap between the files' frame ranges is an
+error unless option ``fill_gaps`` fills it (marked invalid in the store), and a file whose row count
+differs from the frame range its name declares is an error: later frames would shift. Rows are header-less comma-separated floats ending with a ``#EOF`` line; a
 first row of channel names is accepted too, and its columns are then remapped by name.
 
 Channel names are ``<control>.<attribute>`` from ``RayControls.txt`` + ``RayControls2.txt`` (options
@@ -40,6 +41,7 @@ from fdtools.formats.base import (
     check_finite,
     sha256_files,
 )
+from fdtools.formats.common import complete_numbered_frames, fill_gaps_option
 from fdtools.rigs import name_permutation
 from fdtools.rigs.ray import EOF_MARKER, generic_channel_names, parse_ray_controls, ray_channel_groups, split_namespace
 
@@ -126,6 +128,7 @@ class MayaRigReader(FormatReader):
         FormatOption("controls", Path, None, "RayControls.txt (control list); default: the one at the tree root"),
         FormatOption("attributes", Path, None, "RayControls2.txt (attributes per control); default: at the tree root"),
         FormatOption("fps", float, MAYA_FPS, "frame rate of the CSV rows"),
+        fill_gaps_option(),
     )
 
     def __init__(self, root: str | Path, **options: Any) -> None:
@@ -275,8 +278,8 @@ class MayaRigReader(FormatReader):
             data, _, eof_found = read_rig_csv(self.root / rel, list(names))
             if not eof_found:
                 no_eof.append(rel)
-            if len(data) != end - start + 1:
-                mismatches.append({"file": rel, "rows": len(data), "expected": end - start + 1})
+            if len(data) != end - start + 1:  # rows lost (or extra) somewhere inside: nothing says where
+                raise FormatError(self.root / rel, f"{len(data)} rows, but the file name declares frames {start}-{end} ({end - start + 1} rows)")
             frame_ids = start + np.arange(len(data))
             if last_id is not None:
                 if start > last_id + 1:
@@ -292,6 +295,9 @@ class MayaRigReader(FormatReader):
         frames = np.ascontiguousarray(np.concatenate(chunks, axis=0))
         frame_ids = np.concatenate(ids)
         notes["frame_ids_first"] = int(frame_ids[0])
+        frames, valid = complete_numbered_frames((self.root / item.paths[0]).parent, frames, frame_ids, bool(self.opts["fill_gaps"]), notes)
+        if valid is not None:
+            frame_ids = np.arange(frame_ids[0], frame_ids[-1] + 1)
         for key, value in (("gaps", gaps), ("overlaps", overlaps), ("row_count_mismatch", mismatches), ("eof_missing", no_eof)):
             if value:
                 notes[key] = value
@@ -326,4 +332,5 @@ class MayaRigReader(FormatReader):
             labels=labels,
             timestamps=frame_ids.astype(np.float64) / fps,
             notes=notes,
+            valid=valid,
         )

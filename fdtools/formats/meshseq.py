@@ -23,7 +23,7 @@ import numpy as np
 
 from fdtools.errors import ConfigError, FormatError, SourceNotFoundError
 from fdtools.formats.base import DatasetDescription, FormatOption, FormatReader, SourceItem, SourceSequence, check_finite, sha256_files
-from fdtools.formats.common import frame_number_notes, load_sequence_audio
+from fdtools.formats.common import complete_numbered_frames, fill_gaps_option, frame_number_notes, load_sequence_audio
 from fdtools.formats.meshes import MESH_SUFFIXES, read_mesh
 
 DEFAULT_SUBJECT_PATTERN = r"^(.+)_[^_]+$"
@@ -66,6 +66,7 @@ class MeshSequenceReader(FormatReader):
         ),
         FormatOption("units", str, "unknown", "units of the vertex coordinates (m, mm, ...)"),
         FormatOption("topology_id", str, "", "name of the mesh topology (default meshseq_<V>)"),
+        fill_gaps_option(),
     )
 
     def __init__(self, root: str | Path, **options: Any) -> None:
@@ -174,6 +175,7 @@ class MeshSequenceReader(FormatReader):
         check_finite(folder, frames, "vertex coordinates")
         audio, rate = load_sequence_audio(self.root, item.paths[1], item.name, also_looked_for=f"{item.paths[0]}/audio.wav")
         notes = frame_number_notes([n for n, _ in numbered])
+        frames, valid = complete_numbered_frames(folder, frames, [n for n, _ in numbered], bool(self.opts["fill_gaps"]), notes)
         return SourceSequence(
             name=item.name,
             subject=item.subject,
@@ -185,6 +187,7 @@ class MeshSequenceReader(FormatReader):
             audio_source_rate=rate,
             audio_file=item.paths[1],
             notes=notes,
+            valid=valid,
         )
 
 

@@ -8,7 +8,8 @@ Per entity (``m--YYYYMMDD--HHMM--<entity>--GHS``)::
 
 ``<frame>`` is a 6-digit *absolute* capture index: it does not start at 0 and dropped frames leave
 gaps. Frames are ordered by that number; gaps are filled by linear interpolation between the two
-neighbours (option ``fill_gaps``), listed in ``notes["gaps"]``, and ``timestamps`` are
+neighbours (option ``fill_gaps``, default on; off makes such a sentence an error), listed in
+``notes["gaps"]``, marked 0 in the store's validity mask, and ``timestamps`` are
 ``(id - first_id) / 30`` so nothing is silently compacted. Units are millimetres, 30 fps. The
 ``_transform.txt`` head poses are not applied (neither meshtalk nor FaceDiffuser applies them).
 
@@ -39,7 +40,7 @@ import numpy as np
 
 from fdtools.errors import FormatError, SourceNotFoundError
 from fdtools.formats.base import DatasetDescription, FormatOption, FormatReader, SourceItem, SourceSequence, check_finite, sha256_files
-from fdtools.formats.common import load_sequence_audio, vertices_option
+from fdtools.formats.common import complete_numbered_frames, frame_gaps, load_sequence_audio, vertices_option
 from fdtools.formats.meshes import read_obj
 
 MULTIFACE_VERTICES = 7306
@@ -264,7 +265,7 @@ class MultifaceReader(FormatReader):
             "fill_gaps",
             bool,
             True,
-            "fill dropped frames by linear interpolation (else keep only captured frames; timestamps show the gaps)",
+            "fill dropped frames by linear interpolation, marked invalid in the store (else a sentence with dropped frames is an error)",
         ),
     )
 
@@ -422,12 +423,13 @@ class MultifaceReader(FormatReader):
         if kept is not None:
             meshes = meshes[:, kept]
         notes: dict[str, Any] = {"frame_ids_first": int(ids[0]), "frame_ids_last": int(ids[-1]), "mesh_files": frames_list[0][1].suffix[1:]}
-        gaps = [{"after": int(a), "before": int(b), "missing": int(b - a - 1)} for a, b in zip(ids[:-1], ids[1:]) if b - a > 1]
+        gaps = frame_gaps(ids)
         if gaps:
             notes["gaps"] = gaps
-        if gaps and self.opts["fill_gaps"]:
-            meshes, ids = _fill_gaps(meshes, ids)
+        meshes, valid = complete_numbered_frames(segment, meshes, ids, bool(self.opts["fill_gaps"]), notes)
+        if valid is not None:
             notes["interpolated_frame_ids"] = [int(i) for g in gaps for i in range(g["after"] + 1, g["before"])]
+            ids = np.arange(ids[0], ids[-1] + 1)
         audio, rate = load_sequence_audio(self.root, item.paths[1], item.name)
         sentence = item.hint("sentence")
         return SourceSequence(
@@ -444,22 +446,8 @@ class MultifaceReader(FormatReader):
             labels={"sentence": sentence, "sentence_index": SENTENCE_IDS.get(sentence)},
             timestamps=((ids - ids[0]) / MULTIFACE_FPS).astype(np.float64),
             notes=notes,
+            valid=valid,
         )
-
-
-def _fill_gaps(meshes: np.ndarray, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Insert linearly interpolated frames for every missing id between two captured ones."""
-    full = np.arange(ids[0], ids[-1] + 1)
-    position = np.searchsorted(ids, full)  # index of the first captured id >= each full id
-    exact = ids[np.minimum(position, len(ids) - 1)] == full
-    out = np.empty((len(full), *meshes.shape[1:]), dtype=np.float32)
-    out[exact] = meshes[position[exact]]
-    for k in np.flatnonzero(~exact):
-        hi = position[k]
-        lo = hi - 1
-        w = (full[k] - ids[lo]) / (ids[hi] - ids[lo])
-        out[k] = (1.0 - w) * meshes[lo] + w * meshes[hi]
-    return out, full
 
 
 @lru_cache(maxsize=8)
