@@ -127,13 +127,15 @@ class DatasetChecks:
 
     fps: float
     channel_ranges: tuple[tuple[int, str, float, float], ...] = ()  # (column, name, low, high)
+    root: str = ""
+    follow_symlinks: bool = True
 
     @classmethod
-    def of(cls, desc: DatasetDescription) -> "DatasetChecks":
+    def of(cls, desc: DatasetDescription, root: Path, follow_symlinks: bool) -> "DatasetChecks":
         names = desc.channel_names or []
         ranges = tuple((i, n, float(desc.channel_ranges[n][0]), float(desc.channel_ranges[n][1]))
                        for i, n in enumerate(names) if desc.channel_ranges and n in desc.channel_ranges)
-        return cls(float(desc.fps), ranges)
+        return cls(float(desc.fps), ranges, str(root), follow_symlinks)
 
 
 # Values may leave a channel's declared range by this fraction of its width (exporters overshoot a little).
@@ -160,6 +162,9 @@ def _item_path(reader: FormatReader, item: SourceItem) -> str:
 def _load(reader: FormatReader, item: SourceItem, max_mismatch: float, checks: DatasetChecks | None = None) -> LoadedSequence | FormatError:
     """Parse, check, align and summarise one sequence; runs in a worker, so the writer only writes."""
     try:
+        if checks is not None and not checks.follow_symlinks:
+            for path, target in outside_links(Path(checks.root), item)[:1]:
+                raise FormatError(path, f"symlink leaves the source tree (to {target}); pass --follow-symlinks to read it")
         loaded = reader.load(item)
         if checks is not None:
             check_sequence(loaded, checks, _item_path(reader, item))
@@ -234,6 +239,46 @@ def _parallel_load(reader: FormatReader, todo: list[SourceItem], workers: int, m
         pool.shutdown(wait=True, cancel_futures=True)
 
 
+def _item_files(root: Path, item: SourceItem) -> list[Path]:
+    """The files an item reads: its paths, and the files directly inside those that are folders."""
+    files: list[Path] = []
+    for rel in item.paths:
+        path = root / rel
+        if path.is_dir():
+            files += sorted(p for p in path.iterdir() if not p.is_dir())
+        else:
+            files.append(path)
+    return files
+
+
+def source_stamp(root: Path, item: SourceItem) -> str:
+    """Size and modification time of every file an item reads, hashed: changes when a source is edited."""
+    doc = []
+    for path in _item_files(root, item):
+        try:
+            st = path.stat()
+            doc.append((path.relative_to(root).as_posix(), st.st_size, st.st_mtime_ns))
+        except (OSError, ValueError):
+            doc.append((str(path), -1, -1))
+    return hashlib.sha256(json.dumps(doc).encode()).hexdigest()[:16]
+
+
+def _changed_sources(root: Path, items: list[SourceItem], stamps: dict[str, str]) -> set[str]:
+    by_name = {it.name: it for it in items}
+    return {name for name, stamp in stamps.items() if name not in by_name or source_stamp(root, by_name[name]) != stamp}
+
+
+def outside_links(root: Path, item: SourceItem) -> list[tuple[Path, Path]]:
+    """(path, target) of the files of ``item`` that resolve outside the source tree ``root`` (through a symlink)."""
+    base = root.resolve()
+    found = []
+    for path in [root / rel for rel in item.paths] + _item_files(root, item):
+        target = path.resolve()
+        if target != base and base not in target.parents:
+            found.append((path, target))
+    return found
+
+
 def _size_on_disk(path: Path) -> int:
     """Bytes of a source file, or of the files of a source folder (BIWI frame folders)."""
     if path.is_file():
@@ -258,6 +303,7 @@ def ingest(
     skip_bad: bool = False,
     overwrite: bool = False,
     max_mismatch: float = DEFAULT_MAX_MISMATCH,
+    follow_symlinks: bool = False,
     command: str | None = None,
     on_progress: Callable[[int, int], None] | None = None,
 ) -> IngestReport:
@@ -280,7 +326,7 @@ def ingest(
             raise FormatError(regions, "--regions applies to vertex datasets; rig datasets carry channel groups")
         desc.regions.update(load_regions(Path(regions), int(desc.n_vertices)))
     check_description(desc, str(source))
-    checks = DatasetChecks.of(desc)
+    checks = DatasetChecks.of(desc, source, follow_symlinks)
     items = reader.items()
     if not items:
         raise SourceNotFoundError(f"{source}: no {format_name} sequences found")
@@ -296,6 +342,15 @@ def ingest(
     key = _resume_key(format_name, source, options, Path(regions) if regions else None, name, max_mismatch)
     started = time.monotonic()
     writer = DatasetWriter(store, name, desc, provenance=provenance, resume_key=key, overwrite=overwrite)
+    if writer.resumed_from:  # sources changed since the interruption: redo what they fed
+        changed = _changed_sources(source, items, writer.source_stamps)
+        written_changed = changed & {r["name"] for r in writer.rows}
+        if written_changed:  # statistics are cumulative, so written data cannot be taken back one sequence at a time
+            writer.close()
+            report.warnings.append(f"{source}: source of {', '.join(sorted(written_changed)[:5])} changed since the interrupted ingest; restarted")
+            writer = DatasetWriter(store, name, desc, provenance=provenance, resume_key=key, overwrite=overwrite, restart=True)
+        elif changed:
+            writer.forget_skipped(changed)
     done = writer.done_names
     report.resumed_from = writer.resumed_from
     todo = [it for it in items if it.name not in done]
@@ -305,10 +360,11 @@ def ingest(
 
     def handle(item: SourceItem, result: LoadedSequence | FormatError) -> None:
         nonlocal completed
+        stamp = source_stamp(source, item)
         if isinstance(result, FormatError):
             if not skip_bad:
                 raise result
-            writer.skip(item.name, result.path, result.problem)
+            writer.skip(item.name, result.path, result.problem, source_stamp=stamp)
         else:
             for message in (result.warning, result.fill_warning):
                 if message:
@@ -316,7 +372,7 @@ def ingest(
                     warnings.warn(message, FdtoolsDataWarning, stacklevel=2)
             if result.sequence.valid is not None:
                 report.n_filled_frames += int(len(result.sequence.valid) - np.count_nonzero(result.sequence.valid))
-            writer.add(result.sequence, stats=result.stats)
+            writer.add(result.sequence, stats=result.stats, source_stamp=stamp)
         report.source_bytes += sum(_size_on_disk(source / p) for p in item.paths)
         completed += 1
         if on_progress:

@@ -166,7 +166,7 @@ def test_real_live_link_capture(tmp_path, shared_data):
     src = tmp_path / "llf"
     src.mkdir()
     os.symlink(shared_data / "livelinkface" / "S07-001.csv", src / "S07-001.csv")
-    report = ingest("livelink", src, tmp_path / "s.zarr")
+    report = ingest("livelink", src, tmp_path / "s.zarr", follow_symlinks=True)  # the link leaves the source tree
     ds = fdtools.open_store(tmp_path / "s.zarr")["livelink"]
     seq = ds.sequence("S07-001")
     assert report.n_frames == 2030 and seq.fps == 30.0 and ds.n_channels == 61  # 2028 rows + 2 dropped frames, filled

@@ -145,3 +145,61 @@ def test_meshseq_missing_frame_fails_or_fills(tmp_path):
     seq = fdtools.open_store(tmp_path / "s.zarr")["meshseq"].sequence(folder.name)
     assert report.n_filled_frames == 1 and seq.valid.tolist().count(0) == 1 and seq.n_frames == len(frames)
     assert validate_store(tmp_path / "s.zarr") == []
+
+
+# -- symlinks and resumed ingests ------------------------------------------------------------------
+
+def test_symlink_leaving_the_source_tree_is_refused_unless_asked(tmp_path):
+    import os
+
+    src = _synth(tmp_path, "beat", "--subjects", "1", "--sentences", "2", "--seconds", "1")
+    outside = tmp_path / "elsewhere"
+    outside.mkdir()
+    wav = sorted(src.rglob("*.wav"))[0]
+    shutil.move(wav, outside / wav.name)
+    os.symlink(outside / wav.name, wav)
+    with pytest.raises(FormatError) as info:
+        ingest("beat", src, tmp_path / "s.zarr")
+    assert wav.name in str(info.value) and "symlink leaves the source tree" in str(info.value)
+    report = ingest("beat", src, tmp_path / "s.zarr", follow_symlinks=True)
+    assert report.n_sequences == 2
+
+
+def _interrupted(src: Path, store: Path, fmt: str = "beat", after: int = 2, **kw):
+    def stop(done: int, total: int) -> None:
+        if done == after:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        ingest(fmt, src, store, on_progress=stop, **kw)
+
+
+def test_resume_restarts_when_a_written_source_changed(tmp_path):
+    import os
+
+    src = _synth(tmp_path, "beat", "--subjects", "1", "--sentences", "4", "--seconds", "1")
+    store = tmp_path / "s.zarr"
+    _interrupted(src, store)
+    first = sorted(src.rglob("*.json"))[0]
+    data = json.loads(first.read_text())
+    data["frames"][0]["weights"][0] = 0.123
+    first.write_text(json.dumps(data))
+    os.utime(first, ns=(first.stat().st_atime_ns, first.stat().st_mtime_ns + 10**9))
+    report = ingest("beat", src, store)
+    assert report.resumed_from == 0 and any("changed since the interrupted ingest" in w for w in report.warnings)
+    ds = fdtools.open_store(store)["beat"]
+    fresh = tmp_path / "fresh.zarr"
+    ingest("beat", src, fresh)
+    np.testing.assert_array_equal(ds.sequence(first.stem).frames, fdtools.open_store(fresh)["beat"].sequence(first.stem).frames)
+
+
+def test_resume_retries_a_skipped_item_once_fixed(tmp_path):
+    src = _synth(tmp_path, "beat", "--subjects", "1", "--sentences", "4", "--seconds", "1")
+    store = tmp_path / "s.zarr"
+    bad = sorted(src.rglob("*.json"))[0]
+    good = bad.read_bytes()
+    bad.write_text("{")
+    _interrupted(src, store, after=2, skip_bad=True)
+    bad.write_bytes(good)
+    report = ingest("beat", src, store, skip_bad=True)
+    assert report.resumed_from == 1 and report.skipped == [] and report.n_sequences == 4

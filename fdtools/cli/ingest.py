@@ -21,7 +21,7 @@ from fdtools.cli._common import err_console, out_console, print_json, progress
 ingest_app = typer.Typer(help="Convert a source dataset, in its released on-disk format, into a store.", no_args_is_help=True)
 
 
-def _run(format_name: str, source: Path, out: Path, name: str | None, workers: int, skip_bad: bool, regions: Path | None, overwrite: bool, max_mismatch: float, json_out: bool, options: dict[str, Any]) -> None:
+def _run(format_name: str, source: Path, out: Path, name: str | None, workers: int, skip_bad: bool, regions: Path | None, overwrite: bool, max_mismatch: float, json_out: bool, options: dict[str, Any], follow_symlinks: bool = False) -> None:
     from fdtools.ingest import ingest
 
     with progress() as bar:
@@ -32,7 +32,7 @@ def _run(format_name: str, source: Path, out: Path, name: str | None, workers: i
 
         report = ingest(
             format_name, source, out, name=name, options=options, regions=regions, workers=workers, skip_bad=skip_bad,
-            overwrite=overwrite, max_mismatch=max_mismatch, command=shlex.join(["fdtools"] + sys.argv[1:]), on_progress=on_progress,
+            overwrite=overwrite, max_mismatch=max_mismatch, follow_symlinks=follow_symlinks, command=shlex.join(["fdtools"] + sys.argv[1:]), on_progress=on_progress,
         )
     result = report.as_dict()
     if json_out:
@@ -65,6 +65,7 @@ def _make_command(format_name: str) -> None:
         P("overwrite", P.KEYWORD_ONLY, annotation=bool, default=typer.Option(False, "--overwrite", help="Replace a dataset of the same name.")),
         P("max_mismatch", P.KEYWORD_ONLY, annotation=float, default=typer.Option(0.5, "--max-mismatch", help="Warn when audio and frames differ by more than this many seconds.")),
         P("json_out", P.KEYWORD_ONLY, annotation=bool, default=typer.Option(False, "--json", help="Print the ingest report as JSON.")),
+        P("follow_symlinks", P.KEYWORD_ONLY, annotation=bool, default=typer.Option(False, "--follow-symlinks", help="Read source files that are symlinks to outside the source tree (refused by default).")),
     ]
     for opt in reader.options:
         flag = "--" + opt.name.replace("_", "-")
@@ -82,7 +83,7 @@ def _make_command(format_name: str) -> None:
 
     def command(**kwargs: Any) -> None:
         options = {k: (v.value if isinstance(v, enum.Enum) else v) for k, v in ((k, kwargs.pop(k)) for k in option_names)}
-        _run(format_name, kwargs["source"], kwargs["out"], kwargs["name"], kwargs["workers"], kwargs["skip_bad"], kwargs["regions"], kwargs["overwrite"], kwargs["max_mismatch"], kwargs["json_out"], options)
+        _run(format_name, kwargs["source"], kwargs["out"], kwargs["name"], kwargs["workers"], kwargs["skip_bad"], kwargs["regions"], kwargs["overwrite"], kwargs["max_mismatch"], kwargs["json_out"], options, kwargs["follow_symlinks"])
 
     command.__signature__ = inspect.Signature(params)  # type: ignore[attr-defined]
     command.__doc__ = f"{reader.description}"

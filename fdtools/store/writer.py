@@ -142,6 +142,7 @@ class DatasetWriter:
         overwrite: bool = False,
         checkpoint_seconds: float = 10.0,
         compressors: Any = "default",
+        restart: bool = False,
     ) -> None:
         self.store = Path(store)
         self.name = name
@@ -161,6 +162,8 @@ class DatasetWriter:
         self._last_checkpoint = time.monotonic()
         self._stats_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="fdtools-stats")
         self._stats_job: Future | None = None
+        if restart and self.path.exists():
+            shutil.rmtree(self.path)  # e.g. a source written before the interruption has changed since
         self._open_partial()
 
     # -- setup ---------------------------------------------------------------------------------
@@ -237,7 +240,19 @@ class DatasetWriter:
         """Names already written or skipped (a resumed ingest does not load them again)."""
         return set(self._names)
 
-    def add(self, seq: SourceSequence, notes: dict[str, Any] | None = None, stats: RunningStats | None = None) -> None:
+    @property
+    def source_stamps(self) -> dict[str, str]:
+        """Sequence or skipped name -> the source stamp recorded when it was written (resume checks)."""
+        return {r["name"]: r["source_stamp"] for r in [*self.rows, *self.skipped] if r.get("source_stamp")}
+
+    def forget_skipped(self, names: set[str]) -> None:
+        """Drop skipped entries (their source changed: a resumed ingest tries them again)."""
+        self.skipped = [s for s in self.skipped if s["name"] not in names]
+        self._names = self._names_from_rows()
+        self.resumed_from = len(self.rows) + len(self.skipped)
+
+    def add(self, seq: SourceSequence, notes: dict[str, Any] | None = None, stats: RunningStats | None = None,
+            source_stamp: str | None = None) -> None:
         """Append one aligned sequence (frames (T, C) float32, audio at 16 kHz).
 
         ``stats``: the sequence's statistics when the caller already computed them (ingest workers
@@ -267,6 +282,8 @@ class DatasetWriter:
             "audio_source_rate": int(seq.audio_source_rate or 0),
             "fps": float(seq.fps),
         }
+        if source_stamp:
+            row["source_stamp"] = source_stamp  # journal only; not a table column
         if self.desc.kind == "vertex" and seq.subject not in self.desc.templates:
             raise StoreError(f"{seq.name}: no template for subject {seq.subject!r}")
         stamps = np.full(frames.shape[0], np.nan) if seq.timestamps is None else np.asarray(seq.timestamps, np.float64)
@@ -300,9 +317,9 @@ class DatasetWriter:
             self._stats_job.result()
             self._stats_job = None
 
-    def skip(self, name: str, source: str, reason: str) -> None:
+    def skip(self, name: str, source: str, reason: str, source_stamp: str | None = None) -> None:
         """Record a sequence that could not be read (``--skip-bad``)."""
-        self.skipped.append({"name": name, "source": source, "reason": reason})
+        self.skipped.append({"name": name, "source": source, "reason": reason, **({"source_stamp": source_stamp} if source_stamp else {})})
         self._names.add(name)
 
     def checkpoint(self) -> None:
