@@ -171,6 +171,10 @@ def load_pipeline_document(path: str | Path) -> dict[str, Any]:
         doc = yaml.safe_load(path.read_text())
     except yaml.YAMLError as err:
         raise ConfigError(f"{path}: not valid YAML ({err})") from err
+    except RecursionError:
+        raise ConfigError(f"{path}: nested too deeply to be a pipeline") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise ConfigError(f"{path}: unreadable ({err})") from None
     if not isinstance(doc, dict):
         raise ConfigError(f"{path}: a pipeline must be a mapping, got {type(doc).__name__}")
     return doc

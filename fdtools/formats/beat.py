@@ -310,6 +310,8 @@ class BeatReader(FormatReader):
             raise FormatError(path, f"unreadable json ({err})") from err
         except json.JSONDecodeError as err:
             raise FormatError(path, f"invalid json at line {err.lineno} column {err.colno}: {err.msg}") from err
+        except RecursionError:
+            raise FormatError(path, "json nested too deeply") from None
         if not isinstance(data, dict) or "names" not in data or "frames" not in data:
             raise FormatError(path, "expected an object with 'names' and 'frames'")
         names, frames = data["names"], data["frames"]

@@ -70,6 +70,9 @@ _SEQ_RE = re.compile(r"^(e?)(\d+)$", re.IGNORECASE)
 # --------------------------------------------------------------------------------------- .vl files
 
 
+MAX_TAR_FRAMES = 100_000  # over an hour at 25 fps; BIWI sequences hold a few hundred frames
+
+
 def parse_vl(data: bytes, path: str | Path) -> np.ndarray:
     """Decode the bytes of one ``.vl`` file into (N, 3) float32 (formats.md §10 rule 2).
 
@@ -420,12 +423,17 @@ class BiwiReader(FormatReader):
     def _read_tar_frames(self, tar_path: Path) -> tuple[list[tuple[int, np.ndarray, str]], str]:
         """Read the .vl members of a per-sequence tar without extracting anything to disk."""
         numbered = []
+        max_member = 8 + 12 * self._n_vertices  # a .vl frame of this topology is never larger
         try:
             with tarfile.open(tar_path, "r:*") as archive:
                 for member in archive:
                     number = frame_number(member.name) if member.isfile() else None
                     if number is None:
                         continue
+                    if member.size > max_member:  # refuse before decompressing it (archive bombs)
+                        raise FormatError(f"{tar_path}:{member.name}", f"member declares {member.size} bytes; a .vl frame of {self._n_vertices} vertices has at most {max_member}")
+                    if len(numbered) >= MAX_TAR_FRAMES:
+                        raise FormatError(tar_path, f"more than {MAX_TAR_FRAMES} frame members")
                     handle = archive.extractfile(member)
                     if handle is None:
                         continue

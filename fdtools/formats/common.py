@@ -103,8 +103,10 @@ def fill_gaps_option(default: bool = False) -> FormatOption:
 def open_npy(path: Path) -> np.ndarray:
     """Memory-map a ``.npy`` file (never unpickling object arrays); FormatError when it is unreadable."""
     try:
+        if path.is_file() and path.stat().st_size == 0:
+            raise FormatError(path, "empty file (0 bytes)")
         return np.load(path, mmap_mode="r", allow_pickle=False)
-    except (OSError, ValueError) as err:
+    except (OSError, ValueError, EOFError) as err:
         raise FormatError(path, f"unreadable .npy ({err})") from err
 
 

@@ -135,6 +135,7 @@ def read_ply(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
     from trimesh.exchange.ply import load_ply
 
     path = Path(path)
+    _check_ply_counts(path)
     try:
         with open(path, "rb") as fh:
             loaded = load_ply(fh, prefer_color="vertex")
@@ -149,6 +150,34 @@ def read_ply(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
         raise FormatError(path, "PLY faces are not triangles")
     _check_faces(path, faces, len(vertices))
     return vertices, faces
+
+
+PLY_HEADER_LIMIT = 1 << 16
+
+
+def _check_ply_counts(path: Path) -> None:
+    """Refuse a PLY whose header declares more elements than its bytes can hold (before parsing it)."""
+    try:
+        size = path.stat().st_size
+        with open(path, "rb") as fh:
+            head = fh.read(PLY_HEADER_LIMIT)
+    except OSError as err:
+        raise FormatError(path, f"unreadable PLY ({err})") from err
+    if size == 0:
+        raise FormatError(path, "empty file (0 bytes)")
+    end = head.find(b"end_header")
+    if not head.startswith(b"ply") or end < 0:
+        raise FormatError(path, "not a PLY file (no 'ply' magic or no end_header in the first 64 KiB)")
+    body = size - end
+    for line in head[:end].decode("ascii", errors="replace").splitlines():
+        parts = line.split()
+        if len(parts) == 3 and parts[0] == "element":
+            try:
+                count = int(parts[2])
+            except ValueError:
+                raise FormatError(path, f"header: element count {parts[2]!r} is not an integer") from None
+            if count < 0 or count > body:  # every element takes at least one byte (ASCII or binary)
+                raise FormatError(path, f"header declares {count} {parts[1]} elements but the file body has only {body} bytes")
 
 
 def _check_faces(path: Path, faces: np.ndarray | None, n_vertices: int) -> None:

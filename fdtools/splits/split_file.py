@@ -116,6 +116,8 @@ def read_split_document(path: str | Path) -> Any:
     except (ValueError, yaml.YAMLError) as err:
         kind = "JSON" if path.suffix.lower() == ".json" else "YAML"
         raise SplitError(f"{path}: not valid {kind}: {err}".replace("\n", " ")) from None
+    except RecursionError:
+        raise SplitError(f"{path}: nested too deeply to be a split file") from None
 
 
 def load_split_file(path: str | Path) -> SplitFile:

@@ -36,10 +36,25 @@ def write_json_atomic(path: Path, document: Any) -> None:
     os.replace(tmp, path)
 
 
+def read_json(path: Path) -> dict:
+    """A store metadata file as a dict; StoreError naming it when missing, unreadable or corrupt."""
+    from fdtools.errors import StoreError
+
+    try:
+        doc = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise StoreError(f"{path}: store metadata file missing") from None
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as err:
+        raise StoreError(f"{path}: corrupt store metadata ({type(err).__name__}: {err})") from None
+    if not isinstance(doc, dict):
+        raise StoreError(f"{path}: corrupt store metadata (not a JSON object)")
+    return doc
+
+
 def update_zarr_attrs(group_dir: Path, key: str, update: Callable[[dict], dict]) -> dict:
     """Atomically replace ``attributes[key]`` of the zarr v3 node at ``group_dir`` with ``update(old)``."""
     meta_path = Path(group_dir) / "zarr.json"
-    meta = json.loads(meta_path.read_text())
+    meta = read_json(meta_path)
     attrs = meta.setdefault("attributes", {})
     attrs[key] = to_jsonable(update(dict(attrs.get(key, {}))))
     write_json_atomic(meta_path, meta)

@@ -66,7 +66,7 @@ class Store:
         try:
             self.root = zarr.open_group(self._zstore, mode="r" if mode == "r" else "r+", zarr_format=3)
         except Exception as err:
-            raise StoreError(f"{self.path}: cannot open as a zarr v3 group ({err})") from err
+            raise StoreError(f"{self.path / 'zarr.json'}: cannot open as a zarr v3 group ({err})") from err
         self.attrs: dict[str, Any] = dict(self.root.attrs.get(L.ATTRS_KEY, {}))
         _check_version(str(self.path), self.attrs, L.FORMAT_NAME)
         self._datasets: dict[str, Dataset] = {}
@@ -115,11 +115,17 @@ class Dataset:
     def __init__(self, store: Store, name: str) -> None:
         self.store = store
         self.name = name
-        self.group = store.root[name]
-        self.attrs: dict[str, Any] = dict(self.group.attrs.get(L.ATTRS_KEY, {}))
+        try:
+            self.group = store.root[name]
+            self.attrs: dict[str, Any] = dict(self.group.attrs.get(L.ATTRS_KEY, {}))
+        except Exception as err:  # zarr raises many types on a corrupt zarr.json
+            raise StoreError(f"{store.path}/{name}/zarr.json: corrupt or unreadable dataset metadata ({type(err).__name__}: {err})") from None
         _check_version(f"{store.path}/{name}", self.attrs, L.DATASET_FORMAT_NAME)
-        self._frames = self.group[L.FRAMES]
-        self._audio = self.group[L.AUDIO]
+        try:
+            self._frames = self.group[L.FRAMES]
+            self._audio = self.group[L.AUDIO]
+        except Exception as err:
+            raise StoreError(f"{store.path}/{name}: frames or audio array missing or corrupt ({type(err).__name__}: {err}); run fdtools validate") from None
         self._frames_raw = ChunkFiles.for_array(self._frames)
         self._audio_raw = ChunkFiles.for_array(self._audio)
         self._index = {n: i for i, n in enumerate(self.sequences)}

@@ -170,7 +170,7 @@ def validate_store(path: str | Path, *, quick: bool = False) -> list[str]:
     try:
         root = zarr.open_group(zstore, mode="r", zarr_format=3)
     except Exception as err:
-        return [f"{path}: cannot open as a zarr v3 group ({err})"]
+        return [f"{path / 'zarr.json'}: cannot open as a zarr v3 group ({err})"]
     attrs = dict(root.attrs.get(L.ATTRS_KEY, {}))
     problems += [f"root: {p}" for p in validate_against("store-v1", attrs)]
     if problems and attrs.get("format") != L.FORMAT_NAME:

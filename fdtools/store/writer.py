@@ -31,7 +31,7 @@ from fdtools._version import __version__
 from fdtools.errors import StoreError
 from fdtools.formats.base import DatasetDescription, SourceSequence
 from fdtools.store import layout as L
-from fdtools.store._json import to_jsonable, update_zarr_attrs, write_json_atomic
+from fdtools.store._json import read_json, to_jsonable, update_zarr_attrs, write_json_atomic
 from fdtools.store._lock import WriterLock, metadata_lock
 from fdtools.store._chunkfiles import ChunkFiles
 from fdtools.store.checksums import ChunkDigests, rows_crc
@@ -69,6 +69,14 @@ class _AppendBuffer:
         self.checksums = ChunkDigests(chunk_rows, known, partial)
 
     def _write(self, rows: np.ndarray) -> None:
+        try:
+            self._write_rows(rows)
+        except OSError as err:  # disk full (ENOSPC), file-size limit (EFBIG), I/O errors
+            where = err.filename or (Path(str(self.array.store.root)) / self.array.path if hasattr(self.array.store, "root") else self.array.path)
+            raise StoreError(f"{where}: cannot write ({err.strerror or err}); the partial dataset keeps its last checkpoint, "
+                             "re-run the ingest after freeing space") from None
+
+    def _write_rows(self, rows: np.ndarray) -> None:
         end = self.written + len(rows)
         if self.array.shape[0] < end:  # grow geometrically: each resize rewrites the array metadata
             capacity = max(end, 2 * self.array.shape[0], 8 * self.chunk_rows)
@@ -175,7 +183,7 @@ class DatasetWriter:
             root = self.store / "zarr.json"
             if not root.is_file():
                 raise StoreError(f"{self.store}: exists and is not an fdtools store")
-            attrs = json.loads(root.read_text()).get("attributes", {}).get(L.ATTRS_KEY, {})
+            attrs = read_json(root).get("attributes", {}).get(L.ATTRS_KEY, {})
             if attrs.get("format") != L.FORMAT_NAME:
                 raise StoreError(f"{self.store}: exists and is not an fdtools store")
             if self.name in attrs.get("datasets", []) and not self.overwrite:
@@ -184,7 +192,7 @@ class DatasetWriter:
     def _open_partial(self) -> None:
         journal_path = self.path / JOURNAL
         if journal_path.is_file():
-            journal = json.loads(journal_path.read_text())
+            journal = read_json(journal_path)
             if journal.get("resume_key") == self.resume_key and self.resume_key:
                 self._resume(journal)
                 return
@@ -486,7 +494,7 @@ class DatasetWriter:
         target = self.store / self.name
         trash = None
         if target.exists():
-            listed = self.name in json.loads((self.store / "zarr.json").read_text())["attributes"][L.ATTRS_KEY].get("datasets", [])
+            listed = self.name in read_json(self.store / "zarr.json").get("attributes", {}).get(L.ATTRS_KEY, {}).get("datasets", [])
             if listed and not self.overwrite:
                 raise StoreError(f"{self.store}: dataset {self.name!r} already exists (use --overwrite to replace it)")
             trash = self.store.parent / f".{self.store.name}.{self.name}.{uuid.uuid4().hex[:8]}.old"
