@@ -1,6 +1,6 @@
 """Per-chunk checksums of the bulk arrays (frames, audio, timestamps, valid).
 
-Each chunk's CRC-32 is taken over its *logical* rows (an edge chunk only over the rows the array
+Each chunk's CRC-32C is taken over its *logical* rows (an edge chunk only over the rows the array
 holds) as little-endian bytes, so it does not depend on the codec or on how the chunk is stored
 (raw chunk files, zarr's codec pipeline, a zip). The writer streams rows through
 :class:`ChunkDigests` as it appends them; ``validate`` recomputes them from what it reads back.
@@ -10,19 +10,18 @@ really held only the fill value (zarr skips writing such chunks), which is then 
 
 from __future__ import annotations
 
-import zlib
-
+import google_crc32c  # zarr's own dependency for its crc32c codec; hardware-accelerated where the CPU allows
 import numpy as np
 
 
 def rows_crc(rows: np.ndarray, crc: int = 0) -> int:
-    """CRC-32 of ``rows`` as contiguous little-endian bytes, continuing from ``crc``."""
+    """CRC-32C of ``rows`` as contiguous little-endian bytes, continuing from ``crc``."""
     data = np.ascontiguousarray(rows, dtype=np.asarray(rows).dtype.newbyteorder("<"))
-    return zlib.crc32(memoryview(data).cast("B"), crc)
+    return int(google_crc32c.extend(crc, memoryview(data).cast("B")))
 
 
 class ChunkDigests:
-    """Streaming per-chunk CRC-32 of rows appended in order along axis 0."""
+    """Streaming per-chunk CRC-32C of rows appended in order along axis 0."""
 
     def __init__(self, chunk_rows: int, digests: list[int] | None = None, partial_rows: np.ndarray | None = None) -> None:
         self.chunk_rows = chunk_rows
@@ -49,5 +48,5 @@ class ChunkDigests:
 
 
 def fill_crc(n_rows: int, row_shape: tuple[int, ...], dtype: np.dtype, fill_value: object) -> int:
-    """CRC-32 of ``n_rows`` rows holding only the fill value (what a never-written chunk reads as)."""
+    """CRC-32C of ``n_rows`` rows holding only the fill value (what a never-written chunk reads as)."""
     return rows_crc(np.full((n_rows,) + tuple(row_shape), fill_value, dtype=dtype))

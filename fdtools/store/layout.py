@@ -10,7 +10,7 @@ On disk (a zarr v3 directory store)::
         valid         (N,)   uint8     1 where the frame holds source data, 0 where ingest filled it
                                        (tracking loss, a frame missing inside a sequence); see
                                        the sequence notes ("filled_frames") for how it was filled
-        checksums/<a> (n_chunks,) uint32   CRC-32 of each chunk of array <a> (frames, audio,
+        checksums/<a> (n_chunks,) uint32   CRC-32C of each chunk of array <a> (frames, audio,
                                        timestamps, valid): of the chunk's logical rows, as
                                        little-endian bytes, whatever codec or storage holds them
         sequences/    one 1-D array per column of the sequence table (n_seq rows)
@@ -38,7 +38,7 @@ TIMESTAMPS = "timestamps"
 VALID = "valid"
 CHECKSUMS = "checksums"
 CHECKSUMMED = (FRAMES, AUDIO, TIMESTAMPS, VALID)  # every bulk array carries per-chunk checksums
-CHECKSUM_ALGORITHM = "crc32"
+CHECKSUM_ALGORITHM = "crc32c"
 SEQUENCES = "sequences"
 TEMPLATES = "templates"
 FACES = "faces"

@@ -3,7 +3,7 @@
 Checks, per dataset: metadata against the JSON Schemas; array shapes; the sequence table (column
 lengths, offsets contiguous, monotone and in range); audio length consistent with the frame count;
 every chunk of frames, audio, timestamps and the validity mask present, of the right size and
-matching its stored CRC-32 (:mod:`fdtools.store.checksums`), damaged chunks reported with the
+matching its stored CRC-32C (:mod:`fdtools.store.checksums`), damaged chunks reported with the
 sequences they hold; no NaN/Inf in frames, audio, templates or stats; the validity mask agreeing
 with the sequence notes; templates for every subject; faces and region indices in range; splits
 naming existing sequences. Debris of an interrupted write (a ``.partial`` sibling) is reported,
