@@ -203,3 +203,21 @@ def test_resume_retries_a_skipped_item_once_fixed(tmp_path):
     bad.write_bytes(good)
     report = ingest("beat", src, store, skip_bad=True)
     assert report.resumed_from == 1 and report.skipped == [] and report.n_sequences == 4
+
+
+# -- wrong types ---------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("rate", ["22000", 22000.5, float("nan"), True, None])
+def test_vocaset_sample_rate_of_the_wrong_type_fails(tmp_path, rate):
+    import pickle
+
+    src = _synth(tmp_path, "vocaset", "--subjects", "2", "--sentences", "1", "--seconds", "1", "--vertices", "60")
+    path = src / "raw_audio_fixed.pkl"
+    data = pickle.loads(path.read_bytes())
+    subject = sorted(data)[0]
+    sentence = sorted(data[subject])[0]
+    data[subject][sentence]["sample_rate"] = rate
+    path.write_bytes(pickle.dumps(data))
+    with pytest.raises(FormatError) as info:
+        ingest("vocaset", src, tmp_path / "s.zarr", options={"vertices": 60})
+    assert "raw_audio_fixed.pkl" in str(info.value) and "sample rate" in str(info.value)

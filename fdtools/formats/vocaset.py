@@ -220,11 +220,16 @@ class VocasetReader(FormatReader):
         if not isinstance(entry, dict) or "audio" not in entry or "sample_rate" not in entry:
             raise FormatError(audio_path, f"no audio entry with 'audio' and 'sample_rate' for {item.name}")
         samples = np.asarray(entry["audio"])
+        if samples.dtype.kind not in "iuf":
+            raise FormatError(audio_path, f"audio of {item.name} has dtype {samples.dtype}, expected integer or float PCM")
         if samples.ndim == 2:  # (n, channels)
             samples = to_float_pcm(samples).mean(axis=1)
         if samples.ndim != 1 or samples.size == 0:
             raise FormatError(audio_path, f"audio of {item.name} is not a non-empty 1-D array (shape {samples.shape})")
-        rate = int(entry["sample_rate"])
+        raw_rate = entry["sample_rate"]
+        if isinstance(raw_rate, (bool, np.bool_)) or not isinstance(raw_rate, (int, np.integer, float, np.floating)) or not np.isfinite(raw_rate) or float(raw_rate) != int(raw_rate):
+            raise FormatError(audio_path, f"audio of {item.name} has sample rate {raw_rate!r} ({type(raw_rate).__name__}), expected an integer")
+        rate = int(raw_rate)
         if rate <= 0:
             raise FormatError(audio_path, f"audio of {item.name} has sample rate {rate}")
         pcm = to_float_pcm(samples)
