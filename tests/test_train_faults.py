@@ -68,3 +68,29 @@ def test_checkpoint_not_matching_the_model_names_the_shapes(rig_store, tmp_path)
     with pytest.raises(TrainingError) as info:
         train(_pipeline(2), rig_store, run, resume=True)
     assert key in str(info.value) and "shape" in str(info.value) and ckpt_io.LAST in str(info.value)
+
+
+def test_filled_frames_are_left_out_of_the_loss(tmp_path):
+    from typer.testing import CliRunner
+
+    from fdtools.cli import app
+    from fdtools.ingest import ingest
+    from fdtools.store import open_store
+    from fdtools.train.data import DataSpec, WindowDataset, collate
+
+    src = tmp_path / "llf"
+    assert CliRunner().invoke(app, ["synth", "livelink", str(src), "--subjects", "1", "--sentences", "1", "--seconds", "2"]).exit_code == 0
+    csv_path = next(src.rglob("*.csv"))
+    lines = csv_path.read_text().splitlines()
+    for k in (5, 6, 7):
+        lines[k] = lines[k].split(",")[0] + ",0"  # tracking lost
+    csv_path.write_text("\n".join(lines) + "\n")
+    ingest("livelink", src, tmp_path / "s.zarr")
+    ds = open_store(tmp_path / "s.zarr")["livelink"]
+    name = ds.sequences[0]
+    spec = DataSpec(store_path=str(tmp_path / "s.zarr"), dataset="livelink", members=[name], subject_index={ds.subjects[0]: 0},
+                    fallback_subject=0, stride=1, window_frames=None, seed=0)
+    batch = collate([WindowDataset(spec)[0]])
+    assert batch["mask"][0, 4:8].tolist() == [True] * 4
+    assert batch["loss_mask"][0, 4:8].tolist() == [False, False, False, True]  # data rows 5-7 are frames 4-6
+    assert int(batch["loss_mask"].sum()) == int(batch["mask"].sum()) - 3

@@ -195,6 +195,15 @@ class Dataset:
         i = self._index[name]
         return {c: (v[i].item() if isinstance(v[i], np.generic) else v[i]) for c, v in self._columns.items()}
 
+    @property
+    def has_filled_frames(self) -> bool:
+        """Whether ingest filled any frame (tracking loss, gaps): then ``Sequence.valid`` is worth reading."""
+        return int(self.attrs.get("n_filled_frames", 0)) > 0
+
+    @cached_property
+    def _valid_raw(self) -> ChunkFiles | None:
+        return ChunkFiles.for_array(self.group[L.VALID]) if L.VALID in self.group else None
+
     @cached_property
     def faces(self) -> np.ndarray | None:
         return self.group[L.FACES][:].astype(np.int64) if L.FACES in self.group else None
@@ -472,10 +481,16 @@ class Sequence:
     @property
     def valid(self) -> np.ndarray:
         """(T,) uint8: 1 where the frame holds source data, 0 where ingest filled it (tracking loss, gaps)."""
+        return self.read_valid(0, self.n_frames)
+
+    def read_valid(self, start: int, stop: int) -> np.ndarray:
+        """Validity mask of frames [start, stop) (all 1 in a dataset without filled frames)."""
+        start, stop = max(0, int(start)), min(self.n_frames, int(stop))
+        if stop <= start or not self.dataset.has_filled_frames:
+            return np.ones(max(0, stop - start), np.uint8)
         self.dataset.check_fresh()
-        if L.VALID not in self.dataset.group:
-            return np.ones(self.n_frames, np.uint8)
-        return self.dataset.group[L.VALID][self._f0:self._f0 + self.n_frames]
+        raw = self.dataset._valid_raw
+        return raw.read(self._f0 + start, self._f0 + stop) if raw is not None else self.dataset.group[L.VALID][self._f0 + start:self._f0 + stop]
 
     @property
     def template(self) -> np.ndarray | None:

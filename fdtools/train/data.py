@@ -117,6 +117,8 @@ class WindowDataset(torch.utils.data.Dataset):
         length = min(length, len(frames))
         frames = frames[:length]
         item: dict[str, Any] = {"frames": torch.from_numpy(frames), "length": length, "name": spec.members[index]}
+        if seq.dataset.has_filled_frames:  # frames ingest filled (tracking loss, gaps) are left out of the loss
+            item["valid"] = torch.from_numpy(seq.read_valid(f0, f0 + length * spec.stride)[:: spec.stride][:length].astype(bool))
         if self._features is not None:
             aligned = align_features(cached, n_motion, fps)[start:start + length]
             item["audio_features"] = aligned.reshape(length * k, -1)
@@ -139,12 +141,15 @@ def collate(items: list[dict[str, Any]]) -> dict[str, Any]:
     t_max = int(lengths.max())
     batch: dict[str, Any] = {
         "frames": torch.stack([F.pad(it["frames"], (0, 0, 0, t_max - it["length"])) for it in items]),
-        "mask": torch.arange(t_max)[None, :] < lengths[:, None],
+        "mask": torch.arange(t_max)[None, :] < lengths[:, None],  # real (not padded) frames
         "lengths": lengths,
         "subject": torch.tensor([it["subject"] for it in items], dtype=torch.long),
         "names": [it["name"] for it in items],
         "fps": items[0]["fps"],
     }
+    if any("valid" in it for it in items):  # real frames that also hold source data: what the loss counts
+        valid = torch.stack([F.pad(it.get("valid", torch.ones(it["length"], dtype=torch.bool)), (0, t_max - it["length"])) for it in items])
+        batch["loss_mask"] = batch["mask"] & valid
     if items[0]["template"] is not None:
         batch["template"] = torch.stack([it["template"] for it in items])
     else:

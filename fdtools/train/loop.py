@@ -268,7 +268,7 @@ class Trainer:
         x_t = self.scheduler.add_noise(x0, noise, t.to(self.device))
         pred = self._forward(x_t, t.to(self.device), batch, template)
         target = x0 if self.scheduler.prediction_type == "sample" else (noise if self.scheduler.prediction_type == "epsilon" else self.scheduler.get_velocity(x0, noise, t))
-        loss = masked_loss(pred, target, batch["mask"], self.cfg.loss, self.cfg.huber_delta)
+        loss = masked_loss(pred, target, batch.get("loss_mask", batch["mask"]), self.cfg.loss, self.cfg.huber_delta)
         if not torch.isfinite(loss.detach()):
             raise TrainingError(f"non-finite training loss ({float(loss.detach())}) at step {self.global_step} on {', '.join(batch['names'][:5])};"
                                 " lower train.lr, set train.grad_clip or check the data")
@@ -306,7 +306,7 @@ class Trainer:
                 t = torch.full((len(idx),), int(ts), dtype=torch.long, device=self.device)
                 pred = self._forward(self.scheduler.add_noise(x0, noise, t), t, batch, template, training=False)
                 for j in range(len(idx)):
-                    total[0] += float(masked_loss(pred[j:j + 1], x0[j:j + 1], batch["mask"][j:j + 1], self.cfg.loss, self.cfg.huber_delta))
+                    total[0] += float(masked_loss(pred[j:j + 1], x0[j:j + 1], batch.get("loss_mask", batch["mask"])[j:j + 1], self.cfg.loss, self.cfg.huber_delta))
                     total[1] += 1
         total = all_reduce_sum(total, self.dist)
         self.model.train()
