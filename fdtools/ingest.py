@@ -82,7 +82,7 @@ def align_audio_and_frames(seq: SourceSequence, max_mismatch: float = DEFAULT_MA
         notes["alignment_warning"] = warning
     stamps = seq.timestamps[:keep_frames] if seq.timestamps is not None else None
     if keep_frames == 0:
-        raise FormatError(seq.source_file, f"audio ({audio_seconds:.3f} s) is shorter than one frame")
+        raise FormatError(seq.audio_file or seq.source_file, f"audio ({audio_seconds:.3f} s) is shorter than one frame")
     valid = seq.valid[:keep_frames] if seq.valid is not None else None
     return replace(seq, frames=seq.frames[:keep_frames], audio=seq.audio[:keep_samples], timestamps=stamps, valid=valid, notes=notes), warning
 

@@ -221,3 +221,13 @@ def test_vocaset_sample_rate_of_the_wrong_type_fails(tmp_path, rate):
     with pytest.raises(FormatError) as info:
         ingest("vocaset", src, tmp_path / "s.zarr", options={"vertices": 60})
     assert "raw_audio_fixed.pkl" in str(info.value) and "sample rate" in str(info.value)
+
+
+def test_truncated_wav_is_an_error_not_shorter_audio(tmp_path):
+    from fdtools.audio.io import load_wav, write_wav
+
+    path = tmp_path / "a.wav"
+    write_wav(path, np.zeros(16000, np.float32), 16000)
+    path.write_bytes(path.read_bytes()[:20000])
+    with pytest.raises(FormatError, match="truncated: the data chunk declares 32000 bytes"):
+        load_wav(path)

@@ -26,6 +26,10 @@ def load_wav(path: str | Path) -> tuple[np.ndarray, int]:
     path = Path(path)
     if not path.is_file():
         raise SourceNotFoundError(f"{path}: audio file not found")
+    if path.stat().st_size == 0:
+        raise FormatError(path, "empty audio file (0 bytes)")
+    if path.suffix.lower() == ".wav":
+        _check_wav_complete(path)
     try:
         data, rate = sf.read(str(path), dtype="float32", always_2d=True)
     except Exception as err:  # soundfile raises LibsndfileError, RuntimeError, ...
@@ -36,6 +40,27 @@ def load_wav(path: str | Path) -> tuple[np.ndarray, int]:
     if not np.isfinite(mono).all():
         raise FormatError(path, "audio contains NaN or Inf samples")
     return np.ascontiguousarray(mono, dtype=np.float32), int(rate)
+
+
+def _check_wav_complete(path: Path) -> None:
+    """FormatError when a RIFF/WAVE file is shorter than its data chunk declares (a truncated copy
+    would otherwise read as shorter audio, silently)."""
+    import struct
+
+    size = path.stat().st_size
+    with open(path, "rb") as fh:
+        head = fh.read(1 << 16)
+    if len(head) < 12 or head[:4] not in (b"RIFF", b"RIFX") or head[8:12] != b"WAVE":
+        return  # not plain RIFF WAVE (RF64, W64, ...): libsndfile judges it
+    order = "<" if head[:4] == b"RIFF" else ">"
+    offset = 12
+    while offset + 8 <= len(head):
+        chunk, length = head[offset:offset + 4], struct.unpack(order + "I", head[offset + 4:offset + 8])[0]
+        if chunk == b"data":
+            if length not in (0, 0xFFFFFFFF) and offset + 8 + length > size:  # 0 / -1: streamed, length unknown
+                raise FormatError(path, f"truncated: the data chunk declares {length} bytes but the file holds {size - offset - 8}")
+            return
+        offset += 8 + length + (length & 1)
 
 
 def to_float_pcm(samples: np.ndarray) -> np.ndarray:
