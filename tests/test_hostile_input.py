@@ -115,3 +115,25 @@ def test_ply_declaring_more_vertices_than_bytes_is_refused(tmp_path):
     empty.write_bytes(b"")
     with pytest.raises(FormatError, match="empty file"):
         read_ply(empty)
+
+
+def test_inflated_sequence_table_is_refused_not_allocated(tmp_path):
+    import json
+    import time
+
+    import fdtools
+    from fdtools.store.validate import validate_store
+
+    src = _synth(tmp_path, "beat", "--subjects", "1", "--sentences", "2", "--seconds", "1")
+    store = tmp_path / "s.zarr"
+    ingest("beat", src, store)
+    meta_path = store / "beat" / "sequences" / "frame_count" / "zarr.json"
+    meta = json.loads(meta_path.read_text())
+    meta["shape"] = [10**11]
+    meta["chunk_grid"]["configuration"]["chunk_shape"] = [10**11]
+    meta_path.write_text(json.dumps(meta))
+    started = time.monotonic()
+    assert any("sequences/frame_count: metadata declares shape" in p for p in validate_store(store))
+    with pytest.raises(StoreError, match="frame_count"):
+        fdtools.open_store(store)["beat"].sequences
+    assert time.monotonic() - started < 30

@@ -166,9 +166,14 @@ class Dataset:
 
     @cached_property
     def _columns(self) -> dict[str, np.ndarray]:
+        from fdtools.store.validate import declared_size_problem
+
         seqs = self.group[L.SEQUENCES]
         cols = {}
         for col in L.TABLE_COLUMNS:
+            inflated = declared_size_problem(seqs[col])
+            if inflated is not None:
+                raise StoreError(f"{self.store.path}/{self.name}/{L.SEQUENCES}/{col}: {inflated}")
             values = seqs[col][:] if int(self.attrs["n_sequences"]) else np.zeros(0)
             if col in L.JSON_COLUMNS:
                 values = np.array([json.loads(v) for v in values], dtype=object)

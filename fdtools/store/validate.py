@@ -63,6 +63,33 @@ def _chunk_indices(array: zarr.Array) -> dict[int, str] | None:
     return found
 
 
+# A small array may declare at most this many times the bytes that hold it (compression of a sequence
+# table is far below that), plus a floor for tiny arrays.
+INFLATION_FACTOR, INFLATION_FLOOR = 256, 1 << 20
+
+
+def stored_bytes(array: zarr.Array) -> int:
+    """Bytes of the chunk files of ``array`` as stored (compressed), listed from the store itself."""
+    async def total() -> int:
+        keys = [key async for key in array.store.list_prefix(f"{array.path}/c/")]
+        sizes = [await array.store.getsize(key) for key in keys]
+        return int(sum(sizes))
+
+    return sync(total())
+
+
+def declared_size_problem(array: zarr.Array) -> str | None:
+    """A message when ``array``'s metadata declares far more data than its stored bytes can hold
+    (reading it would allocate that much: a hostile or corrupt zarr.json)."""
+    declared = int(np.prod(array.shape, dtype=np.float64)) * array.dtype.itemsize if array.dtype.kind not in "OTU" else int(np.prod(array.shape, dtype=np.float64)) * 8
+    if declared <= INFLATION_FLOOR:
+        return None
+    stored = stored_bytes(array)
+    if declared > INFLATION_FACTOR * stored + INFLATION_FLOOR:
+        return f"metadata declares shape {tuple(array.shape)} ({declared} bytes) but only {stored} bytes are stored; not read"
+    return None
+
+
 def _owners(offsets: np.ndarray | None, counts: np.ndarray | None, names: list[str], start: int, stop: int) -> list[str]:
     """Names of the sequences whose rows overlap [start, stop)."""
     if offsets is None or counts is None or not len(names):
@@ -228,6 +255,8 @@ def _validate_dataset(group: zarr.Group, quick: bool = False) -> list[str]:
     for col in L.TABLE_COLUMNS:
         if col not in dict(seqs.members()):
             problems.append(f"sequences: missing column {col}")
+        elif (inflated := declared_size_problem(seqs[col])) is not None:
+            problems.append(f"sequences/{col}: {inflated}")
         else:
             cols[col] = seqs[col][:]
     lengths = {c: len(v) for c, v in cols.items()}
