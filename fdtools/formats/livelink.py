@@ -24,14 +24,13 @@ from __future__ import annotations
 
 import csv
 import re
-import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from fdtools.audio.io import load_audio_16k
-from fdtools.errors import ConfigError, FdtoolsDataWarning, FormatError, SourceNotFoundError
+from fdtools.errors import ConfigError, FormatError, SourceNotFoundError
 from fdtools.formats.base import (
     DatasetDescription,
     FormatOption,

@@ -8,7 +8,7 @@ One class serves both variants (see :class:`fdtools.model.config.ModelConfig`):
 
 Data flow per frame (width L = feature_dim)::
 
-    audio features (k encoder frames per motion frame) -> Linear(k*Da, L) --+
+    audio features (k encoder frames per motion frame) -> Linear(k*Da, L) --+   (audio_path="raw": as is)
     x_t -> noise encoder (-> L, or raw C)                                    +-> concat -> LayerNorm
     t -> timestep embedding (-> L)                                           --+        -> GRU (dropout)
     -> [* style(subject)] -> Linear(gru_dim, C) (zero-initialised) -> + template  = x0_hat
@@ -40,13 +40,18 @@ class FaceDiffuser(nn.Module):
         self.config = config
         c, dim = config.n_channels, config.feature_dim
         self.audio_encoder = audio_encoder
-        self.audio_proj = nn.Linear(config.audio_frames_per_frame * config.audio_dim, dim)
+        audio_width = config.audio_frames_per_frame * config.audio_dim
+        if config.audio_path == "raw":  # reference B-FaceDiffuser: raw features into the GRU
+            self.audio_proj: nn.Module = nn.Identity()
+        else:
+            self.audio_proj = nn.Linear(audio_width, dim)
+            audio_width = dim
         self.noise_encoder, noise_width = make_noise_encoder(config.resolved_noise_encoder, c, dim, config.noise_kernel_size)
         if config.timestep_embedding == "onehot":
             self.time_embed: nn.Module = OneHotTimestepEmbedding(config.diffusion_steps, dim)
         else:
             self.time_embed = SinusoidalTimestepEmbedding(dim)
-        fused = 2 * dim + noise_width
+        fused = audio_width + dim + noise_width
         self.fusion_norm = nn.LayerNorm(fused) if config.fusion_norm else nn.Identity()
         self.gru = nn.GRU(fused, config.gru_dim, num_layers=config.gru_layers, batch_first=True,
                           dropout=config.dropout if config.gru_layers > 1 else 0.0)
@@ -133,8 +138,14 @@ class FaceDiffuser(nn.Module):
         audio_features: torch.Tensor,
         subject: torch.Tensor | None = None,
         template: torch.Tensor | None = None,
-    ) -> torch.Tensor:
+        state: torch.Tensor | None = None,
+        return_state: bool = False,
+    ) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
         """Predict x0 ``(B, T, C)`` in model space.
+
+        Everything but the GRU acts frame by frame, so a long sequence can be denoised window by
+        window: pass the GRU state the previous window ended with (``state``, from
+        ``return_state=True``) and the result equals one pass over the whole sequence.
 
         Args:
             x_t: noisy sample ``(B, T, C)`` in model space.
@@ -142,12 +153,14 @@ class FaceDiffuser(nn.Module):
             audio_features: ``(B, T, k*Da)`` from :meth:`encode_audio` / :meth:`encode_frozen`.
             subject: training-subject indices ``(B,)`` (required when the style embedding is on).
             template: the template in model space ``(B, C)`` (:meth:`model_template`), or None.
+            state: initial GRU hidden state ``(layers, B, gru_dim)`` or None (zeros).
+            return_state: also return the final GRU hidden state.
         """
         b, t, _ = x_t.shape
         audio = self.audio_proj(audio_features[:, :t])
         noise = self.noise_encoder(x_t)
         time = self.time_embed(timesteps.to(x_t.device)).unsqueeze(1).expand(b, t, -1)
-        hidden, _ = self.gru(self.fusion_norm(torch.cat([audio, noise, time], dim=-1)))
+        hidden, last_state = self.gru(self.fusion_norm(torch.cat([audio, noise, time], dim=-1)), state)
         if self.style is not None:
             if subject is None:
                 raise ValueError("this model is subject-conditioned: pass subject indices")
@@ -155,7 +168,7 @@ class FaceDiffuser(nn.Module):
         out = self.output(hidden)
         if template is not None:
             out = out + template.to(out.dtype)[:, None]
-        return out
+        return (out, last_state) if return_state else out
 
     # -- checkpoints -----------------------------------------------------------------------------
     def checkpoint_state(self) -> dict[str, torch.Tensor]:

@@ -491,9 +491,9 @@ class Sequence:
     def read_valid(self, start: int, stop: int) -> np.ndarray:
         """Validity mask of frames [start, stop) (all 1 in a dataset without filled frames)."""
         start, stop = max(0, int(start)), min(self.n_frames, int(stop))
+        self.dataset.check_fresh()
         if stop <= start or not self.dataset.has_filled_frames:
             return np.ones(max(0, stop - start), np.uint8)
-        self.dataset.check_fresh()
         raw = self.dataset._valid_raw
         return raw.read(self._f0 + start, self._f0 + stop) if raw is not None else self.dataset.group[L.VALID][self._f0 + start:self._f0 + stop]
 
