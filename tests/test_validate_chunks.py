@@ -101,3 +101,22 @@ def test_cli_lists_damage_and_fails(store):
     assert result.exit_code == 1
     doc = json.loads(result.stdout)
     assert not doc["valid"] and any("damaged sequences" in p for p in doc["problems"])
+
+
+def test_streamed_sequences_carry_checksums_and_mask(tmp_path, monkeypatch):
+    import numpy as np
+
+    from fdtools.store import DatasetWriter
+    from tests.store_factory import toy_sequences
+
+    monkeypatch.setattr(L, "FRAME_CHUNK_BYTES", 16 * 4 * 4)
+    desc = rig_description()
+    path = tmp_path / "streamed.zarr"
+    with DatasetWriter(path, "r", desc, provenance={"command": "test"}) as writer:
+        for seq in toy_sequences(desc, 3):
+            writer.add_streamed(seq, (seq.frames[i:i + 7] for i in range(0, len(seq.frames), 7)))
+    assert validate_store(path) == []
+    ds = fdtools.open_store(path)["r"]
+    seq = ds.sequence(ds.sequences[1])
+    assert seq.valid.shape == (seq.n_frames,) and seq.valid.all()
+    assert np.isfinite(seq.frames).all()

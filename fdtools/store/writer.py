@@ -341,6 +341,7 @@ class DatasetWriter:
             subject_stats.update(chunk)
             self._frames.append(chunk)
             self._stamps.append(np.full(chunk.shape[0], np.nan))
+            self._valid.append(np.ones(chunk.shape[0], np.uint8))
             count += chunk.shape[0]
         if count == 0:
             raise StoreError(f"{seq.name}: sequence has no frames")
