@@ -136,13 +136,14 @@ class LogMelEncoder(AudioEncoder):
 class HFSpeechEncoder(AudioEncoder):
     """HuBERT or wav2vec 2.0 from transformers, loaded from a hub id or a local directory."""
 
-    def __init__(self, spec: str, family: str, source: str, freeze: str = "paper", spec_augment: bool = False, normalize_audio: bool = True) -> None:
+    def __init__(self, spec: str, family: str, source: str, freeze: str = "paper", spec_augment: bool = False, normalize_audio: bool = True,
+                 pretrained: bool = True) -> None:
         super().__init__(spec)
         if freeze not in FREEZE_MODES:
             raise ConfigError(f"audio.freeze must be one of {', '.join(FREEZE_MODES)}, got {freeze!r}")
         self.family, self.source, self.freeze = family, source, freeze
         self.normalize_audio = bool(normalize_audio)
-        self.backbone = _load_backbone(family, source)
+        self.backbone = _load_backbone(family, source, pretrained)
         # SpecAugment time masking is active in train() mode in the reference; off by default here.
         self.backbone.config.apply_spec_augment = bool(spec_augment)
         self.spec_augment = bool(spec_augment)
@@ -185,13 +186,20 @@ class HFSpeechEncoder(AudioEncoder):
         return self.backbone(audio).last_hidden_state
 
 
-def _load_backbone(family: str, source: str) -> nn.Module:
+def _load_backbone(family: str, source: str, pretrained: bool = True) -> nn.Module:
+    """The pretrained backbone; ``pretrained=False``: its architecture only, on the meta device (for a
+    checkpoint that carries every backbone weight itself)."""
     import transformers
 
     cls = {"hubert": transformers.HubertModel, "wav2vec2": transformers.Wav2Vec2Model}[family]
     local = Path(source).expanduser().is_dir()
     try:
-        model = cls.from_pretrained(str(Path(source).expanduser()) if local else source, local_files_only=local)
+        where_from = str(Path(source).expanduser()) if local else source
+        if not pretrained:
+            config = cls.config_class.from_pretrained(where_from, local_files_only=local)
+            with torch.device("meta"):
+                return cls(config)
+        model = cls.from_pretrained(where_from, local_files_only=local)
     except Exception as err:  # OSError, ValueError from the hub client
         where = "directory" if local else "hub id"
         raise ConfigError(f"cannot load {family} weights from {where} {source!r} ({type(err).__name__}: {err}); "

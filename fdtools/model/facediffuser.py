@@ -178,8 +178,10 @@ class FaceDiffuser(nn.Module):
             state = {k: v for k, v in state.items() if not k.startswith("audio_encoder.backbone.")}
         return state
 
-    def load_checkpoint_state(self, state: dict[str, torch.Tensor]) -> None:
-        missing, unexpected = self.load_state_dict(state, strict=False)
+    def load_checkpoint_state(self, state: dict[str, torch.Tensor], assign: bool = False) -> None:
+        """Load :meth:`checkpoint_state`; ``assign`` adopts the given tensors instead of copying them
+        (a model built on the meta device, loaded from a memory-mapped checkpoint, holds one copy)."""
+        missing, unexpected = self.load_state_dict(state, strict=False, assign=assign)
         frozen_prefix = "audio_encoder.backbone."
         missing = [k for k in missing if not (k.startswith(frozen_prefix) and getattr(self.audio_encoder, "freeze", None) == "all")]
         if missing or unexpected:

@@ -156,33 +156,48 @@ def _faces_from_training_store(meta: dict[str, Any]) -> np.ndarray | None:
         return None
 
 
+def _check_materialised(model: torch.nn.Module, path: Path) -> None:
+    meta = [name for name, t in list(model.named_parameters()) + list(model.named_buffers()) if t.is_meta]
+    if meta:
+        raise ConfigError(f"{path}: checkpoint lacks weights for {', '.join(meta[:5])}")
+
+
 def load_run(run_dir: str | Path, checkpoint: str | None = None, device: str | torch.device = "cpu") -> Run:
     """Load ``RUN/best.pt`` or ``RUN/last.pt`` (``None``: the pipeline's ``sample.checkpoint``, else best).
 
     ``checkpoint`` may also name a ``.pt`` file.
     """
     path = find_checkpoint(run_dir, checkpoint or "best")
-    ckpt = load_checkpoint(path)
+    ckpt = load_checkpoint(path, mmap=True)
     if checkpoint is None:  # honour the pipeline's own choice (the reference samples the last epoch)
         wanted = ((ckpt.get("pipeline") or {}).get("sample") or {}).get("checkpoint")
         if wanted in ("best", "last") and path.name != f"{wanted}.pt":
             alternative = find_checkpoint(run_dir, wanted)
             if alternative.name == f"{wanted}.pt":
-                path, ckpt = alternative, load_checkpoint(alternative)
+                path, ckpt = alternative, load_checkpoint(alternative, mmap=True)
     for key in ("model_config", "encoder", "model", "data", "scheduler", "pipeline"):
         if key not in ckpt:
             raise ConfigError(f"{path}: checkpoint lacks {key!r}; was it written by fdtools train?")
     cfg = ModelConfig.from_dict(ckpt["model_config"])
     enc = ckpt["encoder"]
-    encoder = get_encoder(enc["spec"], **enc.get("options", {}))
+    state = ckpt.pop("model")
+    # One copy of the weights: layers the checkpoint carries are built on the meta device and adopt
+    # the memory-mapped tensors; only a fully frozen backbone (left out of checkpoints) is loaded.
+    options = dict(enc.get("options", {}))
+    if enc["spec"].partition(":")[0] in ("hubert", "wav2vec2") and any(k.startswith("audio_encoder.backbone.") for k in state):
+        options["pretrained"] = False
+    encoder = get_encoder(enc["spec"], **options)
     if encoder.signature() != enc.get("signature"):
         raise ConfigError(f"{path}: the audio encoder {enc['spec']!r} available here differs from the one the run was trained with "
                           f"(signature {encoder.signature()} != {enc.get('signature')})")
-    model = FaceDiffuser(cfg, encoder)
+    with torch.device("meta"):
+        model = FaceDiffuser(cfg, encoder)
     try:
-        model.load_checkpoint_state(ckpt.pop("model"))
+        model.load_checkpoint_state(state, assign=True)
     except ValueError as err:
         raise ConfigError(f"{path}: {err}") from err
+    _check_materialised(model, path)
+    del state
     ckpt.pop("optimizer", None)  # inference keeps one copy of the weights: the model's
     ckpt.pop("rng", None)
     device = torch.device(device)
