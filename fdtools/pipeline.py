@@ -25,7 +25,7 @@ from fdtools.train.config import TrainConfig
 
 SCHEMA = "pipeline-v1"
 _FLOAT_RE = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
-SAMPLERS = ("ddpm", "ddim")
+SAMPLERS = ("ddpm", "ddim", "dpmpp")
 SAMPLE_CHECKPOINTS = ("best", "last")
 FRAME_COUNTS = ("duration", "reference")
 
@@ -55,8 +55,10 @@ class AudioSpec:
 class SampleConfig:
     """Sampling defaults (the sampler and ``fdtools sample`` may override them)."""
 
-    scheduler: str = "ddpm"
-    steps: int | None = None  # None = every training step
+    # DDIM 20 steps by measurement (benchmarks/bench_sampler_quality.py); the paper pipelines set the
+    # reference's ancestral DDPM over every step (steps: null)
+    scheduler: str = "ddim"
+    steps: int | None = 20  # None = every training step
     eta: float = 0.0  # DDIM only
     seed: int = 0
     # the run checkpoint sampling reads: "best" (lowest validation loss; fdtools default) or "last"
@@ -65,8 +67,13 @@ class SampleConfig:
     # motion frames generated for N audio samples: "duration" = int(N / 16000 * fps) (fdtools default);
     # "reference" = that minus 1, as the reference predict.py
     frame_count: str = "duration"
+    precision: str = "fp32"  # or "bf16": autocast of the model's matrix products while sampling
+    window_seconds: float = 30.0  # audio per denoising window of long clips (results do not depend on it)
+    context_seconds: float = 2.0  # audio context encoded either side of a window
 
     def __post_init__(self) -> None:
+        if self.precision not in ("fp32", "bf16"):
+            raise ConfigError(f"sample.precision must be fp32 or bf16, got {self.precision!r}")
         if self.checkpoint not in SAMPLE_CHECKPOINTS:
             raise ConfigError(f"sample.checkpoint must be one of {', '.join(SAMPLE_CHECKPOINTS)}, got {self.checkpoint!r}")
         if self.frame_count not in FRAME_COUNTS:
