@@ -69,17 +69,22 @@ def create_gl_context():
                                  + "); on Debian/Ubuntu install libegl1 and libgl1-mesa-dri")
 
 
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted per-vertex normals (V, 3), unit length."""
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray, incidence=None) -> np.ndarray:
+    """Area-weighted per-vertex normals (V, 3), unit length; ``incidence`` from :func:`face_incidence` saves rebuilding it."""
     v0, v1, v2 = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
     face_normals = np.cross(v1 - v0, v2 - v0)
-    normals = np.zeros_like(vertices)
-    for corner in range(3):
-        idx = faces[:, corner]
-        for axis in range(3):
-            normals[:, axis] += np.bincount(idx, weights=face_normals[:, axis], minlength=len(vertices))
+    normals = (incidence if incidence is not None else face_incidence(faces, len(vertices))) @ face_normals
     norm = np.linalg.norm(normals, axis=1, keepdims=True)
     return (normals / np.maximum(norm, 1e-12)).astype(np.float32)
+
+
+def face_incidence(faces: np.ndarray, n_vertices: int):
+    """Sparse (V, F) matrix with a 1 where a vertex is a corner of a face: summing face normals is one product."""
+    from scipy.sparse import csr_matrix
+
+    rows = np.asarray(faces, np.int64).reshape(-1)
+    cols = np.repeat(np.arange(len(faces)), 3)
+    return csr_matrix((np.ones(len(rows), np.float32), (rows, cols)), shape=(n_vertices, len(faces)))
 
 
 def _look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
@@ -120,6 +125,7 @@ class MeshRenderer:
         if faces.ndim != 2 or faces.shape[1] != 3 or (faces.size and (faces.min() < 0 or faces.max() >= len(reference))):
             raise ValueError(f"faces must be (F, 3) indices into {len(reference)} vertices")
         self.faces = faces
+        self._incidence = face_incidence(faces, len(reference)) if shading == "smooth" else None
         self.n_vertices = len(reference)
         self.width, self.height, self.shading = int(width), int(height), shading
         self.ctx = create_gl_context()
@@ -161,7 +167,7 @@ class MeshRenderer:
         self._positions.write(vertices.tobytes())
         self._colors.write(np.ascontiguousarray(colors, dtype=np.float32).tobytes())
         if self.shading == "smooth":
-            self._normals.write(vertex_normals(vertices, self.faces).tobytes())
+            self._normals.write(vertex_normals(vertices, self.faces, self._incidence).tobytes())
         self._msaa.use()
         self.ctx.clear(*BACKGROUND, 1.0)
         self.vao.render()

@@ -1,0 +1,123 @@
+"""`fdtools render`: mp4 files that decode, with the right frame count, fps and an audio stream."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from fdtools import open_store
+from fdtools.cli import app
+from fdtools.render import probe_video, render_sequence
+from fdtools.render.mesh import MeshRenderer, vertex_normals
+from fdtools.render.rig import FaceProxy
+from tests.viz_data import build_ground_truth, build_predictions
+
+
+@pytest.fixture(scope="module")
+def stores(tmp_path_factory):
+    root = tmp_path_factory.mktemp("render")
+    gt = build_ground_truth(root)
+    pred, names = build_predictions(gt, root)
+    return gt, pred, names
+
+
+def _decoded_frame(path, index):
+    import imageio_ffmpeg
+
+    reader = imageio_ffmpeg.read_frames(str(path))
+    meta = reader.__next__()
+    w, h = meta["size"]
+    for i, raw in enumerate(reader):
+        if i == index:
+            reader.close()
+            return np.frombuffer(raw, np.uint8).reshape(h, w, 3)
+    raise AssertionError("frame not found")
+
+
+def test_mesh_renderer_draws_the_mesh_in_the_middle():
+    from fdtools.synth.face_model import procedural_face
+
+    vertices, faces = procedural_face(400)
+    with MeshRenderer(faces, vertices, width=128, height=96, shading="flat") as renderer:
+        image = renderer.render(vertices)
+        red = renderer.render(vertices, np.tile([1.0, 0.0, 0.0], (len(vertices), 1)))
+    assert image.shape == (96, 128, 3) and image.dtype == np.uint8
+    covered = (image < 250).any(axis=2)
+    assert covered[48, 64] and not covered[0, 0]  # the camera frames the mesh; corners stay background
+    assert 0.1 < covered.mean() < 0.95
+    assert (red[covered][:, 0].astype(int) - red[covered][:, 1]).mean() > 50  # colours reach the pixels
+
+
+def test_vertex_normals_point_along_the_face_normal():
+    vertices = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], np.float32)
+    faces = np.array([[0, 1, 2], [1, 3, 2]])
+    assert np.allclose(vertex_normals(vertices, faces), [[0, 0, 1]] * 4)
+
+
+def test_vertex_render_with_prediction_and_error_colours(stores, tmp_path):
+    gt, pred, names = stores
+    seq_name = open_store(gt)["biwi"].sequences[0]
+    seq = open_store(gt)["biwi"].sequence(seq_name)
+    out = tmp_path / "gt_vs_pred.mp4"
+    summary = render_sequence(gt, seq_name, out, dataset="biwi", compare=[f"{pred}:{names[seq_name]}"], color="error", size=128)
+    info = probe_video(out)
+    assert info["video_codec"] == "h264" and info["audio_codec"] == "aac"
+    assert info["frames"] == seq.n_frames == summary["frames"]
+    assert info["fps"] == pytest.approx(seq.fps)
+    assert (info["width"], info["height"]) == (256, 128)
+    assert info["seconds"] == pytest.approx(seq.n_frames / seq.fps, abs=0.1)
+    frame = _decoded_frame(out, 3).astype(int)
+    left, right = frame[:, :128], frame[:, 128:]
+    # ground truth is grey-shaded; the prediction panel carries the error colour map (not grey)
+    assert np.abs(left[40:90, 40:90] - left[40:90, 40:90].mean(axis=2, keepdims=True)).mean() < 12
+    assert np.abs(right[40:90, 40:90] - right[40:90, 40:90].mean(axis=2, keepdims=True)).mean() > 15
+    assert not list(tmp_path.glob(".*partial*"))
+
+
+def test_rig_render_cli_with_curves_and_face_proxy(stores, tmp_path):
+    gt, _, _ = stores
+    ds = open_store(gt)["beat"]
+    name = ds.sequences[0]
+    out = tmp_path / "rig.mp4"
+    result = CliRunner().invoke(app, ["render", str(gt), "--sequence", name, "--out", str(out), "--seconds", "1", "--json"])
+    assert result.exit_code == 0, result.output
+    summary = json.loads(result.stdout)
+    info = probe_video(out)
+    assert info["frames"] == summary["frames"] == round(ds.fps)
+    assert info["audio_codec"] == "aac" and info["fps"] == pytest.approx(ds.fps)
+    first, last = _decoded_frame(out, 0).astype(int), _decoded_frame(out, info["frames"] - 1).astype(int)
+    red = lambda f: (f[..., 0] > 180) & (f[..., 1] < 90) & (f[..., 2] < 90)  # noqa: E731 - the cursor colour
+    only_first, only_last = red(first) & ~red(last), red(last) & ~red(first)
+    # the cursor is a full-height red line: columns red over most of an axes' height in one frame only
+    col_first = np.nonzero(only_first.sum(axis=0) > 100)[0]
+    col_last = np.nonzero(only_last.sum(axis=0) > 100)[0]
+    assert col_first.size and col_last.size and col_last.min() > col_first.max() + 100  # the cursor moved right
+
+
+def test_face_proxy_opens_the_mouth():
+    names = ["jawOpen", "eyeBlinkLeft", "eyeBlinkRight", "mouthClose"]
+    proxy = FaceProxy(names, size=100)
+    dark = lambda img: ((img[..., 0].astype(int) - img[..., 1] > 50) & (img[..., 1] < 60)).sum()  # noqa: E731 - mouth pixels
+    assert dark(proxy.draw(np.array([1.0, 0, 0, 0]))) > 3 * dark(proxy.draw(np.zeros(4)))
+
+
+def test_render_errors_are_one_line(stores, tmp_path):
+    gt, pred, _ = stores
+    seq = open_store(gt)["biwi"].sequences[0]
+    out = str(tmp_path / "x.mp4")
+    cases = [
+        (["--sequence", "nope"], "no dataset has a sequence 'nope'"),
+        (["--dataset", "biwi", "--sequence", seq, "--color", "error"], "needs at least one --compare"),
+        (["--dataset", "biwi", "--sequence", seq, "--compare", f"{pred}:missing"], "no sequence 'missing'"),
+        (["--dataset", "beat", "--sequence", open_store(gt)["beat"].sequences[0], "--compare", f"{pred}:x"], "cannot be compared"),
+    ]
+    for args, message in cases:
+        proc = subprocess.run([sys.executable, "-c", "from fdtools.cli import main; main()", "render", str(gt), "--out", out, *args],
+                              capture_output=True, text=True)
+        assert proc.returncode == 1 and message in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+    assert not list(tmp_path.iterdir())  # no output, not even a partial one
