@@ -188,6 +188,8 @@ class ViewerHandler(BaseHTTPRequestHandler):
                 self._static("index.html")
             elif url.path.startswith("/static/"):
                 self._static(url.path[len("/static/"):])
+            elif url.path == "/favicon.ico":
+                self._send(HTTPStatus.NO_CONTENT, b"", "image/x-icon")
             elif url.path == "/api/catalog":
                 self._json(data.catalog())
             elif url.path == "/api/faces":

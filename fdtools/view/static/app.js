@@ -255,8 +255,8 @@ async function setSources(candidates) {
   if (chosen) sources.push(new FrameSource(chosen.store, chosen.dataset, chosen.seq, datasetOf(chosen.store, chosen.dataset).n_channels, chosen.label));
   app.sources = sources;
   for (const s of sources) s.onData = () => { app.shown = -1; };
-  $('labels').innerHTML = sources.map((s) => `<span>${s.label}</span>`).join('');
   const isMesh = ds.kind === 'vertex' && ds.has_faces;
+  $('labels').innerHTML = isMesh ? sources.map((s) => `<span>${s.label}</span>`).join('') : '';  // curves carry their own titles
   $('mesh-view').style.display = isMesh ? '' : 'none';
   $('curve-view').style.display = isMesh ? 'none' : '';
   try {
