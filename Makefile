@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.fdtools-installed
 DEMO   ?= demo
 
-.PHONY: install demo test bench clean
+.PHONY: install demo test bench clean system-deps
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -26,6 +26,15 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_store.py
 	$(BIN)/python benchmarks/bench_ingest.py
+
+# System packages for `fdtools render` (Mesa EGL for offscreen OpenGL) and the viewer's browser test
+# (Debian's chromium). Idempotent and never fatal: without them those tests skip.
+system-deps:
+	@if command -v chromium >/dev/null 2>&1 && ldconfig -p 2>/dev/null | grep -q 'libEGL.so.1'; then exit 0; fi; \
+	if command -v apt-get >/dev/null 2>&1; then \
+	  { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
+	      chromium libegl1 libgl1-mesa-dri >/dev/null; } || echo "system-deps: apt-get failed; the render/browser tests will skip"; \
+	else echo "system-deps: no apt-get; install chromium and Mesa EGL yourself (the render/browser tests skip)"; fi
 
 clean:
 	rm -rf $(DEMO) .pytest_cache

@@ -26,6 +26,18 @@ def stores(tmp_path_factory):
     return gt, pred, names
 
 
+@pytest.fixture(scope="module")
+def gl():
+    """Skip mesh tests cleanly where no offscreen OpenGL exists (`make system-deps` installs Mesa EGL)."""
+    from fdtools.errors import MissingDependencyError
+    from fdtools.render.mesh import create_gl_context
+
+    try:
+        create_gl_context().release()
+    except MissingDependencyError as err:
+        pytest.skip(str(err))
+
+
 def _decoded_frame(path, index):
     import imageio_ffmpeg
 
@@ -39,7 +51,7 @@ def _decoded_frame(path, index):
     raise AssertionError("frame not found")
 
 
-def test_mesh_renderer_draws_the_mesh_in_the_middle():
+def test_mesh_renderer_draws_the_mesh_in_the_middle(gl):
     from fdtools.synth.face_model import procedural_face
 
     vertices, faces = procedural_face(400)
@@ -59,7 +71,7 @@ def test_vertex_normals_point_along_the_face_normal():
     assert np.allclose(vertex_normals(vertices, faces), [[0, 0, 1]] * 4)
 
 
-def test_vertex_render_with_prediction_and_error_colours(stores, tmp_path):
+def test_vertex_render_with_prediction_and_error_colours(gl, stores, tmp_path):
     gt, pred, names = stores
     seq_name = open_store(gt)["biwi"].sequences[0]
     seq = open_store(gt)["biwi"].sequence(seq_name)
