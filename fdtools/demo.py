@@ -69,6 +69,10 @@ def run_demo(out: str | Path, *, pipelines: tuple[str, ...] = DEMO_PIPELINES, tr
         log(f"info {ds['name']}: {ds['kind']}, {ds['sequences']} sequences, {ds['frames']} frames ({ds['duration_s'] / 60:.1f} min) "
             f"at {ds['fps']:g} fps, {len(ds['subjects'])} subjects, {shape}, splits {', '.join(ds['splits'])}")
     log(f"validate {store}: valid ({len(datasets)} datasets)")
+    from fdtools.render.preview import write_dataset_previews
+
+    summary["previews"] = write_dataset_previews(store, out / "previews", log=log)
+    log(f"look at it: fdtools view {store}   (then open the printed address)")
     if train:
         from fdtools.demo_train import train_and_evaluate
 

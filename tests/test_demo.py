@@ -16,6 +16,7 @@ def test_demo_runs_every_step(tmp_path):
     assert result.exit_code == 0, result.output
     summary = json.loads(result.stdout[result.stdout.index("{"):])
     assert summary["valid"] is True
+    assert set(summary["previews"]) == {"biwi", "beat"} and len(list((out / "previews").glob("*.mp4"))) == 2
     store = fdtools.open_store(out / "store.zarr")
     assert store.datasets == ["biwi", "beat"]
     assert all(store[name].splits for name in store.datasets)

@@ -133,3 +133,16 @@ def test_render_errors_are_one_line(stores, tmp_path):
                               capture_output=True, text=True)
         assert proc.returncode == 1 and message in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
     assert not list(tmp_path.iterdir())  # no output, not even a partial one
+
+
+def test_dataset_previews_one_per_dataset_and_reused(stores, tmp_path):
+    from fdtools.render.preview import write_dataset_previews
+
+    gt, _, _ = stores
+    messages: list[str] = []
+    written = write_dataset_previews(gt, tmp_path, seconds=0.5, size=96, log=messages.append)
+    assert set(written) == {"biwi", "beat"}
+    for name, path in written.items():
+        assert probe_video(path)["frames"] == round(0.5 * open_store(gt)[name].fps)
+    again: list[str] = []
+    assert write_dataset_previews(gt, tmp_path, log=again.append) == written and not again  # kept, not redone

@@ -265,3 +265,31 @@ def _rig_frames(sources: list[Source], first: int, count: int, *, window: float)
                 yield image
 
     return frames(), (width, height)
+
+
+def write_dataset_previews(store_path: str | Path, out_dir: str | Path, *, seconds: float = 4.0, size: int = 384,
+                           log: Callable[[str], None] = print) -> dict[str, str]:
+    """One short preview mp4 per dataset of a store (its first sequence), e.g. for the demo; returns dataset -> path.
+
+    An existing preview is kept (re-runs are cheap); a machine without offscreen OpenGL skips vertex datasets with a note.
+    """
+    from fdtools.errors import MissingDependencyError
+    from fdtools.store.reader import open_store
+
+    out_dir = Path(out_dir)
+    written: dict[str, str] = {}
+    store = open_store(store_path)
+    for ds in store:
+        if not len(ds):
+            continue
+        sequence = ds.sequences[0]
+        out = out_dir / f"{ds.name}-{sequence}.mp4"
+        if not out.exists():
+            try:
+                summary = render_sequence(store_path, sequence, out, dataset=ds.name, seconds=seconds, size=size)
+            except MissingDependencyError as err:
+                log(f"preview {ds.name}: skipped ({err})")
+                continue
+            log(f"preview {ds.name}: {out} ({summary['frames']} frames, {summary['frames_per_second']:.1f} frames/s)")
+        written[ds.name] = str(out)
+    return written
