@@ -145,6 +145,15 @@ def test_page_plays_in_headless_chromium(viewer, stores, tmp_path):
             assert abs(page.evaluate("fdview.state().audioTime") - 30 / ds.fps) < 0.05
             shot = tmp_path / "viewer.png"
             page.locator("#stage").screenshot(path=str(shot))
+            # rig data plays as curves (and the ARKit face) on the 2-D canvas
+            page.select_option("#dataset", "beat")
+            rig_name = open_store(gt)["beat"].sequences[0]
+            page.click(f"#sequences li[data-name='{rig_name}']")
+            page.wait_for_function(f"fdview.state().ready && fdview.state().sequence === '{rig_name}'")
+            page.evaluate("fdview.seek(60)")
+            page.wait_for_function("fdview.state().shownFrame === 60")
+            rig_shot = tmp_path / "rig.png"
+            page.locator("#stage").screenshot(path=str(rig_shot))
         finally:
             context.close()
     assert not errors, errors
@@ -154,3 +163,6 @@ def test_page_plays_in_headless_chromium(viewer, stores, tmp_path):
     shaded = (pixels < 245).any(axis=2)
     assert shaded.mean() > 0.05  # the meshes cover part of the stage
     assert len(np.unique(pixels.reshape(-1, 3), axis=0)) > 50  # shading, not a flat fill
+    rig = (matplotlib.image.imread(rig_shot)[..., :3] * 255).astype(np.uint8)
+    cursor = (rig[..., 0] > 180) & (rig[..., 1] < 80) & (rig[..., 2] < 80)
+    assert cursor.sum(axis=0).max() > 100  # the red playhead spans a plot

@@ -122,6 +122,27 @@ class CurveView {
   setup(groups, channelNames, fps) {
     this.groups = Object.entries(groups).map(([name, chans]) => [name, chans.map((c) => channelNames.indexOf(c))]);
     this.fps = fps; this.ranges = {};
+    const has = (n) => channelNames.includes(n);
+    this.proxy = has('jawOpen') && has('eyeBlinkLeft') && has('eyeBlinkRight')
+      ? Object.fromEntries(channelNames.map((n, i) => [n, i])) : null;   // ARKit names: draw the schematic face
+  }
+  // The same schematic face as `fdtools render` (fdtools/render/rig.py FaceProxy), posed from ARKit weights.
+  drawFace(data, cx, cy, size) {
+    const { ctx } = this;
+    const w = (n) => (data && this.proxy[n] !== undefined ? Math.min(1, Math.max(0, data[this.proxy[n]])) : 0);
+    const ellipse = (x, y, rx, ry, fill) => { ctx.fillStyle = fill; ctx.beginPath(); ctx.ellipse(cx + (x - 0.5) * size, cy + (y - 0.5) * size, Math.max(rx * size, 0.5), Math.max(ry * size, 0.5), 0, 0, 2 * Math.PI); ctx.fill(); };
+    ellipse(0.5, 0.52, 0.36, 0.45, 'rgb(120,90,70)'); ellipse(0.5, 0.52, 0.35, 0.44, 'rgb(238,208,180)');
+    for (const [side, x] of [['Left', 0.65], ['Right', 0.35]]) {   // the subject's left is the viewer's right
+      const open = Math.max(0, 1 - w(`eyeBlink${side}`)) * (1 + 0.5 * w(`eyeWide${side}`));
+      ellipse(x, 0.42, 0.07, 0.045 * open + 0.004, '#fff');
+      if (open > 0.3) ellipse(x, 0.42, 0.025, Math.min(0.025, 0.045 * open), 'rgb(60,40,30)');
+      const lift = 0.05 * w('browInnerUp') + 0.04 * w(`browOuterUp${side}`) - 0.04 * w(`browDown${side}`);
+      ctx.fillStyle = 'rgb(80,55,40)'; ctx.fillRect(cx + (x - 0.58) * size, cy + (0.33 - lift - 0.512) * size, 0.16 * size, 0.024 * size);
+    }
+    const smile = 0.5 * (w('mouthSmileLeft') + w('mouthSmileRight')), narrow = 0.5 * w('mouthPucker') + 0.35 * w('mouthFunnel');
+    const opening = w('jawOpen') * (1 - 0.8 * w('mouthClose')), mw = 0.13 * (1 + 0.45 * smile - narrow);
+    ellipse(0.5, 0.72 - 0.01 * smile, mw, 0.012 + 0.085 * opening, 'rgb(150,40,50)');
+    if (opening > 0.05) ellipse(0.5, 0.72, mw * 0.8, 0.07 * opening, 'rgb(70,15,25)');
   }
   draw(sources, frame) {
     const { canvas, ctx } = this;
@@ -133,9 +154,11 @@ class CurveView {
     if (!this.groups || !this.groups.length) return;
     const half = Math.round(CURVE_SPAN_S * this.fps / 2);
     const colW = W / sources.length, rowH = (H - 30) / this.groups.length;
+    const face = this.proxy ? Math.min(150, colW * 0.3, H * 0.4) : 0;
     sources.forEach((src, col) => {
+      if (face) this.drawFace(src.get(Math.min(frame, src.nFrames - 1)), (col + 1) * colW - face / 2 - 8, 30 + face / 2, face);
       this.groups.forEach(([group, idx], row) => {
-        const x0 = col * colW + 40, y0 = 30 + row * rowH + 18, w = colW - 55, h = rowH - 34;
+        const x0 = col * colW + 40, y0 = 30 + row * rowH + 18, w = colW - 55 - (face ? face + 8 : 0), h = rowH - 34;
         const range = this.ranges[group] || (this.ranges[group] = [Infinity, -Infinity]);
         const rows = [];
         for (let f = frame - half; f <= frame + half; f++) {
