@@ -76,7 +76,9 @@ def test_vertex_render_with_prediction_and_error_colours(gl, stores, tmp_path):
     seq_name = open_store(gt)["biwi"].sequences[0]
     seq = open_store(gt)["biwi"].sequence(seq_name)
     out = tmp_path / "gt_vs_pred.mp4"
-    summary = render_sequence(gt, seq_name, out, dataset="biwi", compare=[f"{pred}:{names[seq_name]}"], color="error", size=128)
+    # no NAME after the store: the prediction of this clip (`<clip>@<subject>#0`) is found by name
+    summary = render_sequence(gt, seq_name, out, dataset="biwi", compare=[str(pred)], color="error", size=128)
+    assert summary["sources"] == [seq_name, f"pred:{names[seq_name]}"]
     info = probe_video(out)
     assert info["video_codec"] == "h264" and info["audio_codec"] == "aac"
     assert info["frames"] == seq.n_frames == summary["frames"]

@@ -27,7 +27,8 @@ def build_ground_truth(root: Path) -> Path:
 
 
 def build_predictions(gt_store: Path, root: Path, dataset: str = "biwi", noise: float = 2.0) -> tuple[Path, dict[str, str]]:
-    """A store whose sequences are the ground truth plus noise, named ``<sentence>@<subject>#0``."""
+    """A store whose sequence is the first ground-truth one plus noise, named as `fdtools sample` names
+    predictions: ``<clip>@<condition>#<k>``."""
     ds = open_store(gt_store)[dataset]
     first = ds.sequence(ds.sequences[0])
     desc = DatasetDescription(kind=ds.kind, fps=ds.fps, units=ds.units, source_format="sample", n_vertices=ds.n_vertices,
@@ -38,7 +39,7 @@ def build_predictions(gt_store: Path, root: Path, dataset: str = "biwi", noise: 
     store = root / "pred.zarr"
     with DatasetWriter(store, dataset, desc, provenance={"command": "test"}, resume_key="pred") as writer:
         for seq in (first,):
-            name = f"{seq.sentence or seq.name}@{seq.subject}#0"
+            name = f"{seq.name}@{seq.subject}#0"
             names[seq.name] = name
             frames = seq.frames + rng.normal(scale=noise, size=seq.frames.shape).astype(np.float32)
             writer.add(SourceSequence(name=name, subject=seq.subject, sentence=seq.sentence, frames=frames, fps=seq.fps,

@@ -52,13 +52,23 @@ def pick_dataset(store, dataset: str | None, sequence: str):
     raise StoreError(f"{store.path}: sequence {sequence!r} is in several datasets ({', '.join(holders)}); pick one with --dataset")
 
 
+def prediction_of(ds, name: str, subject: str | None = None) -> str | None:
+    """The sequence of ``ds`` that stands for ground-truth sequence ``name``: the same name, else the
+    prediction ``fdtools sample`` names ``<name>@<subject>#0`` (own subject first, then any condition)."""
+    if name in ds._index:
+        return name
+    candidates = sorted(n for n in ds.sequences if n.startswith(f"{name}@"))
+    own = [n for n in candidates if subject and n.startswith(f"{name}@{subject}#")]
+    return (own or candidates or [None])[0]
+
+
 def parse_compare(spec: str, main_store, main_dataset, default_sequence: str) -> Source:
-    """``STORE[:NAME]`` (``:NAME`` alone means the main store) -> a Source; the dataset is the main one's
-    name when the other store has it, else that store's only dataset."""
+    """``STORE[:NAME]`` (``:NAME`` alone means the main store) -> a Source. The dataset is the main one's
+    name when the other store has it, else that store's only dataset; without NAME, the sequence that
+    matches ``default_sequence`` (the same name, or its prediction ``<name>@<subject>#<k>``)."""
     from fdtools.store.reader import open_store
 
     path, _, name = spec.rpartition(":") if ":" in spec else (spec, "", "")
-    name = name or default_sequence
     store = main_store if not path else open_store(path)
     if main_dataset.name in store.datasets:
         ds = store[main_dataset.name]
@@ -68,9 +78,11 @@ def parse_compare(spec: str, main_store, main_dataset, default_sequence: str) ->
         raise StoreError(f"{store.path}: no dataset {main_dataset.name!r} and several others ({', '.join(store.datasets)}); cannot tell which to compare")
     if ds.kind != main_dataset.kind:
         raise StoreError(f"{store.path}/{ds.name}: a {ds.kind} dataset cannot be compared with the {main_dataset.kind} dataset {main_dataset.name}")
+    if not name:
+        name = prediction_of(ds, default_sequence, main_dataset.sequence(default_sequence).subject) or default_sequence
     if name not in ds._index:
         near = [n for n in ds.sequences if n.startswith(default_sequence) or default_sequence in n][:5]
-        hint = f" (similar: {', '.join(near)})" if near else ""
+        hint = f" (similar: {', '.join(near)})" if near else f" (e.g. {', '.join(ds.sequences[:3])})"
         raise StoreError(f"{store.path}/{ds.name}: no sequence {name!r}{hint}")
     label = name if store is main_store else f"{Path(str(store.path)).stem}:{name}"
     return Source(label, ds.sequence(name))

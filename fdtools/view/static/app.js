@@ -243,11 +243,13 @@ function compareCandidates(seq) {
     if (!ds || ds.kind !== app.dataset.kind) return;
     for (const other of ds.sequences) {
       if (store.id === 0 && other.name === seq.name) continue;
-      const match = other.name === seq.name || other.name.startsWith(`${seq.sentence}@${seq.subject}#`) || other.name.startsWith(`${seq.name}#`);
+      // `fdtools sample` names its predictions <clip>@<condition>#<k>; the clip's own subject ranks first
+      const match = other.name === seq.name ? 2 : other.name.startsWith(`${seq.name}@${seq.subject}#`) ? 3
+        : other.name.startsWith(`${seq.name}@`) ? 1 : 0;
       out.push({ store: store.id, dataset: ds.name, seq: other, label: store.id ? `${store.label}:${other.name}` : other.name, match });
     }
   });
-  out.sort((a, b) => (b.match - a.match) || (b.store > 0) - (a.store > 0));
+  out.sort((a, b) => ((b.store > 0) - (a.store > 0)) || (b.match - a.match));
   return out.slice(0, 500);
 }
 
@@ -263,7 +265,7 @@ async function chooseSequence(name, compareValue) {
   select.innerHTML = '<option value="">nothing</option>';
   candidates.forEach((c, i) => select.add(new Option(c.label, String(i))));
   if (compareValue !== undefined) select.value = compareValue;
-  else if (candidates.length && candidates[0].match && candidates[0].store > 0) select.value = '0';
+  else if (candidates.length && candidates[0].match > 0 && candidates[0].store > 0) select.value = '0';
   select.onchange = () => setSources(candidates);
   $('scrub').max = String(seq.frames - 1); $('scrub').value = '0';
   audio.removeAttribute('src');
