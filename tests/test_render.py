@@ -148,3 +148,16 @@ def test_dataset_previews_one_per_dataset_and_reused(stores, tmp_path):
         assert probe_video(path)["frames"] == round(0.5 * open_store(gt)[name].fps)
     again: list[str] = []
     assert write_dataset_previews(gt, tmp_path, log=again.append) == written and not again  # kept, not redone
+
+
+def test_prediction_of_matches_sampled_clip_names():
+    from types import SimpleNamespace
+
+    from fdtools.render.preview import prediction_of
+
+    names = ["F1_e010_cut@F1#0", "F1_e01_cut@F2#0", "F1_e01_cut@F1#1", "F1_e01_cut@F1#0", "F2_e01@F2#0"]
+    ds = SimpleNamespace(sequences=names, _index={n: i for i, n in enumerate(names)})
+    assert prediction_of(ds, "F1_e01", "F1") == "F1_e01_cut@F1#0"   # own subject, sample 0; not F1_e010
+    assert prediction_of(ds, "F1_e01", "F9") == "F1_e01_cut@F1#0"   # any condition when the own one is absent
+    assert prediction_of(ds, "F2_e01", "F2") == "F2_e01@F2#0"
+    assert prediction_of(ds, "F3_e01", "F3") is None

@@ -52,13 +52,19 @@ def pick_dataset(store, dataset: str | None, sequence: str):
     raise StoreError(f"{store.path}: sequence {sequence!r} is in several datasets ({', '.join(holders)}); pick one with --dataset")
 
 
+def _clip_matches(clip: str, name: str) -> bool:
+    """A sampled clip named after its audio file matches its sequence: ``F1_e01_cut`` stands for ``F1_e01``."""
+    return clip == name or (clip.startswith(name) and not clip[len(name)].isalnum())
+
+
 def prediction_of(ds, name: str, subject: str | None = None) -> str | None:
-    """The sequence of ``ds`` that stands for ground-truth sequence ``name``: the same name, else the
-    prediction ``fdtools sample`` names ``<name>@<subject>#0`` (own subject first, then any condition)."""
+    """The sequence of ``ds`` that stands for ground-truth sequence ``name``: the same name, else a
+    prediction that ``fdtools sample`` named ``<clip>@<condition>#<k>`` with a matching clip (the own
+    subject's condition and sample 0 first)."""
     if name in ds._index:
         return name
-    candidates = sorted(n for n in ds.sequences if n.startswith(f"{name}@"))
-    own = [n for n in candidates if subject and n.startswith(f"{name}@{subject}#")]
+    candidates = sorted(n for n in ds.sequences if "@" in n and _clip_matches(n.split("@", 1)[0], name))
+    own = [n for n in candidates if subject and n.split("@", 1)[1].startswith(f"{subject}#")]
     return (own or candidates or [None])[0]
 
 
@@ -197,7 +203,8 @@ def _vertex_frames(sources: list[Source], first: int, count: int, *, size: int, 
         auto_max, static = _color_scale(sources, first, count, color, n_vertices)
         vmax = float(color_max) if color_max else max(auto_max, 1e-9)
     labels = [text_image(s.label, height=22, background="#ffffffc0") for s in sources]
-    units = ds.units if ds.units and not str(ds.units).startswith("unknown") else "data units"
+    units = str(ds.units or "").split(" (")[0]  # "unitless (CodeTalker ...)" -> "unitless"
+    units = units if units and units != "unknown" else "data units"
     bar = colorbar_image(f"{'error' if color == 'error' else 'motion std'} ({units})", vmax) if vmax else None
     renderer = MeshRenderer(ds.faces, reference, width=size, height=size, shading=shading, azimuth=azimuth)
 

@@ -244,8 +244,10 @@ function compareCandidates(seq) {
     for (const other of ds.sequences) {
       if (store.id === 0 && other.name === seq.name) continue;
       // `fdtools sample` names its predictions <clip>@<condition>#<k>; the clip's own subject ranks first
-      const match = other.name === seq.name ? 2 : other.name.startsWith(`${seq.name}@${seq.subject}#`) ? 3
-        : other.name.startsWith(`${seq.name}@`) ? 1 : 0;
+      // (a clip named after its audio file matches too: F1_e01_cut stands for F1_e01)
+      const [clip, condition = ''] = other.name.split('@');
+      const clipMatches = clip === seq.name || (clip.startsWith(seq.name) && !/[A-Za-z0-9]/.test(clip[seq.name.length]));
+      const match = other.name === seq.name ? 2 : !clipMatches || !other.name.includes('@') ? 0 : condition.startsWith(`${seq.subject}#`) ? 3 : 1;
       out.push({ store: store.id, dataset: ds.name, seq: other, label: store.id ? `${store.label}:${other.name}` : other.name, match });
     }
   });
