@@ -12,6 +12,7 @@ Run:  .venv/bin/python benchmarks/bench_render.py [--vertices 23370] [--frames 1
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -40,15 +41,16 @@ def main() -> None:
     template, faces = procedural_face(args.vertices)
     template = template.astype(np.float32)
     frames = animated(template, args.frames)
-    print(f"mesh: {len(template)} vertices, {len(faces)} faces; {args.frames} frames; panel {args.size}x{args.size}")
+    print(f"mesh: {len(template)} vertices, {len(faces)} faces; {args.frames} frames; panel {args.size}x{args.size}; "
+          f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
     for shading in ("smooth", "flat"):
         with MeshRenderer(faces, template, width=args.size, height=args.size, shading=shading) as renderer:
             renderer.render(frames[0])  # warm-up: shader compilation
-            began = time.perf_counter()
+            began, cpu = time.perf_counter(), time.process_time()
             for f in frames:
                 renderer.render(f)
-            elapsed = time.perf_counter() - began
-        print(f"render only, {shading:6s}: {args.frames / elapsed:7.1f} frames/s")
+            elapsed, cpu = time.perf_counter() - began, time.process_time() - cpu
+        print(f"render only, {shading:6s}: {args.frames / elapsed:7.1f} frames/s  ({1000 * cpu / args.frames:.0f} ms CPU per frame, all threads)")
     audio = np.zeros(int(args.frames / 25 * 16000), np.float32)
     with tempfile.TemporaryDirectory() as tmp:
         for panels in (1, 2):

@@ -132,6 +132,7 @@ def test_page_plays_in_headless_chromium(viewer, stores, tmp_path):
             assert [s["label"] for s in state["sources"]] == [first, f"pred:{names[first]}"]
             page.click("#play")
             page.wait_for_function("fdview.state().frame >= 8 && fdview.state().shownFrame >= 8")
+            assert page.evaluate("fdview.state().usingAudioClock")  # the audio element drives playback
             page.click("#play")  # pause
             page.wait_for_function("!fdview.state().playing")
             state = page.evaluate("fdview.state()")
@@ -143,6 +144,13 @@ def test_page_plays_in_headless_chromium(viewer, stores, tmp_path):
             page.evaluate("fdview.seek(30)")
             page.wait_for_function("fdview.state().shownFrame === 30")
             assert abs(page.evaluate("fdview.state().audioTime") - 30 / ds.fps) < 0.05
+            page.locator("#scrub").focus()
+            page.keyboard.press("ArrowRight")  # one frame on
+            page.wait_for_function("fdview.state().shownFrame === 31")
+            page.keyboard.press("Space")
+            page.wait_for_function("fdview.state().playing")
+            page.keyboard.press("Space")
+            page.wait_for_function("!fdview.state().playing")
             shot = tmp_path / "viewer.png"
             page.locator("#stage").screenshot(path=str(shot))
             # rig data plays as curves (and the ARKit face) on the 2-D canvas

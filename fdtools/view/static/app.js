@@ -322,8 +322,12 @@ function play() {
 }
 
 function pause() {
-  app.playing = false; $('play').textContent = 'play';
+  if (app.playing && app.sequence) {  // stop on the frame the clock reached, not the last one drawn
+    const frame = Math.floor(currentTime() * app.dataset.fps + 1e-6);
+    app.frame = Math.max(0, Math.min(app.sequence.frames - 1, frame));
+  }
   audio.pause();
+  app.playing = false; $('play').textContent = 'play';
 }
 
 function seek(frame) {
