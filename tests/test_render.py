@@ -13,7 +13,7 @@ from typer.testing import CliRunner
 from fdtools import open_store
 from fdtools.cli import app
 from fdtools.render import probe_video, render_sequence
-from fdtools.render.mesh import MeshRenderer, vertex_normals
+from fdtools.render.mesh import CPUMeshRenderer, GLMeshRenderer, vertex_normals
 from fdtools.render.rig import FaceProxy
 from tests.viz_data import build_ground_truth, build_predictions
 
@@ -51,18 +51,32 @@ def _decoded_frame(path, index):
     raise AssertionError("frame not found")
 
 
-def test_mesh_renderer_draws_the_mesh_in_the_middle(gl):
+def _draw(backend, gl_available, shading="flat"):
     from fdtools.synth.face_model import procedural_face
 
     vertices, faces = procedural_face(400)
-    with MeshRenderer(faces, vertices, width=128, height=96, shading="flat") as renderer:
-        image = renderer.render(vertices)
-        red = renderer.render(vertices, np.tile([1.0, 0.0, 0.0], (len(vertices), 1)))
+    cls = {"cpu": CPUMeshRenderer, "gl": GLMeshRenderer}[backend]
+    if backend == "gl":
+        gl_available()
+    with cls(faces, vertices, width=128, height=96, shading=shading) as renderer:
+        return renderer.render(vertices), renderer.render(vertices, np.tile([1.0, 0.0, 0.0], (len(vertices), 1)))
+
+
+@pytest.mark.parametrize("backend", ["cpu", "gl"])
+def test_mesh_renderer_draws_the_mesh_in_the_middle(backend, request):
+    image, red = _draw(backend, lambda: request.getfixturevalue("gl"))
     assert image.shape == (96, 128, 3) and image.dtype == np.uint8
     covered = (image < 250).any(axis=2)
     assert covered[48, 64] and not covered[0, 0]  # the camera frames the mesh; corners stay background
     assert 0.1 < covered.mean() < 0.95
     assert (red[covered][:, 0].astype(int) - red[covered][:, 1]).mean() > 50  # colours reach the pixels
+
+
+@pytest.mark.parametrize("shading", ["flat", "smooth"])
+def test_cpu_and_gl_renderers_agree(shading, gl):
+    cpu, _ = _draw("cpu", None, shading)
+    opengl, _ = _draw("gl", lambda: None, shading)
+    assert np.abs(cpu.astype(int) - opengl).mean() < 2  # same camera, same lighting model; edges differ slightly
 
 
 def test_vertex_normals_point_along_the_face_normal():

@@ -24,6 +24,7 @@ def render(
     start: float = typer.Option(0.0, "--start", help="Start time in seconds."),
     seconds: Optional[float] = typer.Option(None, "--seconds", help="Clip length in seconds (default: to the end)."),
     window: float = typer.Option(8.0, "--window", help="Rig data: seconds of curves shown per page."),
+    renderer: str = typer.Option("auto", "--renderer", help="Mesh renderer: cpu (numba rasteriser, no OpenGL needed), gl (moderngl on EGL) or auto (cpu)."),
     json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
     """Render a sequence to an mp4 with its audio: shaded meshes for vertex data, channel curves for rig data."""
@@ -32,7 +33,7 @@ def render(
     with progress(transient=True) as bar:
         task = bar.add_task(f"render {sequence}", total=None)
         summary = render_sequence(store, sequence, out, dataset=dataset, compare=compare, size=size, shading=shading, color=color,
-                                  color_max=color_max, azimuth=azimuth, start=start, seconds=seconds, window=window,
+                                  color_max=color_max, azimuth=azimuth, start=start, seconds=seconds, window=window, renderer=renderer,
                                   on_frame=lambda done, total: bar.update(task, completed=done, total=total))
     if json_out:
         print_json(summary)

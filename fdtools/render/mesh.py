@@ -1,7 +1,8 @@
-"""Offscreen shaded-mesh rendering with OpenGL through moderngl (EGL; Mesa's llvmpipe on a CPU-only machine).
+"""Offscreen shaded-mesh rendering: a numba z-buffer rasteriser (:class:`CPUMeshRenderer`, the default)
+or OpenGL through moderngl on EGL (:class:`GLMeshRenderer`; Mesa's llvmpipe on a CPU-only machine).
 
-One :class:`MeshRenderer` holds a GL context, the triangle indices and a fixed camera that frames a
-reference mesh (the template), so every frame and every side-by-side panel is seen from the same place.
+A renderer holds the triangle indices and a fixed camera that frames a reference mesh (the template),
+so every frame and every side-by-side panel is seen from the same place; both shade the same way.
 """
 
 from __future__ import annotations
@@ -108,16 +109,34 @@ def _perspective(fov_y_deg: float, aspect: float, near: float, far: float) -> np
     return proj
 
 
-class MeshRenderer:
-    """Render one triangle mesh topology at a fixed camera into (height, width, 3) uint8 images.
+def camera_matrices(reference: np.ndarray, width: int, height: int, azimuth: float = 0.0, elevation: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """(view, projection) 4x4 matrices of a camera that frames ``reference`` (V, 3).
 
-    The camera looks along -z at the centre of ``reference`` (y up, the convention of BIWI, VOCASET and
-    Multiface), turned by ``azimuth`` degrees about the vertical axis, at a distance that fits the
-    reference's bounding sphere into the image with a small margin.
+    It looks along -z at the centre of the reference (y up, the convention of BIWI, VOCASET and
+    Multiface), turned by ``azimuth`` degrees about the vertical axis and raised by ``elevation``, at a
+    distance that fits the reference's bounding sphere into the image with a small margin.
     """
+    reference = np.asarray(reference, dtype=np.float64)
+    lo, hi = reference.min(axis=0), reference.max(axis=0)
+    center, radius = (lo + hi) / 2, max(float(np.linalg.norm(hi - lo)) / 2, 1e-9)
+    fov, aspect = 24.0, width / height
+    half_fov = math.radians(min(fov, fov * aspect) / 2)
+    distance = radius / math.sin(half_fov) * 1.02
+    az, el = math.radians(azimuth), math.radians(elevation)
+    direction = np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
+    view = _look_at(center + distance * direction, center, np.array([0.0, 1.0, 0.0]))
+    proj = _perspective(fov, aspect, max(distance - 3 * radius, distance * 0.01), distance + 3 * radius)
+    return view, proj
+
+
+RENDERER_BACKENDS = ("auto", "cpu", "gl")
+
+
+class MeshRendererBase:
+    """Render one triangle mesh topology at a fixed camera (:func:`camera_matrices`) into (H, W, 3) uint8 images."""
 
     def __init__(self, faces: np.ndarray, reference: np.ndarray, *, width: int = 512, height: int = 512,
-                 shading: str = "smooth", azimuth: float = 0.0, elevation: float = 0.0, samples: int = 4) -> None:
+                 shading: str = "smooth", azimuth: float = 0.0, elevation: float = 0.0) -> None:
         if shading not in ("flat", "smooth"):
             raise ValueError(f"shading must be 'flat' or 'smooth', got {shading!r}")
         faces = np.asarray(faces, dtype=np.int64)
@@ -128,22 +147,88 @@ class MeshRenderer:
         self._incidence = face_incidence(faces, len(reference)) if shading == "smooth" else None
         self.n_vertices = len(reference)
         self.width, self.height, self.shading = int(width), int(height), shading
+        self.view, self.proj = camera_matrices(reference, self.width, self.height, azimuth, elevation)
+
+    def _check(self, vertices: np.ndarray, colors: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        vertices = np.ascontiguousarray(vertices, dtype=np.float32).reshape(-1, 3)
+        if len(vertices) != self.n_vertices:
+            raise ValueError(f"expected {self.n_vertices} vertices, got {len(vertices)}")
+        if colors is None:
+            colors = np.broadcast_to(np.asarray(BASE_COLOR, np.float32), vertices.shape)
+        return vertices, np.ascontiguousarray(colors, dtype=np.float32)
+
+    def render(self, vertices: np.ndarray, colors: np.ndarray | None = None) -> np.ndarray:
+        """One image of the mesh at ``vertices`` (V, 3); ``colors`` (V, 3) in [0, 1], default a neutral grey."""
+        raise NotImplementedError
+
+    def release(self) -> None:
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+
+class CPUMeshRenderer(MeshRendererBase):
+    """The numba rasteriser (:mod:`fdtools.render.raster`): no OpenGL needed; ``supersample`` x supersample
+    samples per pixel smooth the silhouettes."""
+
+    def __init__(self, faces: np.ndarray, reference: np.ndarray, *, supersample: int = 2, **kwargs) -> None:
+        super().__init__(faces, reference, **kwargs)
+        self.supersample = max(1, int(supersample))
+        h, w = self.height * self.supersample, self.width * self.supersample
+        self._face_id = np.empty((h, w), np.int32)
+        self._bary = np.zeros((h, w, 2), np.float32)
+        self._depth = np.empty((h, w), np.float32)
+        self._shaded = np.empty((h, w, 3), np.float32)
+        self._faces32 = self.faces.astype(np.int32)
+
+    def render(self, vertices: np.ndarray, colors: np.ndarray | None = None) -> np.ndarray:
+        from fdtools.render.raster import FILL_LIGHT, KEY_LIGHT, rasterize, resolve, shade
+
+        vertices, colors = self._check(vertices, colors)
+        ss = self.supersample
+        homogeneous = np.concatenate([vertices.astype(np.float64), np.ones((len(vertices), 1))], axis=1)
+        view_pos = homogeneous @ self.view.T
+        clip = view_pos @ self.proj.T
+        ndc = clip[:, :3] / clip[:, 3:4]
+        screen = np.empty((len(vertices), 3), np.float32)
+        screen[:, 0] = (ndc[:, 0] + 1) * 0.5 * self.width * ss
+        screen[:, 1] = (1 - ndc[:, 1]) * 0.5 * self.height * ss  # image rows run downwards
+        screen[:, 2] = ndc[:, 2]
+        view_pos = np.ascontiguousarray(view_pos[:, :3], dtype=np.float32)
+        rotation = self.view[:3, :3].astype(np.float32)
+        if self.shading == "smooth":
+            normals = vertex_normals(vertices, self.faces, self._incidence) @ rotation.T
+            face_normals = np.zeros((1, 3), np.float32)
+        else:
+            normals = np.zeros((1, 3), np.float32)
+            f = self._faces32
+            face_normals = np.cross(view_pos[f[:, 1]] - view_pos[f[:, 0]], view_pos[f[:, 2]] - view_pos[f[:, 0]])
+        self._face_id.fill(-1)
+        self._depth.fill(np.inf)
+        rasterize(screen, self._faces32, self._face_id, self._bary, self._depth)
+        shade(self._face_id, self._bary, self._faces32, view_pos, np.ascontiguousarray(normals, np.float32),
+              np.ascontiguousarray(face_normals, np.float32), colors, self.shading == "flat", KEY_LIGHT, FILL_LIGHT,
+              np.asarray(BACKGROUND, np.float64), self._shaded)
+        image = np.empty((self.height, self.width, 3), np.uint8)
+        resolve(self._shaded, ss, image)
+        return image
+
+
+class GLMeshRenderer(MeshRendererBase):
+    """OpenGL 3.3 through moderngl on a headless EGL context (Mesa's llvmpipe without a GPU), 4x MSAA."""
+
+    def __init__(self, faces: np.ndarray, reference: np.ndarray, *, samples: int = 4, **kwargs) -> None:
+        super().__init__(faces, reference, **kwargs)
         self.ctx = create_gl_context()
         self.ctx.enable(self.ctx.DEPTH_TEST)
         self.program = self.ctx.program(vertex_shader=_VERTEX_SHADER, fragment_shader=_FRAGMENT_SHADER)
-        self.program["flat_shading"].value = shading == "flat"
-
-        lo, hi = reference.min(axis=0), reference.max(axis=0)
-        center, radius = (lo + hi) / 2, max(float(np.linalg.norm(hi - lo)) / 2, 1e-9)
-        fov, aspect = 24.0, self.width / self.height
-        half_fov = math.radians(min(fov, fov * aspect) / 2)
-        distance = radius / math.sin(half_fov) * 1.02
-        az, el = math.radians(azimuth), math.radians(elevation)
-        direction = np.array([math.sin(az) * math.cos(el), math.sin(el), math.cos(az) * math.cos(el)])
-        view = _look_at(center + distance * direction, center, np.array([0.0, 1.0, 0.0]))
-        proj = _perspective(fov, aspect, max(distance - 3 * radius, distance * 0.01), distance + 3 * radius)
-        self.program["mvp"].write((proj @ view).astype("f4").T.tobytes())
-        self.program["view"].write(view.astype("f4").T.tobytes())
+        self.program["flat_shading"].value = self.shading == "flat"
+        self.program["mvp"].write((self.proj @ self.view).astype("f4").T.tobytes())
+        self.program["view"].write(self.view.astype("f4").T.tobytes())
 
         n = self.n_vertices
         self._positions = self.ctx.buffer(reserve=n * 12, dynamic=True)
@@ -159,13 +244,9 @@ class MeshRenderer:
 
     def render(self, vertices: np.ndarray, colors: np.ndarray | None = None) -> np.ndarray:
         """One image of the mesh at ``vertices`` (V, 3); ``colors`` (V, 3) in [0, 1], default a neutral grey."""
-        vertices = np.ascontiguousarray(vertices, dtype=np.float32).reshape(-1, 3)
-        if len(vertices) != self.n_vertices:
-            raise ValueError(f"expected {self.n_vertices} vertices, got {len(vertices)}")
-        if colors is None:
-            colors = np.broadcast_to(np.asarray(BASE_COLOR, np.float32), vertices.shape)
+        vertices, colors = self._check(vertices, colors)
         self._positions.write(vertices.tobytes())
-        self._colors.write(np.ascontiguousarray(colors, dtype=np.float32).tobytes())
+        self._colors.write(colors.tobytes())
         if self.shading == "smooth":
             self._normals.write(vertex_normals(vertices, self.faces, self._incidence).tobytes())
         self._msaa.use()
@@ -178,8 +259,13 @@ class MeshRenderer:
     def release(self) -> None:
         self.ctx.release()
 
-    def __enter__(self) -> "MeshRenderer":
-        return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.release()
+def mesh_renderer(faces: np.ndarray, reference: np.ndarray, *, backend: str = "auto", **kwargs) -> MeshRendererBase:
+    """A renderer of ``backend`` "cpu" (numba rasteriser), "gl" (moderngl/EGL) or "auto" (cpu: the faster
+    of the two on CPU-only machines, see benchmarks/bench_render.py, and it needs no system libraries)."""
+    if backend not in RENDERER_BACKENDS:
+        raise ValueError(f"renderer backend must be one of {', '.join(RENDERER_BACKENDS)}, got {backend!r}")
+    if backend == "gl":
+        return GLMeshRenderer(faces, reference, **kwargs)
+    kwargs.pop("samples", None)
+    return CPUMeshRenderer(faces, reference, **kwargs)

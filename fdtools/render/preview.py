@@ -107,13 +107,19 @@ def _even(n: int) -> int:
 def render_sequence(store_path: str | Path, sequence: str, out: str | Path, *, dataset: str | None = None,
                     compare: list[str] | tuple[str, ...] = (), size: int = 512, shading: str = "smooth", color: str = "none",
                     color_max: float | None = None, azimuth: float = 0.0, start: float = 0.0, seconds: float | None = None,
-                    window: float = 8.0, on_frame: Callable[[int, int], None] | None = None) -> dict[str, Any]:
+                    window: float = 8.0, renderer: str = "auto", on_frame: Callable[[int, int], None] | None = None) -> dict[str, Any]:
     """Render ``sequence`` of ``store_path`` (and the ``compare`` sources beside it) into the mp4 ``out``.
 
     Returns a summary: output path, frame count, fps, size, whether audio was muxed, render time.
     """
     from fdtools.store.reader import open_store
 
+    from fdtools.render.mesh import RENDERER_BACKENDS
+
+    if renderer not in RENDERER_BACKENDS:
+        raise StoreError(f"renderer must be one of {', '.join(RENDERER_BACKENDS)}, got {renderer!r}")
+    if shading not in ("flat", "smooth"):
+        raise StoreError(f"shading must be 'flat' or 'smooth', got {shading!r}")
     if color not in COLOR_MODES:
         raise StoreError(f"color must be one of {', '.join(COLOR_MODES)}, got {color!r}")
     store = open_store(store_path)
@@ -136,7 +142,7 @@ def render_sequence(store_path: str | Path, sequence: str, out: str | Path, *, d
     began = time.perf_counter()
     if ds.kind == "vertex":
         frames_iter, frame_size = _vertex_frames(sources, first, count, size=size, shading=shading, color=color,
-                                                 color_max=color_max, azimuth=azimuth)
+                                                 color_max=color_max, azimuth=azimuth, backend=renderer)
     else:
         if color != "none":
             raise StoreError(f"--color {color} applies to vertex datasets; {ds.name} is a rig dataset")
@@ -182,8 +188,8 @@ def _color_scale(sources: list[Source], first: int, count: int, color: str, n_ve
 
 
 def _vertex_frames(sources: list[Source], first: int, count: int, *, size: int, shading: str, color: str,
-                   color_max: float | None, azimuth: float) -> tuple[Iterator[np.ndarray], tuple[int, int]]:
-    from fdtools.render.mesh import MeshRenderer
+                   color_max: float | None, azimuth: float, backend: str) -> tuple[Iterator[np.ndarray], tuple[int, int]]:
+    from fdtools.render.mesh import mesh_renderer
     from fdtools.render.overlay import apply_colormap, colorbar_image, paste, text_image
 
     main = sources[0]
@@ -206,7 +212,7 @@ def _vertex_frames(sources: list[Source], first: int, count: int, *, size: int, 
     units = str(ds.units or "").split(" (")[0]  # "unitless (CodeTalker ...)" -> "unitless"
     units = units if units and units != "unknown" else "data units"
     bar = colorbar_image(f"{'error' if color == 'error' else 'motion std'} ({units})", vmax) if vmax else None
-    renderer = MeshRenderer(ds.faces, reference, width=size, height=size, shading=shading, azimuth=azimuth)
+    renderer = mesh_renderer(ds.faces, reference, backend=backend, width=size, height=size, shading=shading, azimuth=azimuth)
 
     def frames() -> Iterator[np.ndarray]:
         try:
