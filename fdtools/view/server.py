@@ -75,17 +75,16 @@ class ViewerData:
             for i, store in enumerate(self.stores):
                 datasets = []
                 for ds in store:
-                    table = ds._columns
+                    table = ds.table
                     names = ds.channel_names
-                    sentences = table["sentence"]
                     datasets.append({
                         "name": ds.name, "kind": ds.kind, "fps": ds.fps, "units": ds.units, "n_channels": ds.n_channels,
                         "n_vertices": ds.n_vertices, "has_faces": ds.faces is not None, "subjects": ds.subjects,
                         "channel_names": names,
                         "preview_groups": preview_groups(names, ds.channel_groups) if ds.kind == "rig" and names else {},
                         "splits": ds.splits,
-                        "sequences": [{"name": str(n), "subject": str(s), "sentence": str(t), "frames": int(f), "audio": int(a)} for n, s, t, f, a in
-                                      zip(table["name"], table["subject"], sentences, table["frame_count"], table["audio_count"])],
+                        "sequences": [{"name": str(r.name), "subject": str(r.subject), "sentence": r.sentence or "",
+                                       "frames": int(r.frame_count), "audio": int(r.audio_count)} for r in table.itertuples()],
                     })
                 stores.append({"id": i, "path": str(store.path), "label": Path(str(store.path)).stem, "datasets": datasets})
         return {"stores": stores, "audio_rate": L.AUDIO_SAMPLE_RATE, "max_window_frames": MAX_WINDOW_FRAMES}
