@@ -107,12 +107,13 @@ def child(args: argparse.Namespace) -> None:
 
     base_rss = peak_rss_bytes()
     rng = np.random.default_rng(0)
-    audio = (0.1 * rng.standard_normal(int(args.seconds * 16000))).astype(np.float32)
+    audio = 0.1 * rng.standard_normal(int(args.seconds * 16000), dtype=np.float32)
     if args.side == "store":
         from fdtools.sample import ClipSource, sample_to_store
 
-        t = np.arange(audio.size) / 16000
-        audio = (audio + 0.3 * np.sin(2 * np.pi * 180 * t) * (np.sin(2 * np.pi * 2.5 * t) > 0)).astype(np.float32)
+        t = np.arange(audio.size, dtype=np.float32) / np.float32(16000)  # float32 throughout: RSS is what sampling adds
+        audio += np.float32(0.3) * np.sin(np.float32(2 * np.pi * 180) * t) * (np.sin(np.float32(2 * np.pi * 2.5) * t) > 0)
+        del t
         run = load_run(args.run)
         loaded = peak_rss_bytes()
         started = time.perf_counter()
@@ -161,6 +162,29 @@ def child(args: argparse.Namespace) -> None:
     print("RESULT " + json.dumps(result))
 
 
+def streaming_latency(args: argparse.Namespace) -> None:
+    """Feed 20 s of audio in 20 ms chunks; latency = algorithmic (window + look-ahead) + compute per window."""
+    import numpy as np
+    import torch
+
+    from fdtools.sample import load_run
+
+    torch.set_num_threads(args.threads)
+    run = load_run(args.long_run)
+    audio = (0.1 * np.random.default_rng(0).standard_normal(20 * 16000)).astype(np.float32)
+    for window, context in ((1.0, 0.5), (0.5, 0.25)):
+        stream = run.stream(sampler=args.sampler, steps=args.steps, window_seconds=window, context_seconds=context)
+        computes = []
+        for i in range(0, audio.size, 320):
+            if len(stream.feed(audio[i:i + 320])):
+                computes.append(stream.last_window_seconds)
+        stream.finish()
+        worst = max(computes)
+        print(f"  streaming, window {window} s + look-ahead {context} s: algorithmic latency {stream.latency_seconds:.2f} s, "
+              f"compute per window median {np.median(computes):.3f} s / max {worst:.3f} s -> end-to-end <= {stream.latency_seconds + worst:.2f} s"
+              f" ({'keeps up' if worst < window else 'falls behind'} with real time)")
+
+
 def measure(args: argparse.Namespace, run: Path, side: str, seconds: float) -> dict:
     cmd = [sys.executable, __file__, "--child", "--run", str(run), "--side", side, "--seconds", str(seconds), "--threads", str(args.threads),
            "--sampler", args.sampler, "--steps", str(args.steps), "--reference-steps", str(args.reference_steps), "--precision", args.precision]
@@ -197,6 +221,7 @@ def main() -> None:
             r = measure(args, args.long_run, "store", seconds)
             print(f"  {seconds:6.0f} s audio: {r['compute_seconds']:7.1f} s compute ({r['compute_seconds'] / seconds:.3f} s/s), "
                   f"peak RSS {r['peak_rss'] / 2**20:.0f} MiB (run loaded: {r['loaded_rss'] / 2**20:.0f} MiB)")
+        streaming_latency(args)
         return
     import transformers
 
