@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.fdtools-installed
 DEMO   ?= demo
 
-.PHONY: install demo test bench clean
+.PHONY: install demo test smoke-wheel bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -22,6 +22,11 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+	$(MAKE) smoke-wheel
+
+# build the wheel, install it into a fresh virtualenv outside the checkout, run the main job from it
+smoke-wheel: $(STAMP)
+	PYTHON=$(BIN)/python .ci/smoke_wheel.sh
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_store.py

@@ -1,17 +1,31 @@
-"""Locations of the JSON Schemas and pipeline files at the repository root (schemas/, pipelines/).
+"""The JSON Schemas and bundled pipeline files, wherever fdtools is installed.
 
-fdtools is installed editable from its checkout (`make install`), so both folders sit beside the package.
+Their one source of truth is the repository root (``schemas/``, ``pipelines/``). A wheel carries them
+inside the package as ``fdtools/schemas`` and ``fdtools/pipelines`` (mapped at build time by
+setup.py), found through :mod:`importlib.resources`; a source checkout (editable install, or the
+repository on ``PYTHONPATH``) has no such folders and reads the root ones.
 """
 
 from __future__ import annotations
 
 import json
 from functools import lru_cache
+from importlib import resources
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-SCHEMA_DIR = REPO_ROOT / "schemas"
-PIPELINE_DIR = REPO_ROOT / "pipelines"
+
+
+def bundled_dir(name: str) -> Path:
+    """The folder ``name`` (``schemas`` or ``pipelines``): inside the installed package, else the checkout's."""
+    packaged = resources.files("fdtools") / name
+    if packaged.is_dir():
+        return Path(str(packaged))  # wheels install unpacked, so the resource is a real folder
+    return REPO_ROOT / name
+
+
+SCHEMA_DIR = bundled_dir("schemas")
+PIPELINE_DIR = bundled_dir("pipelines")
 
 
 @lru_cache(maxsize=None)
