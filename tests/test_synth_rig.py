@@ -46,9 +46,12 @@ def test_registry_and_defaults(name):
     assert defaults["vertices"] is None and defaults["seed"] == 0
 
 
-def test_real_sized_defaults():
-    assert synth_beat.DEFAULTS["subjects"] == 30 and synth_beat.DEFAULTS["sentences"] == 118
-    assert synth_maya.DEFAULTS["subjects"] == 2 and synth_maya.DEFAULTS["sentences"] == 2537
+def test_small_defaults_and_real_sized_full():
+    assert synth_beat.FULL["subjects"] == 30 and synth_beat.FULL["sentences"] == 118
+    assert synth_maya.FULL["subjects"] == 2 and synth_maya.FULL["sentences"] == 2537
+    for module in (synth_beat, synth_maya):
+        d = module.DEFAULTS
+        assert d["subjects"] * d["sentences"] * d["seconds"] <= 60, "the default tree is a quick sample"
 
 
 # ---- the control -> channel model ----------------------------------------------------------------

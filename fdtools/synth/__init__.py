@@ -2,7 +2,8 @@
 
 Each registry entry names a function ``write(out, *, subjects, sentences, seconds, vertices, seed)``
 returning a summary dict of what was written; its module holds ``DEFAULTS`` (a dict of the default
-sizes for those five arguments, following the real dataset). Audio and lip motion are correlated and
+sizes for those five arguments: a small tree that writes in seconds) and, for released datasets,
+``FULL`` (the release's size, ``fdtools synth --full``). Audio and lip motion are correlated and
 the upper face moves independently (see :mod:`fdtools.synth.signals`).
 """
 
@@ -34,3 +35,11 @@ def get_synth(name: str) -> tuple[Callable[..., dict], dict[str, Any]]:
     module_name, func = _WRITERS[name].split(":")
     module = importlib.import_module(module_name)
     return getattr(module, func), dict(getattr(module, "DEFAULTS", {}))
+
+
+def full_sizes(name: str) -> dict[str, Any] | None:
+    """The release's sizes for format ``name`` (its module's ``FULL``), or None for formats without a release."""
+    get_synth(name)  # unknown names fail the same way
+    module = importlib.import_module(_WRITERS[name].split(":")[0])
+    full = getattr(module, "FULL", None)
+    return dict(full) if full is not None else None

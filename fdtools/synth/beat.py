@@ -34,7 +34,9 @@ SAMPLE_RATE = 16_000
 # Emotion-block boundaries first, so even a few takes per speaker cover several labels.
 _TAKE_PREFERENCE = (64, 65, 72, 73, 118, 1, 80, 81, 86, 87, 94, 95, 102, 103, 110, 111, 9, 57)
 
-DEFAULTS = dict(subjects=len(SPEAKER_NAMES), sentences=SPEECH_TAKES, seconds=60.0, vertices=None, seed=0)
+# a quick sample by default; the release's size (30 speakers x 118 one-minute takes) with `--full`
+DEFAULTS = dict(subjects=2, sentences=3, seconds=5.0, vertices=None, seed=0)
+FULL = dict(subjects=len(SPEAKER_NAMES), sentences=SPEECH_TAKES, seconds=60.0, vertices=None, seed=0)
 
 
 def take_ids(count: int) -> list[int]:

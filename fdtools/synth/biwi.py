@@ -38,6 +38,8 @@ AUDIO_RATE = 44_100
 N_VERTICES = BIWI_VERTICES
 # Real topology, a small number of sequences: the full corpus (1120 sequences) would be ~40 GB of .vl.
 DEFAULTS = dict(subjects=2, sentences=3, seconds=3.0, vertices=N_VERTICES, seed=0)
+# the release's size (`fdtools synth biwi --full`): 14 subjects x 40 sentences of about 4 s
+FULL = dict(subjects=len(SUBJECTS), sentences=BIWI_SENTENCES_PER_MODE, seconds=4.0, vertices=N_VERTICES, seed=0)
 
 RAW_HEAD_HEIGHT = 220.0  # scanner-like units (about mm) for the head's vertical extent
 RAW_OFFSET = np.array([1.5, -4.0, 12.0])  # head pose removed, but not centred

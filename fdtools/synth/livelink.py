@@ -24,7 +24,7 @@ from fdtools.synth.signals import SpeakerStyle, perform
 
 SAMPLE_RATE = 16_000
 VARIANTS = ("standard", "blendshapecount", "facediffuser51")
-DEFAULTS = dict(subjects=1, sentences=4, seconds=60.0, vertices=None, seed=0)
+DEFAULTS = dict(subjects=1, sentences=2, seconds=5.0, vertices=None, seed=0)  # no release: captures are the user's own
 
 
 def format_timecode(seconds_of_day: float, timecode_fps: float) -> str:

@@ -29,7 +29,9 @@ FPS = MAYA_FPS
 SAMPLE_RATE = 48_000
 TAKES_PER_SESSION = 10
 # FaceDiffuser's UUDaMM set: 2 actors x 2537 ten-second sequences.
-DEFAULTS = dict(subjects=2, sentences=2537, seconds=10.0, vertices=None, seed=0)
+# a quick sample by default; the release's size (2 actors x 2537 takes of about 10 s) with `--full`
+DEFAULTS = dict(subjects=2, sentences=3, seconds=5.0, vertices=None, seed=0)
+FULL = dict(subjects=2, sentences=2537, seconds=10.0, vertices=None, seed=0)
 
 
 def _write_csv(path: Path, rows: np.ndarray) -> None:

@@ -44,6 +44,8 @@ MM = 1000.0  # the face model is in metres; Multiface is in millimetres
 # Sentence order of the demo: the sentences of formats.md §3.4 as listed in download_config.json is
 # unknown here, so the FaceDiffuser id order is used; --sentences M takes the first M.
 DEFAULTS = dict(subjects=2, sentences=3, seconds=3.0, vertices=MULTIFACE_VERTICES, seed=0)
+# the release's size (`--full`): every entity x every sentence of about 4 s
+FULL = dict(subjects=len(ENTITIES), sentences=len(SENTENCES), seconds=4.0, vertices=MULTIFACE_VERTICES, seed=0)
 
 
 def entity_folder(entity: str) -> str:

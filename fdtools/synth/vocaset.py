@@ -27,6 +27,8 @@ FPS = VOCASET_FPS
 AUDIO_RATE = 22_000
 N_VERTICES = FLAME_VERTICES
 DEFAULTS = dict(subjects=2, sentences=3, seconds=3.0, vertices=N_VERTICES, seed=0)
+# the release's size (`--full`): 12 subjects x 40 sentences of about 4 s
+FULL = dict(subjects=len(SUBJECTS), sentences=VOCASET_SENTENCES, seconds=4.0, vertices=N_VERTICES, seed=0)
 
 
 def write(out: Path, *, subjects: int, sentences: int, seconds: float, vertices: int | None, seed: int) -> dict:
