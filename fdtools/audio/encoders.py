@@ -15,13 +15,17 @@ Registered names (``get_encoder(spec)``):
 ``logmel``
     Offline default, needs no weights: an 80-bin log-mel spectrogram (front end) and a small trainable
     Conv1d stack at 50 Hz (head).
-``hubert[:<hub id or local directory>]``
+``hubert[:<hub id[@revision] or local directory>]``
     HuBERT via transformers (default ``facebook/hubert-base-ls960``). ``freeze="paper"`` freezes the CNN
     feature encoder, the feature projection and transformer layers 0-1, as the paper does, and
     fine-tunes the rest (not cacheable); ``freeze="all"`` freezes everything (cacheable front end,
     identity head).
 ``wav2vec2[:<hub id or local directory>]``
     wav2vec 2.0 (the paper's ablation, default ``facebook/wav2vec2-base-960h``), same options.
+
+An encoder's *signature* names its weights by hub id (+ revision) or by a content hash of a local
+folder, never by the folder's path: features cached and runs trained with weights that were moved
+since stay valid once the encoder is pointed at the new folder (see :func:`locate_weights`).
 """
 
 from __future__ import annotations
@@ -148,7 +152,7 @@ class HFSpeechEncoder(AudioEncoder):
         self.spec_augment = bool(spec_augment)
         self.frozen_dim = self.dim = int(self.backbone.config.hidden_size)
         self.cacheable = freeze == "all"
-        self._weights_digest = _weights_digest(source)
+        self._weights_digest = weights_digest(source)
         if freeze == "all":
             self.backbone.requires_grad_(False)
         elif freeze == "paper":
@@ -158,7 +162,9 @@ class HFSpeechEncoder(AudioEncoder):
                 layer.requires_grad_(False)
 
     def signature(self) -> dict[str, Any]:
-        return {**super().signature(), "family": self.family, "source": self.source, "freeze": self.freeze, "weights": self._weights_digest}
+        # the weights' identity, not where they sit: a moved folder keeps its signature
+        return {**super().signature(), "encoder": f"{self.family}:{self._weights_digest}", "family": self.family,
+                "freeze": self.freeze, "weights": self._weights_digest}
 
     def train(self, mode: bool = True) -> "HFSpeechEncoder":
         super().train(mode)
@@ -185,13 +191,28 @@ class HFSpeechEncoder(AudioEncoder):
         return self.backbone(audio).last_hidden_state
 
 
+def split_revision(source: str) -> tuple[str, str | None]:
+    """``"facebook/hubert-base-ls960@<revision>"`` -> (hub id, revision); local folders have none."""
+    if Path(source).expanduser().is_dir() or "@" not in source:
+        return source, None
+    hub_id, _, revision = source.rpartition("@")
+    return hub_id, revision or None
+
+
 def _load_backbone(family: str, source: str) -> nn.Module:
-    import transformers
+    try:
+        import transformers
+    except ImportError:
+        raise ConfigError(f"the {family} encoder needs transformers: pip install 'fdtools[hf]'") from None
 
     cls = {"hubert": transformers.HubertModel, "wav2vec2": transformers.Wav2Vec2Model}[family]
     local = Path(source).expanduser().is_dir()
+    hub_id, revision = split_revision(source)
     try:
-        model = cls.from_pretrained(str(Path(source).expanduser()) if local else source, local_files_only=local)
+        if local:
+            model = cls.from_pretrained(str(Path(source).expanduser()), local_files_only=True)
+        else:
+            model = cls.from_pretrained(hub_id, revision=revision)
     except Exception as err:  # OSError, ValueError from the hub client
         where = "directory" if local else "hub id"
         raise ConfigError(f"cannot load {family} weights from {where} {source!r} ({type(err).__name__}: {err}); "
@@ -199,15 +220,38 @@ def _load_backbone(family: str, source: str) -> nn.Module:
     return model
 
 
-def _weights_digest(source: str) -> str:
-    """A hash of a local checkpoint's files, or the hub id (hub downloads are pinned by the hub cache)."""
+WEIGHT_SUFFIXES = (".json", ".bin", ".safetensors")
+SHA256_PREFIX = "sha256-"
+
+
+def weights_digest(source: str) -> str:
+    """The weights' identity: ``sha256-<hex>`` of a local folder's files (names and bytes, not its
+    path), or the hub id with its revision (``id@revision``; hub downloads are pinned by revision)."""
     path = Path(source).expanduser()
     if not path.is_dir():
         return source
-    from fdtools.formats.base import sha256_files
+    import hashlib
 
-    files = sorted(p for p in path.iterdir() if p.is_file() and p.suffix in (".json", ".bin", ".safetensors"))
-    return sha256_files(files) if files else source
+    digest = hashlib.sha256()
+    for file in sorted(p for p in path.iterdir() if p.is_file() and p.suffix in WEIGHT_SUFFIXES):
+        digest.update(file.name.encode() + b"\0")
+        with open(file, "rb") as fh:
+            while block := fh.read(1 << 20):
+                digest.update(block)
+    return SHA256_PREFIX + digest.hexdigest()
+
+
+def locate_weights(digest: str, candidates: list[str | Path]) -> Path | None:
+    """The first folder among ``candidates`` (each a weights folder, or a folder of them) whose
+    content hash is ``digest``; None when no candidate holds those weights."""
+    for candidate in candidates:
+        root = Path(candidate).expanduser()
+        if not root.is_dir():
+            continue
+        for folder in (root, *sorted(p for p in root.iterdir() if p.is_dir())):
+            if any(p.suffix in WEIGHT_SUFFIXES for p in folder.iterdir() if p.is_file()) and weights_digest(str(folder)) == digest:
+                return folder
+    return None
 
 
 ENCODERS = ("logmel", "hubert", "wav2vec2")

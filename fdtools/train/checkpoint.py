@@ -11,6 +11,11 @@ their templates, split), ``model`` (state dict; a fully frozen pretrained encode
 reloaded from its source), ``optimizer``, ``rng`` (torch CPU and diffusion-generator states).
 
 Run directory layout: ``RUN/last.pt``, ``RUN/best.pt``, ``RUN/metrics.jsonl``, ``RUN/pipeline.json``.
+A folder written by ``fdtools export-run`` (:mod:`fdtools.train.export`) loads to the same dict.
+
+A run trained with a local encoder folder names it by the content hash of its weights: when the
+folder has moved, :func:`load_checkpoint` finds it again among ``encoder_dirs`` and the folders in
+``$FDTOOLS_ENCODER_PATH`` (``os.pathsep``-separated; each a weights folder or a folder of them).
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ from typing import Any
 
 import torch
 
-from fdtools.errors import FormatError, SourceNotFoundError
+from fdtools.errors import ConfigError, FormatError, SourceNotFoundError
 
 CHECKPOINT_FORMAT = "fdtools-checkpoint"
 CHECKPOINT_VERSION = 1
@@ -31,6 +36,7 @@ LAST = "last.pt"
 BEST = "best.pt"
 METRICS = "metrics.jsonl"
 PIPELINE = "pipeline.json"
+ENCODER_PATH_ENV = "FDTOOLS_ENCODER_PATH"
 
 
 def atomic_torch_save(obj: Any, path: str | Path) -> None:
@@ -58,9 +64,17 @@ def atomic_write_text(path: str | Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def load_checkpoint(path: str | Path) -> dict[str, Any]:
-    """Load a checkpoint safely (weights_only=True); FormatError naming the file on any problem."""
+def load_checkpoint(path: str | Path, encoder_dirs: list[str | Path] | None = None) -> dict[str, Any]:
+    """Load a checkpoint safely (weights_only=True), or an exported run folder (safetensors + JSON);
+    FormatError naming the file on any problem. A moved local encoder folder is found again (see the
+    module docstring) and the returned ``encoder["spec"]`` points at it."""
+    from fdtools.train.export import is_export, load_export
+
     path = Path(path)
+    if is_export(path):
+        ckpt = load_export(path)
+        relocate_encoder(ckpt, path, encoder_dirs)
+        return ckpt
     if not path.is_file():
         raise SourceNotFoundError(f"{path}: checkpoint not found")
     try:
@@ -71,15 +85,41 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
         raise FormatError(path, "not an fdtools checkpoint (missing format marker)")
     if int(ckpt.get("version", 0)) > CHECKPOINT_VERSION:
         raise FormatError(path, f"checkpoint version {ckpt.get('version')} is newer than this fdtools ({CHECKPOINT_VERSION})")
+    relocate_encoder(ckpt, path, encoder_dirs)
     return ckpt
 
 
+def relocate_encoder(ckpt: dict[str, Any], where: Path, encoder_dirs: list[str | Path] | None = None) -> None:
+    """Point ``ckpt["encoder"]["spec"]`` at the folder holding the run's local encoder weights."""
+    from fdtools.audio.encoders import SHA256_PREFIX, locate_weights, weights_digest
+
+    encoder = ckpt.get("encoder") or {}
+    digest = str((encoder.get("signature") or {}).get("weights", ""))
+    if not digest.startswith(SHA256_PREFIX):
+        return  # no weights, or a hub id: nothing local to find
+    family, _, source = str(encoder.get("spec", "")).partition(":")
+    if source and Path(source).expanduser().is_dir() and weights_digest(source) == digest:
+        return
+    searched = [*(encoder_dirs or []), *filter(None, os.environ.get(ENCODER_PATH_ENV, "").split(os.pathsep))]
+    found = locate_weights(digest, searched)
+    if found is None:
+        raise ConfigError(f"{where}: the run's {family} encoder weights ({digest[:23]}...) are not at {source!r} "
+                          f"and not in {', '.join(map(str, searched)) or 'any other folder given'}; "
+                          f"set {ENCODER_PATH_ENV} to the folder holding them")
+    encoder["spec"] = f"{family}:{found}"
+
+
 def find_checkpoint(run_dir: str | Path, which: str = "best") -> Path:
-    """``RUN/best.pt`` or ``RUN/last.pt`` (``which`` may also be a file path)."""
+    """``RUN/best.pt`` or ``RUN/last.pt`` (``which`` may also be a file path); an exported run folder
+    (``fdtools export-run``) is its own single checkpoint."""
+    from fdtools.train.export import is_export
+
     candidate = Path(which)
     if candidate.suffix == ".pt" and candidate.is_file():
         return candidate
     run_dir = Path(run_dir)
+    if is_export(run_dir):
+        return run_dir
     if which not in ("best", "last"):
         raise SourceNotFoundError(f"{which}: expected 'best', 'last' or a checkpoint file")
     path = run_dir / (BEST if which == "best" else LAST)
