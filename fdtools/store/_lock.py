@@ -1,4 +1,5 @@
-"""Advisory inter-process locks beside a store (``fcntl.flock``; a no-op where fcntl is missing).
+"""Advisory inter-process locks beside a store, on every platform (``filelock``: ``fcntl.flock`` on
+POSIX, ``msvcrt.locking`` on Windows).
 
 * ``metadata_lock(store)`` serialises read-modify-write updates of ``zarr.json`` attributes, so two
   processes adding datasets, splits or features at once cannot lose each other's entry.
@@ -13,31 +14,24 @@ from __future__ import annotations
 import contextlib
 import os
 from pathlib import Path
-from typing import IO, Iterator
+from typing import Iterator
+
+from filelock import FileLock, Timeout
 
 from fdtools.errors import StoreError
 
-try:
-    import fcntl
-except ImportError:  # Windows: no advisory locks; single-writer use is still safe
-    fcntl = None  # type: ignore[assignment]
 
-
-def _lock_file(path: Path) -> IO[str]:
+def _file_lock(path: Path) -> FileLock:
     path.parent.mkdir(parents=True, exist_ok=True)
-    return open(path, "a")
+    # not thread-local and not a per-path singleton: each holder is its own lock, as with flock
+    return FileLock(str(path), thread_local=False, is_singleton=False)
 
 
 @contextlib.contextmanager
 def metadata_lock(store: Path) -> Iterator[None]:
     """Exclusive lock for updating the metadata of ``store`` (blocks until it is free)."""
-    handle = _lock_file(store.parent / f".{store.name}.lock")
-    try:
-        if fcntl is not None:
-            fcntl.flock(handle.fileno(), fcntl.LOCK_EX)
+    with _file_lock(store.parent / f".{store.name}.lock"):
         yield
-    finally:
-        handle.close()  # closing releases the lock
 
 
 class WriterLock:
@@ -45,18 +39,16 @@ class WriterLock:
 
     def __init__(self, partial: Path) -> None:
         self.path = partial.parent / f"{partial.name}.lock"
-        self.handle: IO[str] | None = _lock_file(self.path)
-        if fcntl is not None:
-            try:
-                fcntl.flock(self.handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                self.handle.close()
-                self.handle = None
-                raise StoreError(f"{partial}: another fdtools process is writing this dataset right now") from None
+        self.lock: FileLock | None = _file_lock(self.path)
+        try:
+            self.lock.acquire(timeout=0)
+        except Timeout:
+            self.lock = None
+            raise StoreError(f"{partial}: another fdtools process is writing this dataset right now") from None
 
     def release(self) -> None:
-        if self.handle is not None:
+        if self.lock is not None:
             with contextlib.suppress(OSError):
                 os.unlink(self.path)
-            self.handle.close()
-            self.handle = None
+            self.lock.release()
+            self.lock = None
