@@ -34,8 +34,13 @@ def _version_callback(value: bool) -> None:
 @app.callback()
 def _root(
     version: bool = typer.Option(False, "--version", callback=_version_callback, is_eager=True, help="Print the version and exit."),
+    verbose: int = typer.Option(0, "--verbose", "-v", count=True, help="More log messages (-v: progress notes, -vv: debug)."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="Only errors: no warnings, notes or progress bars."),
 ) -> None:
     """fdtools command line."""
+    from fdtools.cli._logging import configure
+
+    configure(verbose=verbose, quiet=quiet)
 
 
 def _register_all() -> None:

@@ -46,4 +46,11 @@ def progress(transient: bool = False) -> Progress:
         TimeRemainingColumn(),
         console=err_console,
         transient=transient,
+        disable=_quiet(),
     )
+
+
+def _quiet() -> bool:
+    from fdtools.cli._logging import quiet
+
+    return quiet()

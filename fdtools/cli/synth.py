@@ -26,7 +26,9 @@ def _write_with_progress(write, out: Path, sizes: dict[str, Any], estimate: int)
 
     done = threading.Event()
     columns = (TextColumn("[bold]{task.description}"), BarColumn(), DownloadColumn(), TimeElapsedColumn(), TimeRemainingColumn())
-    with Progress(*columns, console=err_console) as bar:
+    from fdtools.cli._logging import quiet
+
+    with Progress(*columns, console=err_console, disable=quiet()) as bar:
         task = bar.add_task(f"writing {out}", total=estimate)
 
         def poll() -> None:

@@ -52,6 +52,9 @@ class TrainConfig:
     # (rounded, at least 1), so a 10-minute BEAT conversation is not seen as often as a 5 s clip;
     # "one" = one window per take (reference: one whole sequence per step)
     windows_per_take: str = "proportional"
+    # also write the curves as TensorBoard events to RUN/tensorboard (next to metrics.jsonl);
+    # needs the tensorboard package: pip install 'fdtools[tensorboard]'
+    tensorboard: bool = False
 
     def __post_init__(self) -> None:
         for name in ("epochs", "batch_size", "val_timesteps", "val_max_frames"):

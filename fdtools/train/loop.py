@@ -14,6 +14,7 @@ or training loss without a validation split), and one JSON line in ``RUN/metrics
 from __future__ import annotations
 
 import json
+import logging
 import math
 import time
 from collections.abc import Callable
@@ -39,6 +40,16 @@ from fdtools.train.data import DataSpec, WindowDataset, collate, frame_stride, r
 from fdtools.train.distributed import DistInfo, all_reduce_sum, barrier, epoch_indices, init_distributed, shutdown
 
 Reporter = Callable[[str, dict[str, Any]], None]
+log = logging.getLogger(__name__)
+
+
+def tensorboard_writer(run_dir: Path) -> Any:
+    """A TensorBoard SummaryWriter logging to ``RUN/tensorboard`` (``train.tensorboard: true``)."""
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        raise ConfigError("train.tensorboard needs the tensorboard package: pip install 'fdtools[tensorboard]'") from None
+    return SummaryWriter(log_dir=str(run_dir / "tensorboard"))
 
 
 class DenoiserStep(nn.Module):
@@ -318,6 +329,15 @@ class Trainer:
             self.out_dir.mkdir(parents=True, exist_ok=True)
             ckpt_io.atomic_write_text(self.out_dir / ckpt_io.PIPELINE, json.dumps(self.pipeline.to_dict(), indent=2) + "\n")
         self.model.train()
+        board = tensorboard_writer(self.out_dir) if cfg.tensorboard and self.dist.is_main else None
+        try:
+            return self._epochs(board)
+        finally:
+            if board is not None:
+                board.close()
+
+    def _epochs(self, board: Any) -> dict[str, Any]:
+        cfg = self.cfg
         last_record: dict[str, Any] = {}
         for epoch in range(self.start_epoch, cfg.epochs):
             started = time.perf_counter()
@@ -348,6 +368,13 @@ class Trainer:
                 if improved:
                     ckpt_io.atomic_torch_save(payload, self.out_dir / ckpt_io.BEST)
                 ckpt_io.append_metrics(self.out_dir, last_record)
+                if board is not None:
+                    for name, value in (("loss/train", train_loss), ("loss/val", val_loss), ("lr", last_record["lr"])):
+                        if value is not None:
+                            board.add_scalar(name, value, self.global_step)
+                    board.flush()
+                log.info("epoch %d/%d: train loss %.5f, val loss %s%s (%.1f s)", epoch + 1, cfg.epochs, train_loss,
+                         "n/a" if val_loss is None else f"{val_loss:.5f}", " (best)" if improved else "", last_record["seconds"])
             barrier(self.dist)
             self.reporter("epoch_end", last_record)
         return {"run": str(self.out_dir), "epochs": cfg.epochs, "global_step": self.global_step, "best": self.best,
