@@ -88,8 +88,9 @@ def ensure_features(store_path: str, dataset: str, encoder: Any, *, compute_miss
         return key
     if not compute_missing:
         raise StoreError(f"{store_path}/{dataset}: no cached features for encoder {encoder.spec!r}; run `fdtools features {store_path} --encoder {encoder.spec}`")
-    if getattr(store, "is_zip", False):
-        raise StoreError(f"{store_path}: a zipped store is read-only; cache features before packing or set audio.cache=false")
+    if getattr(store, "is_zip", False) or getattr(store, "is_remote", False):
+        raise StoreError(f"{store_path}: a {'zipped' if store.is_zip else 'remote'} store is read-only; "
+                         "cache features before packing or publishing (fdtools features), or set audio.cache=false")
     store.close()
     writable = open_store(store_path, mode="r+")
     return compute_features(writable[dataset], encoder, on_sequence=on_sequence)

@@ -11,7 +11,7 @@ from fdtools.cli._common import err_console, fail, out_console, print_json
 
 
 def info(
-    store: Path = typer.Argument(..., help="Store directory (or packed .zip)."),
+    store: str = typer.Argument(..., help="Store directory, packed .zip, or fsspec URL (https://, s3://, hf://...)."),
     json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
     """Summarise a store: datasets, kind, fps, sequence/frame counts, duration, subjects, channels, splits, size."""
@@ -21,7 +21,8 @@ def info(
     if json_out:
         print_json(summary)
         return
-    out_console.print(f"[bold]{summary['path']}[/bold]  format v{summary['format_version']}  {summary['size_bytes'] / 1e6:.1f} MB on disk")
+    size = "remote" if summary["size_bytes"] is None else f"{summary['size_bytes'] / 1e6:.1f} MB on disk"
+    out_console.print(f"[bold]{summary['path']}[/bold]  format v{summary['format_version']}  {size}")
     for ds in summary["datasets"]:
         table = Table(title=f"dataset {ds['name']} ({ds['kind']}, {ds['source_format']})", show_header=False, title_justify="left")
         table.add_row("fps", ", ".join(f"{f:g}" for f in ds["fps_values"]))

@@ -17,7 +17,7 @@ from fdtools.cli._common import err_console, out_console, print_json, progress
 
 
 def train_command(
-    store: Path = typer.Argument(..., exists=True, help="Store written by `fdtools ingest`."),
+    store: str = typer.Argument(..., help="Store written by `fdtools ingest` (a folder, or an fsspec URL with cached features)."),
     pipeline: str = typer.Option(..., "--pipeline", "-p", help="Pipeline YAML file, or a bundled pipeline name (e.g. beat-demo)."),
     out: Path = typer.Option(..., "--out", "-o", help="Run directory (checkpoints, metrics.jsonl)."),
     overrides: Optional[list[str]] = typer.Argument(None, help="Pipeline overrides, e.g. model.gru_dim=128 train.epochs=3."),

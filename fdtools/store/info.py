@@ -20,8 +20,11 @@ def disk_size(path: Path) -> int:
 
 
 def store_summary(path: str | Path) -> dict[str, Any]:
-    """A JSON-able summary of the store at ``path``."""
-    path = Path(path)
+    """A JSON-able summary of the store at ``path`` (a URL's size is not known: ``size_bytes`` None)."""
+    from fdtools.store.reader import is_url
+
+    remote = is_url(path)
+    path = str(path) if remote else Path(path)
     with open_store(path) as store:
         datasets = []
         for ds in store:
@@ -50,4 +53,4 @@ def store_summary(path: str | Path) -> dict[str, Any]:
             else:
                 entry.update(channel_names=ds.channel_names, channel_groups={k: len(v) for k, v in ds.channel_groups.items()})
             datasets.append(entry)
-        return {"path": str(path), "format_version": store.attrs.get("version"), "created": store.attrs.get("created"), "size_bytes": disk_size(path), "datasets": datasets}
+        return {"path": str(path), "format_version": store.attrs.get("version"), "created": store.attrs.get("created"), "size_bytes": None if remote else disk_size(path), "datasets": datasets}

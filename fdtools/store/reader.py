@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import shutil
 import uuid
 from functools import cached_property
@@ -31,8 +32,29 @@ READ_CONCURRENCY = 64  # chunks fetched in parallel for one read
 
 
 def open_store(path: str | Path, mode: Mode = "r") -> "Store":
-    """Open an fdtools store (a directory, or a ``.zip`` made by ``fdtools pack``; zips are read-only)."""
+    """Open an fdtools store: a directory, a ``.zip`` made by ``fdtools pack``, or an fsspec URL
+    (``https://``, ``s3://``, ``gs://``, ``hf://``, ...); zips and URLs are read-only."""
     return Store(path, mode=mode)
+
+
+_URL = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*(::|://)")
+
+
+def is_url(path: str | Path) -> bool:
+    """True for an fsspec URL (``https://host/store.zarr``, ``s3://bucket/store.zarr``); not ``file://``."""
+    text = str(path) if isinstance(path, str) else ""
+    return bool(_URL.match(text)) and not text.startswith("file://")
+
+
+def _remote_store(url: str) -> Any:
+    """zarr's fsspec store for ``url`` (read-only), or a StoreError naming what to install."""
+    try:
+        return zarr.storage.FsspecStore.from_url(url, read_only=True)
+    except ImportError as err:
+        raise StoreError(f"{url}: reading a store from a URL needs fsspec and the package for its protocol "
+                         f"({err.name or err}): pip install 'fdtools[remote]' (s3fs, gcsfs or huggingface_hub for those)") from None
+    except (ValueError, OSError) as err:
+        raise StoreError(f"{url}: cannot open ({type(err).__name__}: {err})") from err
 
 
 def _check_version(where: str, attrs: dict[str, Any], expected_format: str) -> None:
@@ -48,17 +70,23 @@ class Store:
     """A store holding one or more datasets."""
 
     def __init__(self, path: str | Path, mode: Mode = "r") -> None:
-        self.path = Path(path)
+        self.is_remote = is_url(path)
+        # a URL stays a string (Path would fold its '//'); local stores are Paths
+        self.path: Any = str(path).rstrip("/") if self.is_remote else Path(path)
         self.mode = mode
         if mode not in ("r", "r+"):
             raise StoreError(f"mode must be 'r' or 'r+', got {mode!r}")
-        self.is_zip = self.path.suffix == ".zip"
-        if not self.path.exists():
+        self.is_zip = not self.is_remote and self.path.suffix == ".zip"
+        if self.is_remote:
+            if mode != "r":
+                raise StoreError(f"{self.path}: a store opened from a URL is read-only (write to a local copy)")
+            self._zstore: Any = _remote_store(self.path)
+        elif not self.path.exists():
             raise StoreError(f"{self.path}: store not found")
-        if self.is_zip:
+        elif self.is_zip:
             if mode != "r":
                 raise StoreError(f"{self.path}: a packed store is read-only")
-            self._zstore: Any = zarr.storage.ZipStore(str(self.path), mode="r")
+            self._zstore = zarr.storage.ZipStore(str(self.path), mode="r")
         else:
             if not (self.path / "zarr.json").is_file():
                 raise StoreError(f"{self.path}: not a zarr store (no zarr.json)")

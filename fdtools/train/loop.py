@@ -211,7 +211,7 @@ class Trainer:
     def _data_meta(self, ds: Any, store: Any) -> dict[str, Any]:
         templates = {s: torch.from_numpy(np.asarray(t, np.float32).reshape(-1)) for s, t in ds.templates.items() if s in self.train_subjects}
         return {
-            "store_path": str(Path(self.store_path).resolve()), "store_fingerprint": store.fingerprint,
+            "store_path": self.store_path if store.is_remote else str(Path(self.store_path).resolve()), "store_fingerprint": store.fingerprint,
             "dataset": ds.name, "dataset_fingerprint": ds.fingerprint, "kind": ds.kind, "native_fps": ds.fps, "fps": self.fps,
             "frame_stride": self.stride, "units": ds.units, "normalization_recipe": json.loads(json.dumps(ds.normalization, default=str)),
             "channel_names": ds.channel_names, "channel_groups": ds.channel_groups, "topology_id": ds.topology_id,
