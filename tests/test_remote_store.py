@@ -70,8 +70,10 @@ def test_open_store_reads_the_same_data_over_http(served_store):
         open_store(url, mode="r+")
 
 
-def test_info_command_and_missing_url(served_store):
+def test_info_and_validate_commands_and_missing_url(served_store):
     _, url = served_store
+    result = runner.invoke(app, ["validate", url])
+    assert result.exit_code == 0, result.output
     result = runner.invoke(app, ["info", url, "--json"])
     assert result.exit_code == 0, result.output
     summary = json.loads(result.stdout)

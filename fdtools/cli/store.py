@@ -46,7 +46,7 @@ def info(
 
 
 def validate(
-    store: Path = typer.Argument(..., help="Store directory (or packed .zip)."),
+    store: str = typer.Argument(..., help="Store directory, packed .zip, or fsspec URL."),
     json_out: bool = typer.Option(False, "--json", help="Print {valid, problems} as JSON."),
 ) -> None:
     """Check a store completely; exit non-zero and list every problem found."""

@@ -17,6 +17,7 @@ import numpy as np
 import zarr
 
 from fdtools._resources import validate_against
+from fdtools.errors import StoreError
 from fdtools.store import layout as L
 
 # Audio may differ from frames by this much (one frame plus resampler rounding) after alignment.
@@ -37,18 +38,28 @@ def _stream_finite(array: zarr.Array, what: str, problems: list[str], block_rows
 
 def validate_store(path: str | Path) -> list[str]:
     """Return every problem found in the store at ``path`` (an empty list means valid)."""
-    path = Path(path)
+    from fdtools.store.reader import _remote_store, is_url
+
     problems: list[str] = []
-    partials = sorted(p.name for p in path.parent.glob(f".{path.name}.*.partial")) if path.parent.exists() else []
-    if not path.exists():
-        hint = f"; an interrupted write left {', '.join(partials)} (re-run the ingest to resume)" if partials else ""
-        return [f"{path}: store not found{hint}"]
-    if path.suffix == ".zip":
-        zstore: Any = zarr.storage.ZipStore(str(path), mode="r")
+    partials: list[str] = []
+    if is_url(path):  # a published store: read-only, no partial writes to look for
+        path = str(path).rstrip("/")
+        try:
+            zstore: Any = _remote_store(path)
+        except StoreError as err:
+            return [str(err)]
     else:
-        if not (path / "zarr.json").is_file():
-            return [f"{path}: not a zarr store (no zarr.json)"]
-        zstore = zarr.storage.LocalStore(str(path), read_only=True)
+        path = Path(path)
+        partials = sorted(p.name for p in path.parent.glob(f".{path.name}.*.partial")) if path.parent.exists() else []
+        if not path.exists():
+            hint = f"; an interrupted write left {', '.join(partials)} (re-run the ingest to resume)" if partials else ""
+            return [f"{path}: store not found{hint}"]
+        if path.suffix == ".zip":
+            zstore = zarr.storage.ZipStore(str(path), mode="r")
+        else:
+            if not (path / "zarr.json").is_file():
+                return [f"{path}: not a zarr store (no zarr.json)"]
+            zstore = zarr.storage.LocalStore(str(path), read_only=True)
     try:
         root = zarr.open_group(zstore, mode="r", zarr_format=3)
     except Exception as err:
