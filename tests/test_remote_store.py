@@ -15,6 +15,7 @@ from typer.testing import CliRunner
 from fdtools.cli import app
 from fdtools.errors import StoreError
 from fdtools.store import open_store
+from fdtools.store.validate import validate_store
 
 from tests.test_train import TINY, _build_store
 
@@ -23,8 +24,14 @@ runner = CliRunner()
 
 
 class _QuietHandler(SimpleHTTPRequestHandler):
+    requests: list[str] = []
+
     def log_message(self, *args) -> None:  # keep the test output clean
         pass
+
+    def do_GET(self) -> None:
+        _QuietHandler.requests.append(self.path)
+        super().do_GET()
 
 
 @pytest.fixture(scope="module")
@@ -92,3 +99,26 @@ def test_training_reads_windows_from_the_url_in_dataloader_workers(served_store,
     from fdtools.train.checkpoint import find_checkpoint, load_checkpoint
 
     assert load_checkpoint(find_checkpoint(tmp_path / "run"))["data"]["store_path"] == url
+
+
+def test_consolidated_store_opens_in_fewer_requests_and_stays_current(served_store):
+    local_path, url = served_store
+
+    def requests_to_read_metadata() -> int:
+        _QuietHandler.requests.clear()
+        ds = open_store(url)["beat"]
+        _ = ds.splits, ds.channel_names, ds.sequences
+        return len(_QuietHandler.requests)
+
+    plain = requests_to_read_metadata()
+    result = runner.invoke(app, ["consolidate", str(local_path), "--json"])
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.stdout)["nodes"] > 10
+    consolidated = requests_to_read_metadata()
+    assert consolidated < plain
+
+    ds = open_store(local_path, mode="r+")["beat"]  # the writer adds a split after publishing
+    names = ds.sequences
+    ds.write_split("later", {"train": names[:4], "test": names[4:]}, seed=None)
+    assert "later" in open_store(url)["beat"].splits  # the consolidated copy was refreshed
+    assert validate_store(local_path) == []

@@ -24,6 +24,7 @@ from fdtools.errors import StoreError, StoreVersionError
 from fdtools.store import layout as L
 from fdtools.store._json import to_jsonable, update_zarr_attrs
 from fdtools.store._lock import metadata_lock
+from fdtools.store.consolidate import refresh_consolidated
 from fdtools.store._chunkfiles import ChunkFiles
 from fdtools.store.writer import now_iso
 
@@ -92,7 +93,10 @@ class Store:
                 raise StoreError(f"{self.path}: not a zarr store (no zarr.json)")
             self._zstore = zarr.storage.LocalStore(str(self.path), read_only=(mode == "r"))
         try:
-            self.root = zarr.open_group(self._zstore, mode="r" if mode == "r" else "r+", zarr_format=3)
+            # local readers read each node's own metadata (always current); a URL uses the consolidated
+            # copy when the publisher made one (one request instead of one per node)
+            self.root = zarr.open_group(self._zstore, mode="r" if mode == "r" else "r+", zarr_format=3,
+                                        use_consolidated=None if self.is_remote else False)
         except Exception as err:
             raise StoreError(f"{self.path}: cannot open as a zarr v3 group ({err})") from err
         self.attrs: dict[str, Any] = dict(self.root.attrs.get(L.ATTRS_KEY, {}))
@@ -306,6 +310,7 @@ class Dataset:
         group_dir = self._require_writable()
         with metadata_lock(self.store.path):  # another process may be adding splits or features
             self.attrs = update_zarr_attrs(group_dir, L.ATTRS_KEY, update)
+            refresh_consolidated(self.store.path)  # a published store's consolidated metadata stays current
 
     def write_split(self, scheme: str, splits: dict[str, list[str]], *, params: dict[str, Any] | None = None, seed: int | None = None) -> dict[str, Any]:
         """Record split ``scheme`` (split name -> sequence names); replaces an existing one."""

@@ -33,6 +33,7 @@ from fdtools.formats.base import DatasetDescription, SourceSequence
 from fdtools.store import layout as L
 from fdtools.store._json import to_jsonable, update_zarr_attrs, write_json_atomic
 from fdtools.store._lock import WriterLock, metadata_lock
+from fdtools.store.consolidate import refresh_consolidated
 from fdtools.store._chunkfiles import ChunkFiles
 from fdtools.store.stats import RunningStats, load_stats, save_stats
 
@@ -396,7 +397,9 @@ class DatasetWriter:
         """Finish the dataset and move it into the store; returns the store path."""
         try:
             with metadata_lock(self.store):
-                return self._commit()
+                committed = self._commit()
+                refresh_consolidated(self.store)  # a consolidated store stays consolidated
+                return committed
         finally:
             self._lock.release()
 
