@@ -45,3 +45,14 @@ def test_full_release_sizes_and_formats_without_one(tmp_path):
     assert full_sizes("meshseq") is None
     result = runner.invoke(app, ["synth", "meshseq", str(tmp_path / "m"), "--full"])
     assert result.exit_code == 1 and "no" in result.output and not (tmp_path / "m").exists()
+
+
+def test_full_stops_before_writing_when_the_disk_is_too_small(tmp_path, monkeypatch):
+    import shutil
+    from collections import namedtuple
+
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(shutil, "disk_usage", lambda _path: usage(100, 90, 10))
+    result = runner.invoke(app, ["synth", "beat", str(tmp_path / "beat"), "--full", "--subjects", "1", "--sentences", "2", "--seconds", "1"])
+    assert result.exit_code == 1 and "only 10 B is free" in result.output
+    assert not (tmp_path / "beat").exists()
