@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Wheel smoke test: build the wheel, install it into a fresh virtualenv OUTSIDE the checkout and run
 # the main job from that install, in a folder outside the checkout:
-#   synth -> ingest -> split -> validate -> train (a few steps) -> sample
+#   synth -> ingest -> split -> validate -> train (a few steps) -> sample -> export-run -> sample
 # A file the wheel forgot (a schema, a bundled pipeline) fails here, not on a user's machine.
 #
 #   .ci/smoke_wheel.sh            (make smoke-wheel; part of make test and .ci/run)
@@ -40,7 +40,7 @@ assert Path(sys.argv[1]).resolve() not in where.parents, f"fdtools imported from
 print(f"fdtools {fdtools.__version__} from {where.parent}")
 PY
 
-echo "== synth -> ingest -> split -> validate -> train -> sample"
+echo "== synth -> ingest -> split -> validate -> train -> sample -> export-run -> sample"
 "$FD" synth biwi src --subjects 2 --sentences 4 --seconds 2 --vertices 200
 "$FD" ingest biwi src --out store.zarr --vertices 200 --normalize codetalker --regions src/regions
 "$FD" split store.zarr --scheme random --by sequence --dataset biwi
@@ -48,5 +48,10 @@ echo "== synth -> ingest -> split -> validate -> train -> sample"
 "$FD" validate store.zarr
 "$FD" train store.zarr --pipeline biwi-demo --out run train.epochs=1 train.max_steps_per_epoch=2 train.batch_size=2
 test -f run/last.pt
-# SAMPLE STEP (fdtools sample): see the closing note of issue 12 if absent
+CLIP="$(ls src/audio/*.wav | head -n 1)"
+"$FD" sample run --audio "$CLIP" --out animation.zarr --steps 5
+"$FD" validate animation.zarr
+"$FD" export-run run --out published
+"$FD" sample published --audio "$CLIP" --out animation-from-export.zarr --steps 5
+"$FD" validate animation-from-export.zarr
 echo "smoke: the wheel runs the main job from $VENV"

@@ -47,8 +47,11 @@ def test_exported_folder_loads_as_the_same_run(vertex_run, tmp_path):
     assert "FaceDiffuser" in (out / "README.md").read_text()
 
     original, exported = load_checkpoint(find_checkpoint(run_dir)), load_checkpoint(find_checkpoint(out))
-    assert find_checkpoint(out) == out and "optimizer" not in exported
+    assert find_checkpoint(out) == out / "model.safetensors" and "optimizer" not in exported
     assert list(exported["model"]) == list(original["model"])
+    from fdtools.store import open_store
+
+    np.testing.assert_array_equal(exported["data"]["faces"].numpy(), open_store(store)["biwi"].faces)
     for name, tensor in original["model"].items():
         assert torch.equal(exported["model"][name], tensor), name
     for subject, template in original["data"]["templates"].items():
@@ -61,6 +64,11 @@ def test_exported_folder_loads_as_the_same_run(vertex_run, tmp_path):
     a = generate(load_run(run_dir), seq.audio, scheduler="ddim", steps=3, seed=4)
     b = generate(load_run(out), seq.audio, scheduler="ddim", steps=3, seed=4)
     np.testing.assert_array_equal(a, b)
+
+    clip = sorted((store.parent / "src").rglob("*.wav"))[0]
+    result = runner.invoke(app, ["sample", str(out), "--audio", str(clip), "--out", str(tmp_path / "anim.zarr"), "--steps", "2", "--json"])
+    assert result.exit_code == 0, result.output
+    assert open_store(tmp_path / "anim.zarr")["biwi"].faces is not None
 
 
 def test_export_refuses_a_used_folder_and_a_broken_export_names_the_file(vertex_run, tmp_path):

@@ -28,7 +28,7 @@ from typing import Any
 
 import torch
 
-from fdtools.errors import FormatError, SourceNotFoundError, StoreError
+from fdtools.errors import FdtoolsError, FormatError, SourceNotFoundError, StoreError
 
 EXPORT_FORMAT = "fdtools-export"
 EXPORT_VERSION = 1
@@ -41,9 +41,9 @@ TRAINING_ONLY = ("optimizer", "rng")
 
 
 def is_export(path: str | Path) -> bool:
-    """True for an exported run folder (or its config.json)."""
+    """True for an exported run folder (or its config.json or model.safetensors)."""
     path = Path(path)
-    folder = path.parent if path.name == CONFIG else path
+    folder = path.parent if path.name in (CONFIG, WEIGHTS) and path.is_file() else path
     config = folder / CONFIG
     if not (config.is_file() and (folder / WEIGHTS).is_file()):
         return False
@@ -124,6 +124,17 @@ def model_card(config: dict[str, Any]) -> str:
     ])
 
 
+def _training_faces(data: dict[str, Any]) -> Any:
+    """The mesh faces of the training dataset, when its store is still reachable (else None)."""
+    from fdtools.store import open_store
+
+    try:
+        faces = open_store(data["store_path"])[data["dataset"]].faces
+    except (FdtoolsError, KeyError, OSError):
+        return None
+    return None if faces is None else faces.astype("int64")
+
+
 def export_run(run_dir: str | Path, out: str | Path, which: str = "best") -> dict[str, Any]:
     """Write the exported folder ``out`` from run ``run_dir``'s ``which`` checkpoint; returns a summary."""
     from safetensors.torch import save_file
@@ -144,7 +155,12 @@ def export_run(run_dir: str | Path, out: str | Path, which: str = "best") -> dic
     config["encoder"] = portable_encoder(ckpt["encoder"])
     config["pipeline"] = {**config["pipeline"], "audio": {**config["pipeline"].get("audio", {}), "encoder": config["encoder"]["spec"]}}
     config["pipeline"].pop("source", None)  # the trainer's pipeline path
-    config["data"] = {**config["data"], "store_path": Path(str(config["data"].get("store_path", ""))).name}
+    config["data"] = dict(config["data"])
+    if config["data"].get("kind") == "vertex" and config["data"].get("faces") is None:
+        faces = _training_faces(config["data"])  # so the export renders without the training store
+        if faces is not None:
+            config["data"]["faces"] = torch.from_numpy(faces)
+    config["data"]["store_path"] = Path(str(config["data"].get("store_path", ""))).name
     config["weights"] = list(weights)
     if "target_mean" in weights:  # the normalisation statistics, readable (sampling reads them from the weights)
         config["normalization"] = {"mean": weights["target_mean"].tolist(), "std": weights["target_std"].tolist()}
@@ -175,7 +191,7 @@ def load_export(folder: str | Path) -> dict[str, Any]:
     from safetensors.torch import load_file
 
     folder = Path(folder)
-    folder = folder.parent if folder.name == CONFIG else folder
+    folder = folder.parent if folder.name in (CONFIG, WEIGHTS) and folder.is_file() else folder
     config_path, weights_path = folder / CONFIG, folder / WEIGHTS
     for path in (config_path, weights_path):
         if not path.is_file():
