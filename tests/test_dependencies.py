@@ -30,7 +30,8 @@ def _imported_modules(folder: Path) -> set[str]:
 def test_every_declared_dependency_is_imported_by_the_package():
     project = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())["project"]
     imported = _imported_modules(REPO_ROOT / "fdtools")
-    declared = [*project["dependencies"], *project["optional-dependencies"]["hf"]]
+    extras = project["optional-dependencies"]
+    declared = [*project["dependencies"], *extras["hf"], *extras["mesh"]]
     unused = [r for r in declared if IMPORT_NAMES.get(_requirement_name(r), _requirement_name(r)) not in imported]
     assert not unused, f"declared but never imported by fdtools: {unused}"
 
@@ -41,3 +42,13 @@ def test_missing_transformers_names_the_extra(monkeypatch, tmp_path):
     monkeypatch.setitem(sys.modules, "transformers", None)  # import fails as if not installed
     with pytest.raises(ConfigError, match=r"fdtools\[hf\]"):
         get_encoder(f"hubert:{tmp_path}")
+
+
+def test_missing_pymeshlab_names_the_extra(monkeypatch):
+    import numpy as np
+
+    from fdtools.formats.geodesic_regions import geodesic_distances
+
+    monkeypatch.setitem(sys.modules, "pymeshlab", None)
+    with pytest.raises(ConfigError, match=r"fdtools\[mesh\]"):
+        geodesic_distances(np.zeros((3, 3)), np.array([[0, 1, 2]]), [0])
