@@ -31,7 +31,7 @@ def test_every_declared_dependency_is_imported_by_the_package():
     project = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())["project"]
     imported = _imported_modules(REPO_ROOT / "fdtools")
     extras = project["optional-dependencies"]
-    declared = [*project["dependencies"], *extras["hf"], *extras["mesh"]]
+    declared = [*project["dependencies"], *extras["hf"], *extras["mesh"], *extras["h5"]]
     unused = [r for r in declared if IMPORT_NAMES.get(_requirement_name(r), _requirement_name(r)) not in imported]
     assert not unused, f"declared but never imported by fdtools: {unused}"
 

@@ -5,6 +5,7 @@ Layout::
     <root>/template.obj|ply                 one template for every subject, and/or
     <root>/templates/<subject>.obj|ply      one per subject (preferred when present)
     <root>/<sequence>/<frame>.obj|ply       one mesh per frame; frames sorted by the number in the stem
+    <root>/<sequence>.h5                    or a whole sequence in one HDF5 file (see formats/h5seq.py)
     <root>/<sequence>.wav  or  <root>/<sequence>/audio.wav
 
 The subject is taken from the sequence name with ``subject_pattern`` (a regex whose first group,
@@ -24,6 +25,7 @@ import numpy as np
 from fdtools.errors import ConfigError, FormatError, SourceNotFoundError
 from fdtools.formats.base import DatasetDescription, FormatOption, FormatReader, SourceItem, SourceSequence, check_finite, sha256_files
 from fdtools.formats.common import frame_number_notes, load_sequence_audio
+from fdtools.formats.h5seq import H5_SUFFIXES, read_h5_sequence
 from fdtools.formats.meshes import MESH_SUFFIXES, read_mesh
 
 DEFAULT_SUBJECT_PATTERN = r"^(.+)_[^_]+$"
@@ -83,7 +85,7 @@ class MeshSequenceReader(FormatReader):
     def detect(cls, root: Path) -> bool:
         root = Path(root)
         has_template = any((root / f"template{s}").is_file() for s in MESH_SUFFIXES) or (root / "templates").is_dir()
-        return has_template and any(p.is_dir() and p.name not in _RESERVED for p in root.iterdir())
+        return has_template and any((p.is_dir() and p.name not in _RESERVED) or p.suffix.lower() in H5_SUFFIXES for p in root.iterdir())
 
     def subject_of(self, sequence: str) -> str:
         match = self._pattern.search(sequence)
@@ -122,12 +124,17 @@ class MeshSequenceReader(FormatReader):
                     paths=(folder.relative_to(self.root).as_posix(), audio.relative_to(self.root).as_posix()),
                 )
             )
-        return items
+        taken = {item.name for item in items}
+        for path in sorted(p for p in self.root.iterdir() if p.is_file() and p.suffix.lower() in H5_SUFFIXES):
+            if path.stem in taken:
+                raise FormatError(path, f"sequence {path.stem!r} is also a folder of frames; keep one of them")
+            items.append(SourceItem(name=path.stem, subject=self.subject_of(path.stem), paths=(path.name, f"{path.stem}.wav")))
+        return sorted(items, key=lambda item: item.name)
 
     def describe(self) -> DatasetDescription:
         subjects = sorted({item.subject for item in self.items()})
         if not subjects:
-            raise SourceNotFoundError(f"{self.root}: no sequence folders with .obj/.ply frames")
+            raise SourceNotFoundError(f"{self.root}: no sequence folders with .obj/.ply frames (nor .h5 sequences)")
         templates: dict[str, np.ndarray] = {}
         template_files: dict[str, str] = {}
         faces = None
@@ -159,6 +166,8 @@ class MeshSequenceReader(FormatReader):
         )
 
     def load(self, item: SourceItem) -> SourceSequence:
+        if Path(item.paths[0]).suffix.lower() in H5_SUFFIXES:
+            return self._load_h5(item)
         folder = self.root / item.paths[0]
         template_path = self._template_path(item.subject)
         n_vertices = len(read_mesh(template_path)[0])
@@ -185,6 +194,32 @@ class MeshSequenceReader(FormatReader):
             audio_source_rate=rate,
             audio_file=item.paths[1],
             notes=notes,
+        )
+
+    def _load_h5(self, item: SourceItem) -> SourceSequence:
+        path = self.root / item.paths[0]
+        template_path = self._template_path(item.subject)
+        n_vertices = len(read_mesh(template_path)[0])
+        vertices, attrs = read_h5_sequence(path)
+        if vertices.shape[1] != n_vertices:
+            raise FormatError(path, f"frames have {vertices.shape[1]} vertices but the template {template_path.name} has {n_vertices}")
+        if "fps" in attrs and abs(float(attrs["fps"]) - float(self.opts["fps"])) > 1e-6:
+            raise FormatError(path, f"file says {float(attrs['fps']):g} fps but the ingest uses {float(self.opts['fps']):g}; pass --fps {float(attrs['fps']):g}")
+        if not len(vertices):
+            raise FormatError(path, "sequence holds no frames")
+        check_finite(path, vertices, "vertex coordinates")
+        audio, rate = load_sequence_audio(self.root, item.paths[1], item.name)
+        return SourceSequence(
+            name=item.name,
+            subject=item.subject,
+            frames=vertices.reshape(len(vertices), -1),
+            fps=float(self.opts["fps"]),
+            source_file=item.paths[0],
+            source_sha256=sha256_files([path]),
+            audio=audio,
+            audio_source_rate=rate,
+            audio_file=item.paths[1],
+            notes={},
         )
 
 
