@@ -12,7 +12,7 @@ import pytest
 from fdtools.errors import ConfigError
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
-IMPORT_NAMES = {"pyyaml": "yaml"}
+IMPORT_NAMES = {"pyyaml": "yaml", "scikit-learn": "sklearn"}
 
 
 def _requirement_name(requirement: str) -> str:
@@ -31,7 +31,7 @@ def test_every_declared_dependency_is_imported_by_the_package():
     project = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())["project"]
     imported = _imported_modules(REPO_ROOT / "fdtools")
     extras = project["optional-dependencies"]
-    declared = [*project["dependencies"], *extras["hf"], *extras["mesh"], *extras["h5"]]
+    declared = [*project["dependencies"], *extras["hf"], *extras["mesh"], *extras["h5"], *extras["solvers"]]
     unused = [r for r in declared if IMPORT_NAMES.get(_requirement_name(r), _requirement_name(r)) not in imported]
     assert not unused, f"declared but never imported by fdtools: {unused}"
 
