@@ -140,13 +140,14 @@ class LogMelEncoder(AudioEncoder):
 class HFSpeechEncoder(AudioEncoder):
     """HuBERT or wav2vec 2.0 from transformers, loaded from a hub id or a local directory."""
 
-    def __init__(self, spec: str, family: str, source: str, freeze: str = "paper", spec_augment: bool = False, normalize_audio: bool = True) -> None:
+    def __init__(self, spec: str, family: str, source: str, freeze: str = "paper", spec_augment: bool = False, normalize_audio: bool = True,
+                 pretrained: bool = True) -> None:
         super().__init__(spec)
         if freeze not in FREEZE_MODES:
             raise ConfigError(f"audio.freeze must be one of {', '.join(FREEZE_MODES)}, got {freeze!r}")
         self.family, self.source, self.freeze = family, source, freeze
         self.normalize_audio = bool(normalize_audio)
-        self.backbone = _load_backbone(family, source)
+        self.backbone = _load_backbone(family, source, pretrained)
         # SpecAugment time masking is active in train() mode in the reference; off by default here.
         self.backbone.config.apply_spec_augment = bool(spec_augment)
         self.spec_augment = bool(spec_augment)
@@ -199,7 +200,9 @@ def split_revision(source: str) -> tuple[str, str | None]:
     return hub_id, revision or None
 
 
-def _load_backbone(family: str, source: str) -> nn.Module:
+def _load_backbone(family: str, source: str, pretrained: bool = True) -> nn.Module:
+    """The pretrained backbone; ``pretrained=False``: its architecture only, on the meta device (for a
+    checkpoint that carries every backbone weight itself)."""
     try:
         import transformers
     except ImportError:
@@ -209,10 +212,13 @@ def _load_backbone(family: str, source: str) -> nn.Module:
     local = Path(source).expanduser().is_dir()
     hub_id, revision = split_revision(source)
     try:
-        if local:
-            model = cls.from_pretrained(str(Path(source).expanduser()), local_files_only=True)
-        else:
-            model = cls.from_pretrained(hub_id, revision=revision)
+        where_from = str(Path(source).expanduser()) if local else hub_id
+        options = {"local_files_only": True} if local else {"revision": revision}
+        if not pretrained:
+            config = cls.config_class.from_pretrained(where_from, **options)
+            with torch.device("meta"):
+                return cls(config)
+        model = cls.from_pretrained(where_from, **options)
     except Exception as err:  # OSError, ValueError from the hub client
         where = "directory" if local else "hub id"
         raise ConfigError(f"cannot load {family} weights from {where} {source!r} ({type(err).__name__}: {err}); "
