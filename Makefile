@@ -5,14 +5,14 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.fdtools-installed
 DEMO   ?= demo
 
-.PHONY: install demo test bench clean system-deps
+.PHONY: install demo test smoke-wheel bench clean system-deps
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --upgrade pip
 	# the local CPU wheel; an unpinned torch would pull a multi-GB CUDA build
 	$(BIN)/python -m pip install torch==2.13.0
-	$(BIN)/python -m pip install -e '.[dev]'
+	$(BIN)/python -m pip install -e '.[dev,hf,tensorboard,remote,mesh,h5]'
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -22,6 +22,11 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+	$(MAKE) smoke-wheel
+
+# build the wheel, install it into a fresh virtualenv outside the checkout, run the main job from it
+smoke-wheel: $(STAMP)
+	PYTHON=$(BIN)/python .ci/smoke_wheel.sh
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_store.py
