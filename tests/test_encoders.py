@@ -55,7 +55,7 @@ def test_logmel_encoder_frame_rate_and_trainable_head():
 
 def test_hubert_from_a_local_directory_freezes_what_the_paper_freezes(tiny_hubert_dir):
     enc = get_encoder(f"hubert:{tiny_hubert_dir}", freeze="paper")
-    assert not enc.cacheable and enc.dim == 32
+    assert enc.cacheable and enc.dim == 32 and enc.frozen_dim == 16  # the CNN output is what gets cached
     frozen = {n for n, p in enc.backbone.named_parameters() if not p.requires_grad}
     trainable = {n for n, p in enc.backbone.named_parameters() if p.requires_grad}
     assert any(n.startswith("feature_extractor.") for n in frozen)
@@ -65,8 +65,9 @@ def test_hubert_from_a_local_directory_freezes_what_the_paper_freezes(tiny_huber
     assert any(n.startswith("encoder.layers.2.") for n in trainable) and any(n.startswith("encoder.pos_conv_embed") for n in trainable)
     out = enc.forward_audio(torch.randn(2, 3200))
     assert out.shape == (2, encoder_frame_count(3200), 32)
+    assert enc.frozen_features(np.zeros(3200, np.float32)).shape == (encoder_frame_count(3200), 16)
     with pytest.raises(ConfigError):
-        enc.frozen_features(np.zeros(3200, np.float32))
+        get_encoder(f"hubert:{tiny_hubert_dir}", freeze="none").frozen_features(np.zeros(3200, np.float32))
 
 
 def test_frozen_hubert_is_cacheable_and_deterministic(tiny_hubert_dir):

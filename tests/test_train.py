@@ -173,9 +173,9 @@ def test_fine_tuned_hubert_trains_on_raw_audio(rig_store, tmp_path):
     cfg = transformers.HubertConfig(hidden_size=16, num_hidden_layers=3, num_attention_heads=2, intermediate_size=32,
                                     conv_dim=(8,) * 7, num_conv_pos_embeddings=8, num_conv_pos_embedding_groups=2)
     transformers.HubertModel(cfg).save_pretrained(hub)
-    pipe = rig_pipeline("train.epochs=1", f"audio.encoder=hubert:{hub}", "audio.options={freeze: paper}")
+    pipe = rig_pipeline("train.epochs=1", f"audio.encoder=hubert:{hub}", "audio.options={freeze: none}")
     summary = train(pipe, rig_store, tmp_path / "run")
-    assert summary["feature_key"] is None  # fine-tuned: nothing cached
+    assert summary["feature_key"] is None  # fine-tuned end to end: nothing cached
     ckpt = load_checkpoint(tmp_path / "run" / "last.pt")
     assert any(k.startswith("audio_encoder.backbone.encoder.layers.2.") for k in ckpt["model"])
     run = load_run(tmp_path / "run")

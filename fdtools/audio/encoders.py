@@ -18,8 +18,12 @@ Registered names (``get_encoder(spec)``):
 ``hubert[:<hub id or local directory>]``
     HuBERT via transformers (default ``facebook/hubert-base-ls960``). ``freeze="paper"`` freezes the CNN
     feature encoder, the feature projection and transformer layers 0-1, as the paper does, and
-    fine-tunes the rest (not cacheable); ``freeze="all"`` freezes everything (cacheable front end,
-    identity head).
+    fine-tunes the rest. The front end is then the CNN alone (its 512-d output is cached); the head is
+    the feature projection, positional convolution, layer norm and all transformer layers, because the
+    fine-tuned positional convolution and layer norm sit *before* layers 0-1, so the output of layers
+    0-1 depends on trained weights and cannot be cached without changing the model. ``freeze="all"``
+    freezes everything (the whole backbone is the cached front end, identity head); ``freeze="none"``
+    fine-tunes everything (nothing cached).
 ``wav2vec2[:<hub id or local directory>]``
     wav2vec 2.0 (the paper's ablation, default ``facebook/wav2vec2-base-960h``), same options.
 """
@@ -50,6 +54,9 @@ class AudioEncoder(nn.Module):
     dim: int
     #: True when everything that touches raw audio is frozen, so features can be cached
     cacheable: bool
+    #: True when the head mixes information along time (a transformer): it must see the 50 Hz front-end
+    #: frames of a whole window, and its output is aligned to motion frames afterwards
+    contextual_head: bool = False
 
     def __init__(self, spec: str) -> None:
         super().__init__()
@@ -146,13 +153,19 @@ class HFSpeechEncoder(AudioEncoder):
         # SpecAugment time masking is active in train() mode in the reference; off by default here.
         self.backbone.config.apply_spec_augment = bool(spec_augment)
         self.spec_augment = bool(spec_augment)
-        self.frozen_dim = self.dim = int(self.backbone.config.hidden_size)
-        self.cacheable = freeze == "all"
+        self.dim = int(self.backbone.config.hidden_size)
+        # freeze="paper": the CNN is the front end (cached); the head starts at the feature projection
+        self.frozen_dim = int(self.backbone.config.conv_dim[-1]) if freeze == "paper" else self.dim
+        self.cacheable = freeze in ("all", "paper")
+        self.contextual_head = freeze == "paper"
         self._weights_digest = _weights_digest(source)
+        if freeze in ("all", "paper"):
+            # _freeze_parameters() (what the reference calls) also stops the CNN from marking its input
+            # as requiring grad in train mode; requires_grad_(False) alone leaves autograd recording it
+            self.backbone.feature_extractor._freeze_parameters()
         if freeze == "all":
             self.backbone.requires_grad_(False)
         elif freeze == "paper":
-            self.backbone.feature_extractor.requires_grad_(False)
             self.backbone.feature_projection.requires_grad_(False)
             for layer in self.backbone.encoder.layers[:2]:
                 layer.requires_grad_(False)
@@ -167,19 +180,44 @@ class HFSpeechEncoder(AudioEncoder):
         return self
 
     def frontend(self, audio: torch.Tensor) -> torch.Tensor:
-        if self.freeze != "all":
-            return audio  # the whole backbone is the (partly trainable) head
-        return self._run_backbone(audio)
+        if self.freeze == "all":
+            return self._run_backbone(audio)
+        if self.freeze == "paper":
+            return self._run_cnn(audio)
+        return audio  # freeze="none": the whole backbone is the trainable head
 
     def forward_frozen(self, features: torch.Tensor) -> torch.Tensor:
         if self.freeze == "all":
             return features
+        if self.freeze == "paper":
+            return self._run_transformer(features)
         return self._run_backbone(features)
 
-    def _run_backbone(self, audio: torch.Tensor) -> torch.Tensor:
+    def _normalized(self, audio: torch.Tensor) -> torch.Tensor:
         audio = audio.float()
         if self.normalize_audio:  # what the Wav2Vec2FeatureExtractor does with do_normalize=True
             audio = (audio - audio.mean(dim=-1, keepdim=True)) / torch.sqrt(audio.var(dim=-1, keepdim=True) + 1e-7)
+        return audio
+
+    def _run_cnn(self, audio: torch.Tensor) -> torch.Tensor:
+        """The convolutional feature encoder: ``(B, S)`` -> ``(B, A, conv_dim)``, HubertModel.forward's first step."""
+        audio = self._normalized(audio)
+        if audio.shape[-1] < ENCODER_RECEPTIVE_FIELD:
+            return audio.new_zeros(audio.shape[0], 0, self.frozen_dim)
+        return self.backbone.feature_extractor(audio).transpose(1, 2)
+
+    def _run_transformer(self, extract_features: torch.Tensor) -> torch.Tensor:
+        """The rest of HubertModel / Wav2Vec2Model.forward on CNN features ``(B, A, conv_dim)``."""
+        if extract_features.shape[1] == 0:
+            return extract_features.new_zeros(extract_features.shape[0], 0, self.dim)
+        hidden = self.backbone.feature_projection(extract_features.float())
+        if isinstance(hidden, tuple):  # wav2vec2 also returns the normalised, unprojected features
+            hidden = hidden[0]
+        hidden = self.backbone._mask_hidden_states(hidden)
+        return self.backbone.encoder(hidden).last_hidden_state
+
+    def _run_backbone(self, audio: torch.Tensor) -> torch.Tensor:
+        audio = self._normalized(audio)
         if audio.shape[-1] < ENCODER_RECEPTIVE_FIELD:
             return audio.new_zeros(audio.shape[0], 0, self.frozen_dim)
         return self.backbone(audio).last_hidden_state
@@ -191,7 +229,8 @@ def _load_backbone(family: str, source: str) -> nn.Module:
     cls = {"hubert": transformers.HubertModel, "wav2vec2": transformers.Wav2Vec2Model}[family]
     local = Path(source).expanduser().is_dir()
     try:
-        model = cls.from_pretrained(str(Path(source).expanduser()) if local else source, local_files_only=local)
+        # scaled-dot-product attention (fused kernels) instead of the eager softmax(QK^T)V
+        model = cls.from_pretrained(str(Path(source).expanduser()) if local else source, local_files_only=local, attn_implementation="sdpa")
     except Exception as err:  # OSError, ValueError from the hub client
         where = "directory" if local else "hub id"
         raise ConfigError(f"cannot load {family} weights from {where} {source!r} ({type(err).__name__}: {err}); "

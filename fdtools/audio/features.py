@@ -1,7 +1,8 @@
 """Caching frozen speech-encoder features in the store (``fdtools features``).
 
-For an encoder whose raw-audio front end is frozen (``logmel``, ``hubert``/``wav2vec2`` with
-``freeze="all"``), the front-end output of every sequence is computed once and written with
+For an encoder whose raw-audio front end is frozen (``logmel``; ``hubert``/``wav2vec2`` with
+``freeze="all"``, whose front end is the whole backbone, or ``freeze="paper"``, whose front end is the
+CNN feature encoder), the front-end output of every sequence is computed once and written with
 ``Dataset.write_features`` under ``features/<key>``. The key is derived from the encoder spec, and the
 feature set's attributes carry the encoder *signature* (spec, dimensions, a hash of local weights), so
 training and sampling reuse a cache only when it was made by the same encoder.
@@ -51,7 +52,7 @@ def compute_features(
     Streams one sequence at a time (constant memory). Returns the feature key.
     """
     if not getattr(encoder, "cacheable", False):
-        raise ConfigError(f"encoder {encoder.spec!r} is fine-tuned during training (audio.options.freeze != 'all'); there is nothing to cache")
+        raise ConfigError(f"encoder {encoder.spec!r} is fine-tuned end to end (audio.options.freeze = 'none'); there is nothing to cache")
     signature = encoder.signature()
     key = key or feature_key(signature)
     was_training = encoder.training

@@ -34,7 +34,7 @@ def features_command(
             raise ConfigError(f"--option {item!r}: expected KEY=VALUE")
         options[name] = yaml.safe_load(value)
     if encoder.split(":")[0] in ("hubert", "wav2vec2"):
-        options.setdefault("freeze", "all")  # only a fully frozen encoder can be cached
+        options.setdefault("freeze", "all")  # freeze=paper caches the CNN output only (what its training reuses)
     enc = get_encoder(encoder, **options).to(device)
     handle = open_store(store, mode="r+")
     names = list(dataset or handle.datasets)

@@ -95,34 +95,59 @@ class FaceDiffuser(nn.Module):
         return (template - self.target_mean) / self.target_std
 
     # -- audio -----------------------------------------------------------------------------------
-    def encode_frozen(self, frozen: torch.Tensor) -> torch.Tensor:
-        """Aligned front-end features ``(B, T*k, Df)`` (e.g. from the store cache) -> ``(B, T, k*Da)``."""
+    def encode_frozen(self, frozen: torch.Tensor, n_frames: list[int] | None = None, fps: float | None = None,
+                      feature_lengths: list[int] | None = None) -> torch.Tensor:
+        """Cached front-end features (e.g. from the store) -> ``(B, T, k*Da)``.
+
+        For an encoder whose head works frame by frame, ``frozen`` is already aligned, ``(B, T*k, Df)``.
+        For a contextual head (a transformer, ``encoder.contextual_head``), ``frozen`` holds the 50 Hz
+        front-end frames of each window, ``(B, A, Df)`` padded to the longest (``feature_lengths`` real
+        frames each); the head runs on them and its output is aligned to ``n_frames`` motion frames at
+        ``fps`` afterwards, exactly as :meth:`encode_audio` does on raw audio.
+        """
         b, n, _ = frozen.shape
         k = self.config.audio_frames_per_frame
-        head = self.audio_encoder.forward_frozen(frozen)
-        return head.reshape(b, n // k, k * head.shape[-1])
+        if not self.audio_encoder.contextual_head:
+            head = self.audio_encoder.forward_frozen(frozen)
+            return head.reshape(b, n // k, k * head.shape[-1])
+        if n_frames is None or fps is None:
+            raise ValueError("a contextual audio head needs the motion frame counts and fps to align its output")
+        lengths = feature_lengths or [n] * b
+        if len(set(lengths)) == 1:  # one batched call: equal lengths need no padding inside the transformer
+            heads = list(self.audio_encoder.forward_frozen(frozen[:, :lengths[0]]))
+        else:  # padding would enter the attention of the real frames: run each window at its own length
+            heads = [self.audio_encoder.forward_frozen(frozen[i:i + 1, :lengths[i]])[0] for i in range(b)]
+        return self._align_and_pad(heads, n_frames, fps)
 
     def encode_audio(self, audio: torch.Tensor, n_frames: list[int], fps: float) -> torch.Tensor:
         """Raw 16 kHz audio ``(B, S)`` -> per-frame audio features ``(B, max(n_frames), k*Da)``.
 
-        Cacheable encoders align their front-end output before the head (exactly what the cached
-        training path does); fine-tuned encoders run end to end and are aligned afterwards. Items
-        whose audio covers fewer frames are zero-padded at the end.
+        Cacheable encoders with a frame-wise head align their front-end output before the head
+        (exactly what the cached training path does); contextual heads and fine-tuned encoders run
+        end to end and are aligned afterwards. Items whose audio covers fewer frames are zero-padded
+        at the end.
         """
         k = self.config.audio_frames_per_frame
-        t_max = max(n_frames)
         out = []
         if self.audio_encoder.cacheable:
             with torch.no_grad():
                 front = self.audio_encoder.frontend(audio)
+            if self.audio_encoder.contextual_head:
+                return self._align_and_pad(list(self.audio_encoder.forward_frozen(front)), n_frames, fps)
             for i, t in enumerate(n_frames):
                 aligned = align_features(front[i], t, fps)
                 aligned = aligned.reshape(aligned.shape[0] * k, -1)
                 out.append(self.encode_frozen(aligned[None])[0])
         else:
             feats = self.audio_encoder.forward_audio(audio)
-            for i, t in enumerate(n_frames):
-                out.append(align_features(feats[i], t, fps))
+            out = [align_features(feats[i], t, fps) for i, t in enumerate(n_frames)]
+        t_max = max(n_frames)
+        return torch.stack([F.pad(o, (0, 0, 0, t_max - o.shape[0])) for o in out])
+
+    @staticmethod
+    def _align_and_pad(heads: list[torch.Tensor], n_frames: list[int], fps: float) -> torch.Tensor:
+        t_max = max(n_frames)
+        out = [align_features(h, t, fps) for h, t in zip(heads, n_frames)]
         return torch.stack([F.pad(o, (0, 0, 0, t_max - o.shape[0])) for o in out])
 
     # -- denoiser --------------------------------------------------------------------------------

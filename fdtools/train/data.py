@@ -53,6 +53,8 @@ class DataSpec:
     seed: int = 0
     fixed_windows: bool = False  # validation: the first window, no randomness
     max_frames: int | None = None  # cap on fixed windows
+    # cached features for a contextual encoder head: the window's 50 Hz front-end frames, not aligned
+    raw_cached_frames: bool = False
 
 
 class WindowDataset(torch.utils.data.Dataset):
@@ -96,9 +98,9 @@ class WindowDataset(torch.utils.data.Dataset):
         n_motion = (m_stop - m_start) // spec.stride
         a_start = int(round(m_start * SAMPLE_RATE / seq.fps))
         if self._features is not None:
-            cached = torch.from_numpy(np.asarray(self._features.get(name), dtype=np.float32))
+            whole_take = torch.from_numpy(np.asarray(self._features.get(name), dtype=np.float32))
             c0 = int(round(m_start * 50.0 / seq.fps))  # member ranges start at the matching 50 Hz frame
-            cached = cached[c0:]
+            cached = whole_take[c0:]
             n_avail = aligned_frame_count(n_motion, cached.shape[0], fps)
         else:
             n_avail = aligned_frame_count(n_motion, encoder_frame_count(seq.n_samples - a_start + ENCODER_RECEPTIVE_FIELD - ENCODER_HOP), fps)
@@ -117,13 +119,17 @@ class WindowDataset(torch.utils.data.Dataset):
         length = min(length, len(frames))
         frames = frames[:length]
         item: dict[str, Any] = {"frames": torch.from_numpy(frames), "length": length, "name": spec.members[index]}
-        if self._features is not None:
+        s0 = int(round(f0 * SAMPLE_RATE / seq.fps))
+        # one receptive field of extra context so the encoder yields k frames for every motion frame
+        s1 = int(round((f0 + length * spec.stride) * SAMPLE_RATE / seq.fps)) + ENCODER_RECEPTIVE_FIELD - ENCODER_HOP
+        if self._features is not None and spec.raw_cached_frames:
+            # the encoder frames the raw-audio path would compute for [s0, s1), read from the whole-take cache
+            e0 = int(round(s0 / ENCODER_HOP))
+            item["audio_features"] = whole_take[e0:e0 + encoder_frame_count(s1 - s0)]
+        elif self._features is not None:
             aligned = align_features(cached, n_motion, fps)[start:start + length]
             item["audio_features"] = aligned.reshape(length * k, -1)
         else:
-            s0 = int(round(f0 * SAMPLE_RATE / seq.fps))
-            # one receptive field of extra context so the encoder yields k frames for every motion frame
-            s1 = int(round((f0 + length * spec.stride) * SAMPLE_RATE / seq.fps)) + ENCODER_RECEPTIVE_FIELD - ENCODER_HOP
             audio = np.asarray(seq.read_audio(s0, s1), dtype=np.float32)
             item["audio"] = torch.from_numpy(np.pad(audio, (0, max(0, s1 - s0 - len(audio)))))
         template = seq.template
@@ -150,7 +156,8 @@ def collate(items: list[dict[str, Any]]) -> dict[str, Any]:
     else:
         batch["template"] = None
     if "audio_features" in items[0]:
-        n_max = max(it["audio_features"].shape[0] for it in items)
+        batch["feature_lengths"] = [int(it["audio_features"].shape[0]) for it in items]
+        n_max = max(batch["feature_lengths"])
         batch["audio_features"] = torch.stack([F.pad(it["audio_features"], (0, 0, 0, n_max - it["audio_features"].shape[0])) for it in items])
     else:
         s_max = max(it["audio"].shape[0] for it in items)

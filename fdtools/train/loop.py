@@ -50,7 +50,7 @@ class DenoiserStep(nn.Module):
 
     def forward(self, x_t: torch.Tensor, t: torch.Tensor, batch: dict[str, Any], template: torch.Tensor | None) -> torch.Tensor:
         if "audio_features" in batch:
-            cond = self.model.encode_frozen(batch["audio_features"])
+            cond = self.model.encode_frozen(batch["audio_features"], batch["lengths"].tolist(), batch["fps"], batch.get("feature_lengths"))
         else:
             cond = self.model.encode_audio(batch["audio"], [x_t.shape[1]] * x_t.shape[0], batch["fps"])
         return self.model(x_t, t, cond, batch["subject"], template)
@@ -181,7 +181,8 @@ class Trainer:
         self.data_meta = self._data_meta(ds, store)
         subject_index = {s: i for i, s in enumerate(subjects)}
         common = dict(store_path=self.store_path, dataset=self.ds_name, subject_index=subject_index,
-                      fallback_subject=subject_index[fallback], stride=self.stride, feature_key=feature_key, seed=self.cfg.seed)
+                      fallback_subject=subject_index[fallback], stride=self.stride, feature_key=feature_key, seed=self.cfg.seed,
+                      raw_cached_frames=encoder.contextual_head)
         train_items = windows_per_member(ds, self.train_members, self.cfg.window_frames, self.stride, self.cfg.windows_per_take)
         self.train_data = WindowDataset(DataSpec(members=train_items, window_frames=self.cfg.window_frames, **common))
         self.val_data = WindowDataset(DataSpec(members=self.val_members, fixed_windows=True, max_frames=self.cfg.val_max_frames, **common))
