@@ -12,14 +12,16 @@ from typer.testing import CliRunner
 import fdtools
 from fdtools.cli import app
 from fdtools.formats.base import DatasetDescription, SourceSequence
-from fdtools.splits import member_frame_range, member_sample_range, protocols as P
+from fdtools.splits import member_frame_range, member_sample_range
+from fdtools.splits import protocols as P
+from tests import published_lists as L
 from fdtools.store import DatasetWriter
 
 runner = CliRunner()
 V = 4  # vertices per toy mesh
 
 
-def _biwi(store: Path, subjects=P.BIWI_SUBJECTS) -> None:
+def _biwi(store: Path, subjects=L.BIWI_ALL_SUBJECTS) -> None:
     desc = DatasetDescription(
         kind="vertex", fps=25.0, units="unknown", source_format="biwi", n_vertices=V, faces=np.array([[0, 1, 2], [1, 2, 3]]),
         topology_id="toy_4", templates={s: np.zeros((V, 3), np.float32) for s in subjects},
@@ -87,9 +89,9 @@ def test_biwi_protocol_written_into_a_real_store(biwi_store, tmp_path):
     assert out["written"] is True and out["stored_as"] == "biwi" and out["seed"] is None and out["missing"] == {}
     assert out["summary"]["test_b"]["subjects"] == 8 and out["summary"]["train"]["subjects"] == 6
     ds = fdtools.open_store(biwi_store)["biwi"]
-    assert ds.splits["biwi"]["test_a"] == sorted(f"{s}_e{i}" for s in P.BIWI_SEEN_SUBJECTS for i in (37, 38, 39, 40))
+    assert ds.splits["biwi"]["test_a"] == sorted(f"{s}_e{i}" for s in L.BIWI_TRAIN_SUBJECTS for i in (37, 38, 39, 40))
     info = ds.split_info("biwi")
-    assert info["params"]["scheme"] == "biwi" and info["params"]["parameters"]["seen_subjects"] == list(P.BIWI_SEEN_SUBJECTS)
+    assert info["params"]["scheme"] == "biwi" and info["params"]["parameters"]["seen_subjects"] == list(L.BIWI_TRAIN_SUBJECTS)
     first_hash = info["hash"]
     _json(_run("split", biwi_store, "--scheme", "biwi", "--dataset", "biwi", "--json"))
     assert fdtools.open_store(biwi_store)["biwi"].split_info("biwi")["hash"] == first_hash  # deterministic
@@ -119,7 +121,7 @@ def test_dry_run_writes_nothing(biwi_store):
 
 def test_missing_members_warn_and_strict_fails(tmp_path):
     store = tmp_path / "store.zarr"
-    _biwi(store, subjects=[s for s in P.BIWI_SUBJECTS if s != "F1"])
+    _biwi(store, subjects=[s for s in L.BIWI_ALL_SUBJECTS if s != "F1"])
     strict = _run("split", store, "--scheme", "biwi", "--strict")
     assert strict.exit_code == 1
     assert "subjects absent from the dataset: F1; 4 of 32 test_b members missing" in strict.stderr and "--strict" in strict.stderr

@@ -21,6 +21,7 @@ from fdtools.splits import (
     parse_member,
 )
 from fdtools.splits import protocols as P
+from tests import published_lists as L
 
 
 # ---------------------------------------------------------------------------------------------- tables
@@ -35,7 +36,7 @@ def _table(rows: list[dict]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def biwi_table(subjects=P.BIWI_SUBJECTS, neutral=True, with_labels=True, facexhubert_numbers=False) -> pd.DataFrame:
+def biwi_table(subjects=L.BIWI_ALL_SUBJECTS, neutral=True, with_labels=True, facexhubert_numbers=False) -> pd.DataFrame:
     rows = []
     for s in subjects:
         for emotional in (False, True) if neutral else (True,):
@@ -46,7 +47,7 @@ def biwi_table(subjects=P.BIWI_SUBJECTS, neutral=True, with_labels=True, facexhu
     return _table(rows)
 
 
-VOCASET_SUBJECTS = (*P.VOCASET_TRAIN_SUBJECTS, *P.VOCASET_VAL_SUBJECTS, *P.VOCASET_TEST_SUBJECTS)
+VOCASET_SUBJECTS = (*L.VOCASET_TRAIN_SUBJECTS, *L.VOCASET_VAL_SUBJECTS, *L.VOCASET_TEST_SUBJECTS)
 
 
 def vocaset_table(subjects=VOCASET_SUBJECTS) -> pd.DataFrame:
@@ -55,11 +56,11 @@ def vocaset_table(subjects=VOCASET_SUBJECTS) -> pd.DataFrame:
     ])
 
 
-def multiface_table(entities=P.MULTIFACE_ENTITIES, folder_subjects=False) -> pd.DataFrame:
+def multiface_table(entities=L.MULTIFACE_ENTITIES, folder_subjects=False) -> pd.DataFrame:
     rows = []
     for e in entities:
         subject = f"m--20180227--0000--{e}--GHS" if folder_subjects else e
-        for sentence in P.MULTIFACE_SENTENCES:
+        for sentence in L.MULTIFACE_SENTENCES:
             rows.append({"name": f"{e}_{sentence}", "subject": subject, "sentence": sentence, "fps": 30.0})
         rows.append({"name": f"{e}_E001_Neutral_Eyes_Open", "subject": subject, "sentence": "E001_Neutral_Eyes_Open", "fps": 30.0})
     return _table(rows)
@@ -105,9 +106,10 @@ def test_biwi_protocol_counts_and_membership():
     assert result.counts() == {"train": 192, "val": 24, "test_a": 24, "test_b": 32}
     assert result.seed is None and result.missing == {}
     _assert_disjoint(result.splits)
-    assert "F2_e01" in result.splits["train"] and "F2_e32" in result.splits["train"] and "F2_e33" in result.splits["val"]
-    assert set(result.splits["test_a"]) == {f"{s}_e{i}" for s in P.BIWI_SEEN_SUBJECTS for i in (37, 38, 39, 40)}
-    assert {n.split("_")[0] for n in result.splits["test_b"]} == set(P.BIWI_UNSEEN_SUBJECTS)
+    # every member, against the literal published lists (not the package's constants)
+    for split, subjects in (("train", L.BIWI_TRAIN_SUBJECTS), ("val", L.BIWI_TRAIN_SUBJECTS), ("test_a", L.BIWI_TRAIN_SUBJECTS),
+                            ("test_b", L.BIWI_TEST_B_SUBJECTS)):
+        assert sorted(result.splits[split]) == sorted(f"{s}_e{i:02d}" for s in subjects for i in L.BIWI_SENTENCES[split]), split
     assert not any("_e" not in n for members in result.splits.values() for n in members)  # neutral never used
     assert len(result.unassigned) == 1120 - 272
 
@@ -124,9 +126,9 @@ def test_biwi_facexhubert_counts_both_numberings():
         _assert_disjoint(result.splits)
         # every subject appears in every split (FaceXHuBERT's protocol)
         for members in result.splits.values():
-            assert {n.split("_")[0] for n in members} == set(P.BIWI_SUBJECTS)
+            assert {n.split("_")[0] for n in members} == set(L.BIWI_ALL_SUBJECTS)
     numbered = _quiet_split(biwi_table(with_labels=False, facexhubert_numbers=True), "biwi-facexhubert")
-    assert set(numbered.splits["test"]) == {f"{s}_{i}" for s in P.BIWI_SUBJECTS for i in ("39", "40", "79", "80")}
+    assert set(numbered.splits["test"]) == {f"{s}_{i}" for s in L.BIWI_ALL_SUBJECTS for i in ("39", "40", "79", "80")}
 
 
 def test_biwi_custom_subject_lists_and_conflict():
@@ -142,9 +144,8 @@ def test_biwi_custom_subject_lists_and_conflict():
 def test_vocaset_protocol_counts_and_subject_disjointness():
     result = _quiet_split(vocaset_table(), "vocaset")
     assert result.counts() == {"train": 320, "val": 40, "test": 40}
-    subjects = {k: {n.rsplit("_", 1)[0] for n in v} for k, v in result.splits.items()}
-    assert subjects["train"] == set(P.VOCASET_TRAIN_SUBJECTS)
-    assert not (subjects["train"] & subjects["val"]) and not (subjects["train"] & subjects["test"]) and not (subjects["val"] & subjects["test"])
+    for split, subjects in (("train", L.VOCASET_TRAIN_SUBJECTS), ("val", L.VOCASET_VAL_SUBJECTS), ("test", L.VOCASET_TEST_SUBJECTS)):
+        assert sorted(result.splits[split]) == sorted(f"{s}_sentence{i:02d}" for s in subjects for i in L.VOCASET_SENTENCES[split]), split
     assert "FaceTalk_170811_03275_TA_sentence20" not in result.splits["val"] and "FaceTalk_170811_03275_TA_sentence21" in result.splits["val"]
 
 
@@ -163,18 +164,19 @@ def test_multiface_protocol_counts(folder_subjects):
     result = _quiet_split(multiface_table(folder_subjects=folder_subjects), "multiface")
     assert result.counts() == {"train": 360, "val": 45, "test_a": 45, "test_b": 20}
     _assert_disjoint(result.splits)
-    # id i is the i-th entity of download_config.json: ids 1 4 5 8 are unseen
-    unseen = {P.MULTIFACE_ENTITIES[i - 1] for i in (1, 4, 5, 8)}
-    assert {n.split("_SEN_")[0] for n in result.splits["test_b"]} == unseen
-    assert f"{P.MULTIFACE_ENTITIES[1]}_SEN_alfalfa_is_healthy_for_you" in result.splits["train"]  # sentence id 1
-    assert f"{P.MULTIFACE_ENTITIES[1]}_SEN_youre_boiling_milk_aint_you" in result.splits["test_a"]  # sentence id 50
-    assert f"{P.MULTIFACE_ENTITIES[1]}_SEN_they_enjoy_it_when_I_audition" in result.splits["val"]  # id 41
+    # id i is the i-th entity of download_config.json; sentence id j is the j-th FaceDiffuser sentence
+    for split, ids in (("train", L.MULTIFACE_TRAIN_IDS), ("val", L.MULTIFACE_TRAIN_IDS), ("test_a", L.MULTIFACE_TRAIN_IDS),
+                       ("test_b", L.MULTIFACE_TEST_B_IDS)):
+        expected = [f"{L.MULTIFACE_ENTITIES[i - 1]}_{L.MULTIFACE_SENTENCES[j - 1]}" for i in ids for j in L.MULTIFACE_SENTENCE_IDS[split]]
+        assert sorted(result.splits[split]) == sorted(expected), split
+    assert "002643814_SEN_alfalfa_is_healthy_for_you" in result.splits["train"]  # entity id 2, sentence id 1
+    assert "002645310_SEN_youre_boiling_milk_aint_you" in result.splits["test_b"]  # entity id 1, sentence id 50
     assert all("E001" not in n for members in result.splits.values() for n in members)
     assert result.notes["subject_ids_verified"] is False
 
 
 def test_multiface_entity_order_is_a_parameter():
-    order = list(reversed(P.MULTIFACE_ENTITIES))
+    order = list(reversed(L.MULTIFACE_ENTITIES))
     result = _quiet_split(multiface_table(), "multiface", params={"entity_order": ",".join(order)})
     assert {n.split("_SEN_")[0] for n in result.splits["test_b"]} == {order[i - 1] for i in (1, 4, 5, 8)}
     assert result.counts() == {"train": 360, "val": 45, "test_a": 45, "test_b": 20}
@@ -183,11 +185,11 @@ def test_multiface_entity_order_is_a_parameter():
 
 
 def test_multiface_sentence_ids_follow_facediffuser_order():
+    # the package's id order (used by the reader's sentence_index labels) is FaceDiffuser's, literally
+    assert P.MULTIFACE_SENTENCES == L.MULTIFACE_SENTENCES
     # FaceDiffuser sorts by upper-case name, so "_" sorts after letters: "allow" < "all_your"
-    assert P.MULTIFACE_SENTENCES.index("SEN_allow_each_child_to_have_an_ice_pop") == 1
-    assert P.MULTIFACE_SENTENCES.index("SEN_all_your_wishful_thinking_wont_change_that") == 2
-    assert sorted(P.MULTIFACE_SENTENCES, key=str.upper) == list(P.MULTIFACE_SENTENCES)
-    assert len(set(P.MULTIFACE_SENTENCES)) == 50
+    assert sorted(L.MULTIFACE_SENTENCES, key=str.upper) == list(L.MULTIFACE_SENTENCES)
+    assert P.MULTIFACE_ENTITIES == L.MULTIFACE_ENTITIES
 
 
 # ---------------------------------------------------------------------------------------------- BEAT
@@ -350,14 +352,14 @@ def test_missing_members_warn_by_default_and_fail_with_strict():
 
 
 def test_empty_split_is_an_error_even_without_strict():
-    table = biwi_table(subjects=P.BIWI_SEEN_SUBJECTS)  # no unseen subject: test_b would be empty
+    table = biwi_table(subjects=L.BIWI_TRAIN_SUBJECTS)  # no unseen subject: test_b would be empty
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FdtoolsDataWarning)
         with pytest.raises(SplitError, match="split 'test_b' is empty: none of its 32 members is in the dataset"):
             make_split(table, "biwi")
     with pytest.warns(FdtoolsDataWarning, match="subjects absent from the dataset: FaceTalk_170811_03275_TA"):
         with pytest.raises(SplitError, match="split 'val' is empty: none of its 40 members is in the dataset; 'test' is empty"):
-            make_split(vocaset_table(subjects=P.VOCASET_TRAIN_SUBJECTS), "vocaset", strict=False)
+            make_split(vocaset_table(subjects=L.VOCASET_TRAIN_SUBJECTS), "vocaset", strict=False)
 
 
 def test_wrong_dataset_gets_a_short_error():
@@ -491,11 +493,6 @@ def test_split_file_missing_and_overlapping(tmp_path):
     with pytest.warns(FdtoolsDataWarning, match="starts after the end of its 4.00 s sequence"):  # 100 frames at 25 fps
         with pytest.raises(SplitError, match="split 'test' is empty"):
             make_split(table, "file", params={"path": str(path)})
-
-
-def test_multiface_sentence_table_matches_the_reader():
-    multiface = pytest.importorskip("fdtools.formats.multiface")
-    assert tuple(multiface.SENTENCES) == P.MULTIFACE_SENTENCES  # the reader's sentence_index labels agree
 
 
 def test_beat_take_filters_and_no_match():
