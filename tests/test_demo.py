@@ -29,3 +29,18 @@ def test_demo_runs_every_step(tmp_path):
     messages: list[str] = []
     run_demo(out, train=False, log=messages.append)
     assert messages and not any(m.startswith(("synth", "ingest", "split")) for m in messages)
+
+    # a re-run with more epochs resumes training from last.pt instead of starting over
+    from fdtools.train.checkpoint import LAST, load_checkpoint
+
+    run_dir = out / "runs" / "beat-demo"
+    first_lines = (run_dir / "metrics.jsonl").read_text().splitlines()
+    first_step = load_checkpoint(run_dir / LAST)["global_step"]
+    messages.clear()
+    run_demo(out, pipelines=("beat-demo",), epochs=2, log=messages.append)
+    lines = (run_dir / "metrics.jsonl").read_text().splitlines()
+    assert [json.loads(line)["epoch"] for line in lines] == [0, 1]
+    assert lines[0] == first_lines[0]  # epoch 0 was not retrained (a fresh run rewrites its timing)
+    last = load_checkpoint(run_dir / LAST)
+    assert last["epoch"] == 1 and last["global_step"] == 2 * first_step
+    assert not any(m.startswith(("synth", "ingest", "split")) for m in messages)

@@ -206,8 +206,7 @@ def test_synth_ingest_then_split_beat(tmp_path):
     """The whole path on the real BEAT reader's labels: synth -> ingest -> split."""
     source, store = tmp_path / "beat_src", tmp_path / "store.zarr"
     synth = _run("synth", "beat", source, "--subjects", "2", "--sentences", "6", "--seconds", "2")
-    if synth.exit_code != 0:
-        pytest.skip(f"BEAT synth unavailable: {synth.output[-300:]}")
+    assert synth.exit_code == 0, synth.output[-300:]  # a failing synth is a failure, not a skip
     assert _run("ingest", "beat", source, "--out", store).exit_code == 0
     ds = fdtools.open_store(store)["beat"]
     out = _json(_run("split", store, "--scheme", "beat-take", "--seed", "1", "--json"))

@@ -79,8 +79,11 @@ def test_exact_streaming_stats(tmp_path):
     np.testing.assert_array_equal(ds.stats["min"], allf.min(0))
     np.testing.assert_array_equal(ds.stats["max"], allf.max(0))
     assert ds.stats["count"] == len(allf)
-    disp = np.concatenate([s.frames - desc.templates[s.subject].reshape(1, -1) for s in seqs]).astype(np.float64)
+    disp = np.concatenate([s.frames.astype(np.float64) - desc.templates[s.subject].astype(np.float64).reshape(1, -1) for s in seqs])
     np.testing.assert_allclose(ds.stats_displacement["mean"], disp.mean(0), rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(ds.stats_displacement["std"], disp.std(0), rtol=1e-9)
+    np.testing.assert_allclose(ds.stats_displacement["min"], disp.min(0), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(ds.stats_displacement["max"], disp.max(0), rtol=1e-12, atol=1e-12)
 
 
 def test_two_datasets_side_by_side(tmp_path):
