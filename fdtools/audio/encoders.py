@@ -78,8 +78,12 @@ class AudioEncoder(nn.Module):
         """Front end on a batch ``(B, S)`` -> ``(B, A, frozen_dim)``."""
         raise NotImplementedError
 
-    def forward_frozen(self, features: torch.Tensor) -> torch.Tensor:
-        """Trainable head on front-end features ``(B, N, frozen_dim)`` -> ``(B, N, dim)``."""
+    def forward_frozen(self, features: torch.Tensor, lengths: list[int] | None = None) -> torch.Tensor:
+        """Trainable head on front-end features ``(B, N, frozen_dim)`` -> ``(B, N, dim)``.
+
+        ``lengths`` (real frames per item) matters only for a contextual head, which must keep the
+        padding out of its attention; frame-wise heads ignore it.
+        """
         raise NotImplementedError
 
     def forward_audio(self, audio: torch.Tensor) -> torch.Tensor:
@@ -136,7 +140,7 @@ class LogMelEncoder(AudioEncoder):
         n = encoder_frame_count(audio.shape[-1])
         return feats[..., :n].transpose(1, 2).contiguous()
 
-    def forward_frozen(self, features: torch.Tensor) -> torch.Tensor:
+    def forward_frozen(self, features: torch.Tensor, lengths: list[int] | None = None) -> torch.Tensor:
         return self.head(features.transpose(1, 2)).transpose(1, 2)
 
 
@@ -186,11 +190,11 @@ class HFSpeechEncoder(AudioEncoder):
             return self._run_cnn(audio)
         return audio  # freeze="none": the whole backbone is the trainable head
 
-    def forward_frozen(self, features: torch.Tensor) -> torch.Tensor:
+    def forward_frozen(self, features: torch.Tensor, lengths: list[int] | None = None) -> torch.Tensor:
         if self.freeze == "all":
             return features
         if self.freeze == "paper":
-            return self._run_transformer(features)
+            return self._run_transformer(features, lengths)
         return self._run_backbone(features)
 
     def _normalized(self, audio: torch.Tensor) -> torch.Tensor:
@@ -206,15 +210,24 @@ class HFSpeechEncoder(AudioEncoder):
             return audio.new_zeros(audio.shape[0], 0, self.frozen_dim)
         return self.backbone.feature_extractor(audio).transpose(1, 2)
 
-    def _run_transformer(self, extract_features: torch.Tensor) -> torch.Tensor:
-        """The rest of HubertModel / Wav2Vec2Model.forward on CNN features ``(B, A, conv_dim)``."""
-        if extract_features.shape[1] == 0:
-            return extract_features.new_zeros(extract_features.shape[0], 0, self.dim)
+    def _run_transformer(self, extract_features: torch.Tensor, lengths: list[int] | None = None) -> torch.Tensor:
+        """The rest of HubertModel / Wav2Vec2Model.forward on CNN features ``(B, A, conv_dim)``.
+
+        With ``lengths``, frames past each item's length are padding: the encoder zeroes them (as the
+        positional convolution's own zero padding would) and masks them out of the attention, so every
+        item's real frames come out as if it had run alone.
+        """
+        b, n = extract_features.shape[:2]
+        if n == 0:
+            return extract_features.new_zeros(b, 0, self.dim)
+        mask = None
+        if lengths is not None and min(lengths) < n:
+            mask = torch.arange(n, device=extract_features.device)[None, :] < torch.as_tensor(lengths, device=extract_features.device)[:, None]
         hidden = self.backbone.feature_projection(extract_features.float())
         if isinstance(hidden, tuple):  # wav2vec2 also returns the normalised, unprojected features
             hidden = hidden[0]
-        hidden = self.backbone._mask_hidden_states(hidden)
-        return self.backbone.encoder(hidden).last_hidden_state
+        hidden = self.backbone._mask_hidden_states(hidden, attention_mask=mask)
+        return self.backbone.encoder(hidden, attention_mask=mask).last_hidden_state
 
     def _run_backbone(self, audio: torch.Tensor) -> torch.Tensor:
         audio = self._normalized(audio)

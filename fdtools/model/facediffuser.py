@@ -112,12 +112,10 @@ class FaceDiffuser(nn.Module):
             return head.reshape(b, n // k, k * head.shape[-1])
         if n_frames is None or fps is None:
             raise ValueError("a contextual audio head needs the motion frame counts and fps to align its output")
-        lengths = feature_lengths or [n] * b
-        if len(set(lengths)) == 1:  # one batched call: equal lengths need no padding inside the transformer
-            heads = list(self.audio_encoder.forward_frozen(frozen[:, :lengths[0]]))
-        else:  # padding would enter the attention of the real frames: run each window at its own length
-            heads = [self.audio_encoder.forward_frozen(frozen[i:i + 1, :lengths[i]])[0] for i in range(b)]
-        return self._align_and_pad(heads, n_frames, fps)
+        lengths = list(feature_lengths or [n] * b)
+        # one batched call; the head keeps each item's padding out of its attention
+        head = self.audio_encoder.forward_frozen(frozen[:, :max(lengths)], lengths)
+        return self._align_and_pad([head[i, :lengths[i]] for i in range(b)], n_frames, fps)
 
     def encode_audio(self, audio: torch.Tensor, n_frames: list[int], fps: float) -> torch.Tensor:
         """Raw 16 kHz audio ``(B, S)`` -> per-frame audio features ``(B, max(n_frames), k*Da)``.
