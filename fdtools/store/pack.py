@@ -17,7 +17,7 @@ def pack_store(path: str | Path, out: str | Path) -> Path:
     if out.suffix != ".zip":
         raise StoreError(f"{out}: a packed store must end in .zip")
     tmp = out.with_name(f".{out.name}.partial")
-    # Chunks are already compressed; ZIP_STORED keeps random access cheap.
+    # Chunks are stored uncompressed (layout.default_compressors); ZIP_STORED keeps each one a contiguous, directly readable range.
     with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_STORED, allowZip64=True) as zf:
         for dirpath, _, files in sorted(os.walk(path)):
             for fname in sorted(files):
