@@ -1,20 +1,12 @@
-"""The embedded default job runs end to end (shortened to one epoch)."""
+"""The embedded default job runs end to end."""
 
 from __future__ import annotations
 
-import json
-
-from typer.testing import CliRunner
-
 import fdtools
-from fdtools.cli import app
 
 
-def test_demo_runs_every_step(tmp_path):
-    out = tmp_path / "demo"
-    result = CliRunner().invoke(app, ["demo", "--out", str(out), "--epochs", "1", "--json"])
-    assert result.exit_code == 0, result.output
-    summary = json.loads(result.stdout[result.stdout.index("{"):])
+def test_demo_runs_every_step(trained_demo):
+    out, summary = trained_demo
     assert summary["valid"] is True
     store = fdtools.open_store(out / "store.zarr")
     assert store.datasets == ["biwi", "beat"]
@@ -23,6 +15,17 @@ def test_demo_runs_every_step(tmp_path):
         assert (out / "runs" / name / "best.pt").is_file()
         metric = run["metric"]
         assert run[f"{metric}_ddim20"] > 0 and run["test_sequences"] > 0
+    # the runs sampled their test audio (and the shared real speech, when present) into one animation store
+    from fdtools.store.validate import validate_store
+
+    predictions = out / "predictions.zarr"
+    assert validate_store(predictions) == []
+    animation = fdtools.open_store(predictions)
+    assert sorted(animation.datasets) == ["beat", "biwi"]
+    for name in animation.datasets:
+        ds = animation[name]
+        assert summary["predictions"][name]["n_sequences"] == len(ds.sequences) > 0
+        assert ds.row(ds.sequences[0])["notes"]["sampling"]["checkpoint_sha256"]
     # a second run reuses the data steps instead of redoing them
     from fdtools.demo import run_demo
 
@@ -30,17 +33,27 @@ def test_demo_runs_every_step(tmp_path):
     run_demo(out, train=False, log=messages.append)
     assert messages and not any(m.startswith(("synth", "ingest", "split")) for m in messages)
 
-    # a re-run with more epochs resumes training from last.pt instead of starting over
+
+
+def test_demo_rerun_resumes_training(trained_demo, tmp_path):
+    """A re-run with more epochs continues from last.pt (on a copy, so the shared demo stays as it is)."""
+    import json
+    import shutil
+
+    from fdtools.demo import run_demo
     from fdtools.train.checkpoint import LAST, load_checkpoint
 
+    out = tmp_path / "demo"
+    shutil.copytree(trained_demo[0], out)
     run_dir = out / "runs" / "beat-demo"
     first_lines = (run_dir / "metrics.jsonl").read_text().splitlines()
-    first_step = load_checkpoint(run_dir / LAST)["global_step"]
-    messages.clear()
-    run_demo(out, pipelines=("beat-demo",), epochs=2, log=messages.append)
+    first = load_checkpoint(run_dir / LAST)
+    epochs = int(first["epoch"]) + 1
+    messages: list[str] = []
+    run_demo(out, pipelines=("beat-demo",), epochs=epochs + 1, log=messages.append)
     lines = (run_dir / "metrics.jsonl").read_text().splitlines()
-    assert [json.loads(line)["epoch"] for line in lines] == [0, 1]
-    assert lines[0] == first_lines[0]  # epoch 0 was not retrained (a fresh run rewrites its timing)
+    assert [json.loads(line)["epoch"] for line in lines] == list(range(epochs + 1))
+    assert lines[:epochs] == first_lines  # earlier epochs were not retrained (a fresh run rewrites their timings)
     last = load_checkpoint(run_dir / LAST)
-    assert last["epoch"] == 1 and last["global_step"] == 2 * first_step
+    assert last["epoch"] == epochs and last["global_step"] == first["global_step"] * (epochs + 1) // epochs
     assert not any(m.startswith(("synth", "ingest", "split")) for m in messages)
