@@ -18,8 +18,12 @@ Registered names (``get_encoder(spec)``):
 ``hubert[:<hub id[@revision] or local directory>]``
     HuBERT via transformers (default ``facebook/hubert-base-ls960``). ``freeze="paper"`` freezes the CNN
     feature encoder, the feature projection and transformer layers 0-1, as the paper does, and
-    fine-tunes the rest (not cacheable); ``freeze="all"`` freezes everything (cacheable front end,
-    identity head).
+    fine-tunes the rest. The front end is then the CNN alone (its 512-d output is cached); the head is
+    the feature projection, positional convolution, layer norm and all transformer layers, because the
+    fine-tuned positional convolution and layer norm sit *before* layers 0-1, so the output of layers
+    0-1 depends on trained weights and cannot be cached without changing the model. ``freeze="all"``
+    freezes everything (the whole backbone is the cached front end, identity head); ``freeze="none"``
+    fine-tunes everything (nothing cached).
 ``wav2vec2[:<hub id or local directory>]``
     wav2vec 2.0 (the paper's ablation, default ``facebook/wav2vec2-base-960h``), same options.
 
@@ -54,6 +58,9 @@ class AudioEncoder(nn.Module):
     dim: int
     #: True when everything that touches raw audio is frozen, so features can be cached
     cacheable: bool
+    #: True when the head mixes information along time (a transformer): it must see the 50 Hz front-end
+    #: frames of a whole window, and its output is aligned to motion frames afterwards
+    contextual_head: bool = False
 
     def __init__(self, spec: str) -> None:
         super().__init__()
@@ -75,8 +82,12 @@ class AudioEncoder(nn.Module):
         """Front end on a batch ``(B, S)`` -> ``(B, A, frozen_dim)``."""
         raise NotImplementedError
 
-    def forward_frozen(self, features: torch.Tensor) -> torch.Tensor:
-        """Trainable head on front-end features ``(B, N, frozen_dim)`` -> ``(B, N, dim)``."""
+    def forward_frozen(self, features: torch.Tensor, lengths: list[int] | None = None) -> torch.Tensor:
+        """Trainable head on front-end features ``(B, N, frozen_dim)`` -> ``(B, N, dim)``.
+
+        ``lengths`` (real frames per item) matters only for a contextual head, which must keep the
+        padding out of its attention; frame-wise heads ignore it.
+        """
         raise NotImplementedError
 
     def forward_audio(self, audio: torch.Tensor) -> torch.Tensor:
@@ -133,7 +144,7 @@ class LogMelEncoder(AudioEncoder):
         n = encoder_frame_count(audio.shape[-1])
         return feats[..., :n].transpose(1, 2).contiguous()
 
-    def forward_frozen(self, features: torch.Tensor) -> torch.Tensor:
+    def forward_frozen(self, features: torch.Tensor, lengths: list[int] | None = None) -> torch.Tensor:
         return self.head(features.transpose(1, 2)).transpose(1, 2)
 
 
@@ -151,13 +162,19 @@ class HFSpeechEncoder(AudioEncoder):
         # SpecAugment time masking is active in train() mode in the reference; off by default here.
         self.backbone.config.apply_spec_augment = bool(spec_augment)
         self.spec_augment = bool(spec_augment)
-        self.frozen_dim = self.dim = int(self.backbone.config.hidden_size)
-        self.cacheable = freeze == "all"
+        self.dim = int(self.backbone.config.hidden_size)
+        # freeze="paper": the CNN is the front end (cached); the head starts at the feature projection
+        self.frozen_dim = int(self.backbone.config.conv_dim[-1]) if freeze == "paper" else self.dim
+        self.cacheable = freeze in ("all", "paper")
+        self.contextual_head = freeze == "paper"
         self._weights_digest = weights_digest(source)
+        if freeze in ("all", "paper"):
+            # _freeze_parameters() (what the reference calls) also stops the CNN from marking its input
+            # as requiring grad in train mode; requires_grad_(False) alone leaves autograd recording it
+            self.backbone.feature_extractor._freeze_parameters()
         if freeze == "all":
             self.backbone.requires_grad_(False)
         elif freeze == "paper":
-            self.backbone.feature_extractor.requires_grad_(False)
             self.backbone.feature_projection.requires_grad_(False)
             for layer in self.backbone.encoder.layers[:2]:
                 layer.requires_grad_(False)
@@ -174,19 +191,53 @@ class HFSpeechEncoder(AudioEncoder):
         return self
 
     def frontend(self, audio: torch.Tensor) -> torch.Tensor:
-        if self.freeze != "all":
-            return audio  # the whole backbone is the (partly trainable) head
-        return self._run_backbone(audio)
+        if self.freeze == "all":
+            return self._run_backbone(audio)
+        if self.freeze == "paper":
+            return self._run_cnn(audio)
+        return audio  # freeze="none": the whole backbone is the trainable head
 
-    def forward_frozen(self, features: torch.Tensor) -> torch.Tensor:
+    def forward_frozen(self, features: torch.Tensor, lengths: list[int] | None = None) -> torch.Tensor:
         if self.freeze == "all":
             return features
+        if self.freeze == "paper":
+            return self._run_transformer(features, lengths)
         return self._run_backbone(features)
 
-    def _run_backbone(self, audio: torch.Tensor) -> torch.Tensor:
+    def _normalized(self, audio: torch.Tensor) -> torch.Tensor:
         audio = audio.float()
         if self.normalize_audio:  # what the Wav2Vec2FeatureExtractor does with do_normalize=True
             audio = (audio - audio.mean(dim=-1, keepdim=True)) / torch.sqrt(audio.var(dim=-1, keepdim=True) + 1e-7)
+        return audio
+
+    def _run_cnn(self, audio: torch.Tensor) -> torch.Tensor:
+        """The convolutional feature encoder: ``(B, S)`` -> ``(B, A, conv_dim)``, HubertModel.forward's first step."""
+        audio = self._normalized(audio)
+        if audio.shape[-1] < ENCODER_RECEPTIVE_FIELD:
+            return audio.new_zeros(audio.shape[0], 0, self.frozen_dim)
+        return self.backbone.feature_extractor(audio).transpose(1, 2)
+
+    def _run_transformer(self, extract_features: torch.Tensor, lengths: list[int] | None = None) -> torch.Tensor:
+        """The rest of HubertModel / Wav2Vec2Model.forward on CNN features ``(B, A, conv_dim)``.
+
+        With ``lengths``, frames past each item's length are padding: the encoder zeroes them (as the
+        positional convolution's own zero padding would) and masks them out of the attention, so every
+        item's real frames come out as if it had run alone.
+        """
+        b, n = extract_features.shape[:2]
+        if n == 0:
+            return extract_features.new_zeros(b, 0, self.dim)
+        mask = None
+        if lengths is not None and min(lengths) < n:
+            mask = torch.arange(n, device=extract_features.device)[None, :] < torch.as_tensor(lengths, device=extract_features.device)[:, None]
+        hidden = self.backbone.feature_projection(extract_features.float())
+        if isinstance(hidden, tuple):  # wav2vec2 also returns the normalised, unprojected features
+            hidden = hidden[0]
+        hidden = self.backbone._mask_hidden_states(hidden, attention_mask=mask)
+        return self.backbone.encoder(hidden, attention_mask=mask).last_hidden_state
+
+    def _run_backbone(self, audio: torch.Tensor) -> torch.Tensor:
+        audio = self._normalized(audio)
         if audio.shape[-1] < ENCODER_RECEPTIVE_FIELD:
             return audio.new_zeros(audio.shape[0], 0, self.frozen_dim)
         return self.backbone(audio).last_hidden_state
@@ -214,11 +265,13 @@ def _load_backbone(family: str, source: str, pretrained: bool = True) -> nn.Modu
     try:
         where_from = str(Path(source).expanduser()) if local else hub_id
         options = {"local_files_only": True} if local else {"revision": revision}
+        # scaled-dot-product attention (fused kernels) instead of the eager softmax(QK^T)V
         if not pretrained:
             config = cls.config_class.from_pretrained(where_from, **options)
+            config._attn_implementation = "sdpa"
             with torch.device("meta"):
                 return cls(config)
-        model = cls.from_pretrained(where_from, **options)
+        model = cls.from_pretrained(where_from, attn_implementation="sdpa", **options)
     except Exception as err:  # OSError, ValueError from the hub client
         where = "directory" if local else "hub id"
         raise ConfigError(f"cannot load {family} weights from {where} {source!r} ({type(err).__name__}: {err}); "
