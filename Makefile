@@ -5,14 +5,14 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.fdtools-installed
 DEMO   ?= demo
 
-.PHONY: install demo test bench clean
+.PHONY: install demo test smoke-wheel bench clean system-deps
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --upgrade pip
 	# the local CPU wheel; an unpinned torch would pull a multi-GB CUDA build
 	$(BIN)/python -m pip install torch==2.13.0
-	$(BIN)/python -m pip install -e '.[dev]'
+	$(BIN)/python -m pip install -e '.[dev,hf,tensorboard,remote,mesh,h5]'
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -22,10 +22,24 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+	$(MAKE) smoke-wheel
+
+# build the wheel, install it into a fresh virtualenv outside the checkout, run the main job from it
+smoke-wheel: $(STAMP)
+	PYTHON=$(BIN)/python .ci/smoke_wheel.sh
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_store.py
 	$(BIN)/python benchmarks/bench_ingest.py
+
+# System packages for `fdtools render` (Mesa EGL for offscreen OpenGL) and the viewer's browser test
+# (Debian's chromium). Idempotent and never fatal: without them those tests skip.
+system-deps:
+	@if command -v chromium >/dev/null 2>&1 && ldconfig -p 2>/dev/null | grep -q 'libEGL.so.1'; then exit 0; fi; \
+	if command -v apt-get >/dev/null 2>&1; then \
+	  { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
+	      chromium libegl1 libgl1-mesa-dri >/dev/null; } || echo "system-deps: apt-get failed; the render/browser tests will skip"; \
+	else echo "system-deps: no apt-get; install chromium and Mesa EGL yourself (the render/browser tests skip)"; fi
 
 clean:
 	rm -rf $(DEMO) .pytest_cache

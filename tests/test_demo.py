@@ -8,6 +8,7 @@ import fdtools
 def test_demo_runs_every_step(trained_demo):
     out, summary = trained_demo
     assert summary["valid"] is True
+    assert set(summary["previews"]) == {"biwi", "beat"} and len(list((out / "previews").glob("*.mp4"))) == 2
     store = fdtools.open_store(out / "store.zarr")
     assert store.datasets == ["biwi", "beat"]
     assert all(store[name].splits for name in store.datasets)
@@ -33,3 +34,27 @@ def test_demo_runs_every_step(trained_demo):
     run_demo(out, train=False, log=messages.append)
     assert messages and not any(m.startswith(("synth", "ingest", "split")) for m in messages)
 
+
+
+def test_demo_rerun_resumes_training(trained_demo, tmp_path):
+    """A re-run with more epochs continues from last.pt (on a copy, so the shared demo stays as it is)."""
+    import json
+    import shutil
+
+    from fdtools.demo import run_demo
+    from fdtools.train.checkpoint import LAST, load_checkpoint
+
+    out = tmp_path / "demo"
+    shutil.copytree(trained_demo[0], out)
+    run_dir = out / "runs" / "beat-demo"
+    first_lines = (run_dir / "metrics.jsonl").read_text().splitlines()
+    first = load_checkpoint(run_dir / LAST)
+    epochs = int(first["epoch"]) + 1
+    messages: list[str] = []
+    run_demo(out, pipelines=("beat-demo",), epochs=epochs + 1, log=messages.append)
+    lines = (run_dir / "metrics.jsonl").read_text().splitlines()
+    assert [json.loads(line)["epoch"] for line in lines] == list(range(epochs + 1))
+    assert lines[:epochs] == first_lines  # earlier epochs were not retrained (a fresh run rewrites their timings)
+    last = load_checkpoint(run_dir / LAST)
+    assert last["epoch"] == epochs and last["global_step"] == first["global_step"] * (epochs + 1) // epochs
+    assert not any(m.startswith(("synth", "ingest", "split")) for m in messages)

@@ -15,13 +15,21 @@ Registered names (``get_encoder(spec)``):
 ``logmel``
     Offline default, needs no weights: an 80-bin log-mel spectrogram (front end) and a small trainable
     Conv1d stack at 50 Hz (head).
-``hubert[:<hub id or local directory>]``
+``hubert[:<hub id[@revision] or local directory>]``
     HuBERT via transformers (default ``facebook/hubert-base-ls960``). ``freeze="paper"`` freezes the CNN
     feature encoder, the feature projection and transformer layers 0-1, as the paper does, and
-    fine-tunes the rest (not cacheable); ``freeze="all"`` freezes everything (cacheable front end,
-    identity head).
+    fine-tunes the rest. The front end is then the CNN alone (its 512-d output is cached); the head is
+    the feature projection, positional convolution, layer norm and all transformer layers, because the
+    fine-tuned positional convolution and layer norm sit *before* layers 0-1, so the output of layers
+    0-1 depends on trained weights and cannot be cached without changing the model. ``freeze="all"``
+    freezes everything (the whole backbone is the cached front end, identity head); ``freeze="none"``
+    fine-tunes everything (nothing cached).
 ``wav2vec2[:<hub id or local directory>]``
     wav2vec 2.0 (the paper's ablation, default ``facebook/wav2vec2-base-960h``), same options.
+
+An encoder's *signature* names its weights by hub id (+ revision) or by a content hash of a local
+folder, never by the folder's path: features cached and runs trained with weights that were moved
+since stay valid once the encoder is pointed at the new folder (see :func:`locate_weights`).
 """
 
 from __future__ import annotations
@@ -50,6 +58,9 @@ class AudioEncoder(nn.Module):
     dim: int
     #: True when everything that touches raw audio is frozen, so features can be cached
     cacheable: bool
+    #: True when the head mixes information along time (a transformer): it must see the 50 Hz front-end
+    #: frames of a whole window, and its output is aligned to motion frames afterwards
+    contextual_head: bool = False
 
     def __init__(self, spec: str) -> None:
         super().__init__()
@@ -71,8 +82,12 @@ class AudioEncoder(nn.Module):
         """Front end on a batch ``(B, S)`` -> ``(B, A, frozen_dim)``."""
         raise NotImplementedError
 
-    def forward_frozen(self, features: torch.Tensor) -> torch.Tensor:
-        """Trainable head on front-end features ``(B, N, frozen_dim)`` -> ``(B, N, dim)``."""
+    def forward_frozen(self, features: torch.Tensor, lengths: list[int] | None = None) -> torch.Tensor:
+        """Trainable head on front-end features ``(B, N, frozen_dim)`` -> ``(B, N, dim)``.
+
+        ``lengths`` (real frames per item) matters only for a contextual head, which must keep the
+        padding out of its attention; frame-wise heads ignore it.
+        """
         raise NotImplementedError
 
     def forward_audio(self, audio: torch.Tensor) -> torch.Tensor:
@@ -129,36 +144,45 @@ class LogMelEncoder(AudioEncoder):
         n = encoder_frame_count(audio.shape[-1])
         return feats[..., :n].transpose(1, 2).contiguous()
 
-    def forward_frozen(self, features: torch.Tensor) -> torch.Tensor:
+    def forward_frozen(self, features: torch.Tensor, lengths: list[int] | None = None) -> torch.Tensor:
         return self.head(features.transpose(1, 2)).transpose(1, 2)
 
 
 class HFSpeechEncoder(AudioEncoder):
     """HuBERT or wav2vec 2.0 from transformers, loaded from a hub id or a local directory."""
 
-    def __init__(self, spec: str, family: str, source: str, freeze: str = "paper", spec_augment: bool = False, normalize_audio: bool = True) -> None:
+    def __init__(self, spec: str, family: str, source: str, freeze: str = "paper", spec_augment: bool = False, normalize_audio: bool = True,
+                 pretrained: bool = True) -> None:
         super().__init__(spec)
         if freeze not in FREEZE_MODES:
             raise ConfigError(f"audio.freeze must be one of {', '.join(FREEZE_MODES)}, got {freeze!r}")
         self.family, self.source, self.freeze = family, source, freeze
         self.normalize_audio = bool(normalize_audio)
-        self.backbone = _load_backbone(family, source)
+        self.backbone = _load_backbone(family, source, pretrained)
         # SpecAugment time masking is active in train() mode in the reference; off by default here.
         self.backbone.config.apply_spec_augment = bool(spec_augment)
         self.spec_augment = bool(spec_augment)
-        self.frozen_dim = self.dim = int(self.backbone.config.hidden_size)
-        self.cacheable = freeze == "all"
-        self._weights_digest = _weights_digest(source)
+        self.dim = int(self.backbone.config.hidden_size)
+        # freeze="paper": the CNN is the front end (cached); the head starts at the feature projection
+        self.frozen_dim = int(self.backbone.config.conv_dim[-1]) if freeze == "paper" else self.dim
+        self.cacheable = freeze in ("all", "paper")
+        self.contextual_head = freeze == "paper"
+        self._weights_digest = weights_digest(source)
+        if freeze in ("all", "paper"):
+            # _freeze_parameters() (what the reference calls) also stops the CNN from marking its input
+            # as requiring grad in train mode; requires_grad_(False) alone leaves autograd recording it
+            self.backbone.feature_extractor._freeze_parameters()
         if freeze == "all":
             self.backbone.requires_grad_(False)
         elif freeze == "paper":
-            self.backbone.feature_extractor.requires_grad_(False)
             self.backbone.feature_projection.requires_grad_(False)
             for layer in self.backbone.encoder.layers[:2]:
                 layer.requires_grad_(False)
 
     def signature(self) -> dict[str, Any]:
-        return {**super().signature(), "family": self.family, "source": self.source, "freeze": self.freeze, "weights": self._weights_digest}
+        # the weights' identity, not where they sit: a moved folder keeps its signature
+        return {**super().signature(), "encoder": f"{self.family}:{self._weights_digest}", "family": self.family,
+                "freeze": self.freeze, "weights": self._weights_digest}
 
     def train(self, mode: bool = True) -> "HFSpeechEncoder":
         super().train(mode)
@@ -167,31 +191,87 @@ class HFSpeechEncoder(AudioEncoder):
         return self
 
     def frontend(self, audio: torch.Tensor) -> torch.Tensor:
-        if self.freeze != "all":
-            return audio  # the whole backbone is the (partly trainable) head
-        return self._run_backbone(audio)
+        if self.freeze == "all":
+            return self._run_backbone(audio)
+        if self.freeze == "paper":
+            return self._run_cnn(audio)
+        return audio  # freeze="none": the whole backbone is the trainable head
 
-    def forward_frozen(self, features: torch.Tensor) -> torch.Tensor:
+    def forward_frozen(self, features: torch.Tensor, lengths: list[int] | None = None) -> torch.Tensor:
         if self.freeze == "all":
             return features
+        if self.freeze == "paper":
+            return self._run_transformer(features, lengths)
         return self._run_backbone(features)
 
-    def _run_backbone(self, audio: torch.Tensor) -> torch.Tensor:
+    def _normalized(self, audio: torch.Tensor) -> torch.Tensor:
         audio = audio.float()
         if self.normalize_audio:  # what the Wav2Vec2FeatureExtractor does with do_normalize=True
             audio = (audio - audio.mean(dim=-1, keepdim=True)) / torch.sqrt(audio.var(dim=-1, keepdim=True) + 1e-7)
+        return audio
+
+    def _run_cnn(self, audio: torch.Tensor) -> torch.Tensor:
+        """The convolutional feature encoder: ``(B, S)`` -> ``(B, A, conv_dim)``, HubertModel.forward's first step."""
+        audio = self._normalized(audio)
+        if audio.shape[-1] < ENCODER_RECEPTIVE_FIELD:
+            return audio.new_zeros(audio.shape[0], 0, self.frozen_dim)
+        return self.backbone.feature_extractor(audio).transpose(1, 2)
+
+    def _run_transformer(self, extract_features: torch.Tensor, lengths: list[int] | None = None) -> torch.Tensor:
+        """The rest of HubertModel / Wav2Vec2Model.forward on CNN features ``(B, A, conv_dim)``.
+
+        With ``lengths``, frames past each item's length are padding: the encoder zeroes them (as the
+        positional convolution's own zero padding would) and masks them out of the attention, so every
+        item's real frames come out as if it had run alone.
+        """
+        b, n = extract_features.shape[:2]
+        if n == 0:
+            return extract_features.new_zeros(b, 0, self.dim)
+        mask = None
+        if lengths is not None and min(lengths) < n:
+            mask = torch.arange(n, device=extract_features.device)[None, :] < torch.as_tensor(lengths, device=extract_features.device)[:, None]
+        hidden = self.backbone.feature_projection(extract_features.float())
+        if isinstance(hidden, tuple):  # wav2vec2 also returns the normalised, unprojected features
+            hidden = hidden[0]
+        hidden = self.backbone._mask_hidden_states(hidden, attention_mask=mask)
+        return self.backbone.encoder(hidden, attention_mask=mask).last_hidden_state
+
+    def _run_backbone(self, audio: torch.Tensor) -> torch.Tensor:
+        audio = self._normalized(audio)
         if audio.shape[-1] < ENCODER_RECEPTIVE_FIELD:
             return audio.new_zeros(audio.shape[0], 0, self.frozen_dim)
         return self.backbone(audio).last_hidden_state
 
 
-def _load_backbone(family: str, source: str) -> nn.Module:
-    import transformers
+def split_revision(source: str) -> tuple[str, str | None]:
+    """``"facebook/hubert-base-ls960@<revision>"`` -> (hub id, revision); local folders have none."""
+    if Path(source).expanduser().is_dir() or "@" not in source:
+        return source, None
+    hub_id, _, revision = source.rpartition("@")
+    return hub_id, revision or None
+
+
+def _load_backbone(family: str, source: str, pretrained: bool = True) -> nn.Module:
+    """The pretrained backbone; ``pretrained=False``: its architecture only, on the meta device (for a
+    checkpoint that carries every backbone weight itself)."""
+    try:
+        import transformers
+    except ImportError:
+        raise ConfigError(f"the {family} encoder needs transformers: pip install 'fdtools[hf]'") from None
 
     cls = {"hubert": transformers.HubertModel, "wav2vec2": transformers.Wav2Vec2Model}[family]
     local = Path(source).expanduser().is_dir()
+    hub_id, revision = split_revision(source)
     try:
-        model = cls.from_pretrained(str(Path(source).expanduser()) if local else source, local_files_only=local)
+        where_from = str(Path(source).expanduser()) if local else hub_id
+        options = {"local_files_only": True} if local else {"revision": revision}
+        # scaled-dot-product attention (fused kernels) instead of the eager softmax(QK^T)V
+        if not pretrained:
+            config = cls.config_class.from_pretrained(where_from, **options)
+            config._attn_implementation = "sdpa"
+            with torch.device("meta"):
+                return cls(config)
+        model = cls.from_pretrained(where_from, attn_implementation="sdpa", **options)
     except Exception as err:  # OSError, ValueError from the hub client
         where = "directory" if local else "hub id"
         raise ConfigError(f"cannot load {family} weights from {where} {source!r} ({type(err).__name__}: {err}); "
@@ -199,15 +279,38 @@ def _load_backbone(family: str, source: str) -> nn.Module:
     return model
 
 
-def _weights_digest(source: str) -> str:
-    """A hash of a local checkpoint's files, or the hub id (hub downloads are pinned by the hub cache)."""
+WEIGHT_SUFFIXES = (".json", ".bin", ".safetensors")
+SHA256_PREFIX = "sha256-"
+
+
+def weights_digest(source: str) -> str:
+    """The weights' identity: ``sha256-<hex>`` of a local folder's files (names and bytes, not its
+    path), or the hub id with its revision (``id@revision``; hub downloads are pinned by revision)."""
     path = Path(source).expanduser()
     if not path.is_dir():
         return source
-    from fdtools.formats.base import sha256_files
+    import hashlib
 
-    files = sorted(p for p in path.iterdir() if p.is_file() and p.suffix in (".json", ".bin", ".safetensors"))
-    return sha256_files(files) if files else source
+    digest = hashlib.sha256()
+    for file in sorted(p for p in path.iterdir() if p.is_file() and p.suffix in WEIGHT_SUFFIXES):
+        digest.update(file.name.encode() + b"\0")
+        with open(file, "rb") as fh:
+            while block := fh.read(1 << 20):
+                digest.update(block)
+    return SHA256_PREFIX + digest.hexdigest()
+
+
+def locate_weights(digest: str, candidates: list[str | Path]) -> Path | None:
+    """The first folder among ``candidates`` (each a weights folder, or a folder of them) whose
+    content hash is ``digest``; None when no candidate holds those weights."""
+    for candidate in candidates:
+        root = Path(candidate).expanduser()
+        if not root.is_dir():
+            continue
+        for folder in (root, *sorted(p for p in root.iterdir() if p.is_dir())):
+            if any(p.suffix in WEIGHT_SUFFIXES for p in folder.iterdir() if p.is_file()) and weights_digest(str(folder)) == digest:
+                return folder
+    return None
 
 
 ENCODERS = ("logmel", "hubert", "wav2vec2")

@@ -1,7 +1,8 @@
 """Caching frozen speech-encoder features in the store (``fdtools features``).
 
-For an encoder whose raw-audio front end is frozen (``logmel``, ``hubert``/``wav2vec2`` with
-``freeze="all"``), the front-end output of every sequence is computed once and written with
+For an encoder whose raw-audio front end is frozen (``logmel``; ``hubert``/``wav2vec2`` with
+``freeze="all"``, whose front end is the whole backbone, or ``freeze="paper"``, whose front end is the
+CNN feature encoder), the front-end output of every sequence is computed once and written with
 ``Dataset.write_features`` under ``features/<key>``. The key is derived from the encoder spec, and the
 feature set's attributes carry the encoder *signature* (spec, dimensions, a hash of local weights), so
 training and sampling reuse a cache only when it was made by the same encoder.
@@ -51,7 +52,7 @@ def compute_features(
     Streams one sequence at a time (constant memory). Returns the feature key.
     """
     if not getattr(encoder, "cacheable", False):
-        raise ConfigError(f"encoder {encoder.spec!r} is fine-tuned during training (audio.options.freeze != 'all'); there is nothing to cache")
+        raise ConfigError(f"encoder {encoder.spec!r} is fine-tuned end to end (audio.options.freeze = 'none'); there is nothing to cache")
     signature = encoder.signature()
     key = key or feature_key(signature)
     was_training = encoder.training
@@ -88,8 +89,9 @@ def ensure_features(store_path: str, dataset: str, encoder: Any, *, compute_miss
         return key
     if not compute_missing:
         raise StoreError(f"{store_path}/{dataset}: no cached features for encoder {encoder.spec!r}; run `fdtools features {store_path} --encoder {encoder.spec}`")
-    if getattr(store, "is_zip", False):
-        raise StoreError(f"{store_path}: a zipped store is read-only; cache features before packing or set audio.cache=false")
+    if getattr(store, "is_zip", False) or getattr(store, "is_remote", False):
+        raise StoreError(f"{store_path}: a {'zipped' if store.is_zip else 'remote'} store is read-only; "
+                         "cache features before packing or publishing (fdtools features), or set audio.cache=false")
     store.close()
     writable = open_store(store_path, mode="r+")
     return compute_features(writable[dataset], encoder, on_sequence=on_sequence)

@@ -39,7 +39,7 @@ from fdtools.formats.base import (
     check_finite,
     sha256_file,
 )
-from fdtools.formats.common import frame_number_notes, load_sequence_audio, open_npy, vertices_option
+from fdtools.formats.common import complete_numbered_frames, fill_gaps_option, frame_number_notes, load_sequence_audio, open_npy, vertices_option
 from fdtools.formats.meshes import read_mesh, surface_area
 from fdtools.formats.safe_pickle import safe_load
 
@@ -68,6 +68,9 @@ _SEQ_RE = re.compile(r"^(e?)(\d+)$", re.IGNORECASE)
 
 
 # --------------------------------------------------------------------------------------- .vl files
+
+
+MAX_TAR_FRAMES = 100_000  # over an hour at 25 fps; BIWI sequences hold a few hundred frames
 
 
 def parse_vl(data: bytes, path: str | Path) -> np.ndarray:
@@ -183,6 +186,7 @@ class BiwiReader(FormatReader):
             ("none", "codetalker"),
         ),
         vertices_option(BIWI_VERTICES, "BIWI"),
+        fill_gaps_option(),
         FormatOption("layout", str, "auto", "source layout: raw release, FaceFormer processed, or detect", ("auto", "raw", "processed")),
     )
 
@@ -360,6 +364,7 @@ class BiwiReader(FormatReader):
             frames, source_sha, notes = self._load_raw_frames(item)
         else:
             frames, source_sha, notes = self._load_processed_frames(item)
+        valid = notes.pop("_valid", None)
         audio, rate = load_sequence_audio(self.root, item.paths[1], item.name)
         token = item.hint("token")
         return SourceSequence(
@@ -375,6 +380,7 @@ class BiwiReader(FormatReader):
             audio_file=item.paths[1],
             labels={"emotional": bool(item.hint("emotional")), "sentence_token": token, "sentence_index": int(item.hint("index"))},
             notes=notes,
+            valid=valid,
         )
 
     def _load_raw_frames(self, item: SourceItem) -> tuple[np.ndarray, str, dict[str, Any]]:
@@ -402,6 +408,9 @@ class BiwiReader(FormatReader):
             frames[k] = vertices
         check_finite(source, frames, "vertex coordinates")
         notes = frame_number_notes([n for n, _, _ in numbered])
+        frames, valid = complete_numbered_frames(source, frames, [n for n, _, _ in numbered], bool(self.opts["fill_gaps"]), notes)
+        if valid is not None:
+            notes["_valid"] = valid  # handed to load(), not stored in the notes
         if self.opts["normalize"] == "codetalker":
             faces = self._template_faces(item.subject)
             try:
@@ -414,12 +423,17 @@ class BiwiReader(FormatReader):
     def _read_tar_frames(self, tar_path: Path) -> tuple[list[tuple[int, np.ndarray, str]], str]:
         """Read the .vl members of a per-sequence tar without extracting anything to disk."""
         numbered = []
+        max_member = 8 + 12 * self._n_vertices  # a .vl frame of this topology is never larger
         try:
             with tarfile.open(tar_path, "r:*") as archive:
                 for member in archive:
                     number = frame_number(member.name) if member.isfile() else None
                     if number is None:
                         continue
+                    if member.size > max_member:  # refuse before decompressing it (archive bombs)
+                        raise FormatError(f"{tar_path}:{member.name}", f"member declares {member.size} bytes; a .vl frame of {self._n_vertices} vertices has at most {max_member}")
+                    if len(numbered) >= MAX_TAR_FRAMES:
+                        raise FormatError(tar_path, f"more than {MAX_TAR_FRAMES} frame members")
                     handle = archive.extractfile(member)
                     if handle is None:
                         continue

@@ -100,34 +100,57 @@ class FaceDiffuser(nn.Module):
         return (template - self.target_mean) / self.target_std
 
     # -- audio -----------------------------------------------------------------------------------
-    def encode_frozen(self, frozen: torch.Tensor) -> torch.Tensor:
-        """Aligned front-end features ``(B, T*k, Df)`` (e.g. from the store cache) -> ``(B, T, k*Da)``."""
+    def encode_frozen(self, frozen: torch.Tensor, n_frames: list[int] | None = None, fps: float | None = None,
+                      feature_lengths: list[int] | None = None) -> torch.Tensor:
+        """Cached front-end features (e.g. from the store) -> ``(B, T, k*Da)``.
+
+        For an encoder whose head works frame by frame, ``frozen`` is already aligned, ``(B, T*k, Df)``.
+        For a contextual head (a transformer, ``encoder.contextual_head``), ``frozen`` holds the 50 Hz
+        front-end frames of each window, ``(B, A, Df)`` padded to the longest (``feature_lengths`` real
+        frames each); the head runs on them and its output is aligned to ``n_frames`` motion frames at
+        ``fps`` afterwards, exactly as :meth:`encode_audio` does on raw audio.
+        """
         b, n, _ = frozen.shape
         k = self.config.audio_frames_per_frame
-        head = self.audio_encoder.forward_frozen(frozen)
-        return head.reshape(b, n // k, k * head.shape[-1])
+        if not self.audio_encoder.contextual_head:
+            head = self.audio_encoder.forward_frozen(frozen)
+            return head.reshape(b, n // k, k * head.shape[-1])
+        if n_frames is None or fps is None:
+            raise ValueError("a contextual audio head needs the motion frame counts and fps to align its output")
+        lengths = list(feature_lengths or [n] * b)
+        # one batched call; the head keeps each item's padding out of its attention
+        head = self.audio_encoder.forward_frozen(frozen[:, :max(lengths)], lengths)
+        return self._align_and_pad([head[i, :lengths[i]] for i in range(b)], n_frames, fps)
 
     def encode_audio(self, audio: torch.Tensor, n_frames: list[int], fps: float) -> torch.Tensor:
         """Raw 16 kHz audio ``(B, S)`` -> per-frame audio features ``(B, max(n_frames), k*Da)``.
 
-        Cacheable encoders align their front-end output before the head (exactly what the cached
-        training path does); fine-tuned encoders run end to end and are aligned afterwards. Items
-        whose audio covers fewer frames are zero-padded at the end.
+        Cacheable encoders with a frame-wise head align their front-end output before the head
+        (exactly what the cached training path does); contextual heads and fine-tuned encoders run
+        end to end and are aligned afterwards. Items whose audio covers fewer frames are zero-padded
+        at the end.
         """
         k = self.config.audio_frames_per_frame
-        t_max = max(n_frames)
         out = []
         if self.audio_encoder.cacheable:
             with torch.no_grad():
                 front = self.audio_encoder.frontend(audio)
+            if self.audio_encoder.contextual_head:
+                return self._align_and_pad(list(self.audio_encoder.forward_frozen(front)), n_frames, fps)
             for i, t in enumerate(n_frames):
                 aligned = align_features(front[i], t, fps)
                 aligned = aligned.reshape(aligned.shape[0] * k, -1)
                 out.append(self.encode_frozen(aligned[None])[0])
         else:
             feats = self.audio_encoder.forward_audio(audio)
-            for i, t in enumerate(n_frames):
-                out.append(align_features(feats[i], t, fps))
+            out = [align_features(feats[i], t, fps) for i, t in enumerate(n_frames)]
+        t_max = max(n_frames)
+        return torch.stack([F.pad(o, (0, 0, 0, t_max - o.shape[0])) for o in out])
+
+    @staticmethod
+    def _align_and_pad(heads: list[torch.Tensor], n_frames: list[int], fps: float) -> torch.Tensor:
+        t_max = max(n_frames)
+        out = [align_features(h, t, fps) for h, t in zip(heads, n_frames)]
         return torch.stack([F.pad(o, (0, 0, 0, t_max - o.shape[0])) for o in out])
 
     # -- denoiser --------------------------------------------------------------------------------
@@ -178,12 +201,22 @@ class FaceDiffuser(nn.Module):
             state = {k: v for k, v in state.items() if not k.startswith("audio_encoder.backbone.")}
         return state
 
-    def load_checkpoint_state(self, state: dict[str, torch.Tensor]) -> None:
-        missing, unexpected = self.load_state_dict(state, strict=False)
+    def load_checkpoint_state(self, state: dict[str, torch.Tensor], assign: bool = False) -> None:
+        """Load :meth:`checkpoint_state`; ``assign`` adopts the given tensors instead of copying them
+        (a model built on the meta device, loaded from a memory-mapped checkpoint, holds one copy).
+        TrainingError listing the tensors whose shapes differ when the checkpoint does not fit."""
+        from fdtools.errors import TrainingError
+
+        own = self.state_dict()
+        differ = [f"{k} {tuple(v.shape)} in the checkpoint vs {tuple(own[k].shape)} in the model"
+                  for k, v in state.items() if k in own and hasattr(v, "shape") and tuple(v.shape) != tuple(own[k].shape)]
+        if differ:
+            raise TrainingError(f"checkpoint does not match the model: {len(differ)} tensor shape(s) differ: " + "; ".join(differ[:5]))
+        missing, unexpected = self.load_state_dict(state, strict=False, assign=assign)
         frozen_prefix = "audio_encoder.backbone."
         missing = [k for k in missing if not (k.startswith(frozen_prefix) and getattr(self.audio_encoder, "freeze", None) == "all")]
         if missing or unexpected:
-            raise ValueError(f"checkpoint does not match the model: missing {missing[:5]}, unexpected {unexpected[:5]}")
+            raise TrainingError(f"checkpoint does not match the model: missing {missing[:5]}, unexpected {unexpected[:5]}")
 
 
 def build_model(config: ModelConfig, encoder_spec: str = "logmel", encoder_options: dict | None = None) -> FaceDiffuser:

@@ -176,15 +176,25 @@ def _faces_from_training_store(meta: dict[str, Any]) -> np.ndarray | None:
         return None
 
 
+def _check_materialised(model: torch.nn.Module, path: Path) -> None:
+    meta = [name for name, t in list(model.named_parameters()) + list(model.named_buffers()) if t.is_meta]
+    if meta:
+        raise ConfigError(f"{path}: checkpoint lacks weights for {', '.join(meta[:5])}")
+
+
 def run_heads(run_dir: str | Path, checkpoint: str | None = None) -> list[str]:
     """The heads of a joint run (``[]`` for a single-dataset run)."""
     ckpt = load_checkpoint(find_checkpoint(run_dir, checkpoint or "best"))
     return list(((ckpt.get("joint") or {}).get("heads") or {}))
 
 
-def _load_encoder(path: Path, ckpt: dict[str, Any]) -> Any:
+def _load_encoder(path: Path, ckpt: dict[str, Any], state: dict[str, torch.Tensor]) -> Any:
+    """The run's audio encoder; a backbone the checkpoint carries is not loaded from its source again."""
     enc = ckpt["encoder"]
-    encoder = get_encoder(enc["spec"], **enc.get("options", {}))
+    options = dict(enc.get("options", {}))
+    if enc["spec"].partition(":")[0] in ("hubert", "wav2vec2") and any(f".{k}".find(".audio_encoder.backbone.") >= 0 for k in state):
+        options["pretrained"] = False
+    encoder = get_encoder(enc["spec"], **options)
     if encoder.signature() != enc.get("signature"):
         raise ConfigError(f"{path}: the audio encoder {enc['spec']!r} available here differs from the one the run was trained with "
                           f"(signature {encoder.signature()} != {enc.get('signature')})")
@@ -201,7 +211,7 @@ def _joint_head(path: Path, ckpt: dict[str, Any], head: str | None) -> tuple[Fac
     if head not in heads:
         raise ConfigError(f"{path}: no head {head!r} in this joint run (heads: {', '.join(heads)})")
     configs = {n: ModelConfig.from_dict(h["model_config"]) for n, h in heads.items()}
-    joint = JointFaceDiffuser(configs, _load_encoder(path, ckpt), {n: h["data"]["train_subjects"] for n, h in heads.items()},
+    joint = JointFaceDiffuser(configs, _load_encoder(path, ckpt, ckpt["model"]), {n: h["data"]["train_subjects"] for n, h in heads.items()},
                               style=bool(ckpt["joint"]["style"]))
     try:
         joint.load_checkpoint_state(ckpt.pop("model"))
@@ -220,13 +230,13 @@ def load_run(run_dir: str | Path, checkpoint: str | None = None, device: str | t
     pipeline), so sampling and evaluation use it unchanged; ``run.joint_model`` holds every head.
     """
     path = find_checkpoint(run_dir, checkpoint or "best")
-    ckpt = load_checkpoint(path)
+    ckpt = load_checkpoint(path, mmap=True)
     if checkpoint is None:  # honour the pipeline's own choice (the reference samples the last epoch)
         wanted = ((ckpt.get("pipeline") or {}).get("sample") or {}).get("checkpoint")
         if wanted in ("best", "last") and path.name != f"{wanted}.pt":
             alternative = find_checkpoint(run_dir, wanted)
             if alternative.name == f"{wanted}.pt":
-                path, ckpt = alternative, load_checkpoint(alternative)
+                path, ckpt = alternative, load_checkpoint(alternative, mmap=True)
     joint = None
     if "joint" in ckpt:
         for key in ("encoder", "model", "scheduler", "pipeline"):
@@ -239,11 +249,19 @@ def load_run(run_dir: str | Path, checkpoint: str | None = None, device: str | t
         for key in ("model_config", "encoder", "model", "data", "scheduler", "pipeline"):
             if key not in ckpt:
                 raise ConfigError(f"{path}: checkpoint lacks {key!r}; was it written by fdtools train?")
-        model = FaceDiffuser(ModelConfig.from_dict(ckpt["model_config"]), _load_encoder(path, ckpt))
+        cfg = ModelConfig.from_dict(ckpt["model_config"])
+        state = ckpt.pop("model")
+        encoder = _load_encoder(path, ckpt, state)
+        # One copy of the weights: layers the checkpoint carries are built on the meta device and adopt
+        # the memory-mapped tensors; only a fully frozen backbone (left out of checkpoints) is loaded.
+        with torch.device("meta"):
+            model = FaceDiffuser(cfg, encoder)
         try:
-            model.load_checkpoint_state(ckpt.pop("model"))
+            model.load_checkpoint_state(state, assign=True)
         except ValueError as err:
             raise ConfigError(f"{path}: {err}") from err
+        _check_materialised(model, path)
+        del state
     ckpt.pop("optimizer", None)  # inference keeps one copy of the weights: the model's
     ckpt.pop("rng", None)
     device = torch.device(device)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import shutil
 import uuid
 from functools import cached_property
@@ -19,10 +20,11 @@ from typing import Any, Iterable, Iterator, Literal
 import numpy as np
 import zarr
 
-from fdtools.errors import StoreError, StoreVersionError
+from fdtools.errors import StaleStoreError, StoreError, StoreVersionError
 from fdtools.store import layout as L
 from fdtools.store._json import to_jsonable, update_zarr_attrs
 from fdtools.store._lock import metadata_lock
+from fdtools.store.consolidate import refresh_consolidated
 from fdtools.store._chunkfiles import ChunkFiles
 from fdtools.store.writer import now_iso
 
@@ -31,8 +33,29 @@ READ_CONCURRENCY = 64  # chunks fetched in parallel for one read
 
 
 def open_store(path: str | Path, mode: Mode = "r") -> "Store":
-    """Open an fdtools store (a directory, or a ``.zip`` made by ``fdtools pack``; zips are read-only)."""
+    """Open an fdtools store: a directory, a ``.zip`` made by ``fdtools pack``, or an fsspec URL
+    (``https://``, ``s3://``, ``gs://``, ``hf://``, ...); zips and URLs are read-only."""
     return Store(path, mode=mode)
+
+
+_URL = re.compile(r"^[A-Za-z][A-Za-z0-9+.-]*(::|://)")
+
+
+def is_url(path: str | Path) -> bool:
+    """True for an fsspec URL (``https://host/store.zarr``, ``s3://bucket/store.zarr``); not ``file://``."""
+    text = str(path) if isinstance(path, str) else ""
+    return bool(_URL.match(text)) and not text.startswith("file://")
+
+
+def _remote_store(url: str) -> Any:
+    """zarr's fsspec store for ``url`` (read-only), or a StoreError naming what to install."""
+    try:
+        return zarr.storage.FsspecStore.from_url(url, read_only=True)
+    except ImportError as err:
+        raise StoreError(f"{url}: reading a store from a URL needs fsspec and the package for its protocol "
+                         f"({err.name or err}): pip install 'fdtools[remote]' (s3fs, gcsfs or huggingface_hub for those)") from None
+    except (ValueError, OSError) as err:
+        raise StoreError(f"{url}: cannot open ({type(err).__name__}: {err})") from err
 
 
 def _check_version(where: str, attrs: dict[str, Any], expected_format: str) -> None:
@@ -48,25 +71,34 @@ class Store:
     """A store holding one or more datasets."""
 
     def __init__(self, path: str | Path, mode: Mode = "r") -> None:
-        self.path = Path(path)
+        self.is_remote = is_url(path)
+        # a URL stays a string (Path would fold its '//'); local stores are Paths
+        self.path: Any = str(path).rstrip("/") if self.is_remote else Path(path)
         self.mode = mode
         if mode not in ("r", "r+"):
             raise StoreError(f"mode must be 'r' or 'r+', got {mode!r}")
-        self.is_zip = self.path.suffix == ".zip"
-        if not self.path.exists():
+        self.is_zip = not self.is_remote and self.path.suffix == ".zip"
+        if self.is_remote:
+            if mode != "r":
+                raise StoreError(f"{self.path}: a store opened from a URL is read-only (write to a local copy)")
+            self._zstore: Any = _remote_store(self.path)
+        elif not self.path.exists():
             raise StoreError(f"{self.path}: store not found")
-        if self.is_zip:
+        elif self.is_zip:
             if mode != "r":
                 raise StoreError(f"{self.path}: a packed store is read-only")
-            self._zstore: Any = zarr.storage.ZipStore(str(self.path), mode="r")
+            self._zstore = zarr.storage.ZipStore(str(self.path), mode="r")
         else:
             if not (self.path / "zarr.json").is_file():
                 raise StoreError(f"{self.path}: not a zarr store (no zarr.json)")
             self._zstore = zarr.storage.LocalStore(str(self.path), read_only=(mode == "r"))
         try:
-            self.root = zarr.open_group(self._zstore, mode="r" if mode == "r" else "r+", zarr_format=3)
+            # local readers read each node's own metadata (always current); a URL uses the consolidated
+            # copy when the publisher made one (one request instead of one per node)
+            self.root = zarr.open_group(self._zstore, mode="r" if mode == "r" else "r+", zarr_format=3,
+                                        use_consolidated=None if self.is_remote else False)
         except Exception as err:
-            raise StoreError(f"{self.path}: cannot open as a zarr v3 group ({err})") from err
+            raise StoreError(f"{self.path / 'zarr.json'}: cannot open as a zarr v3 group ({err})") from err
         self.attrs: dict[str, Any] = dict(self.root.attrs.get(L.ATTRS_KEY, {}))
         _check_version(str(self.path), self.attrs, L.FORMAT_NAME)
         self._datasets: dict[str, Dataset] = {}
@@ -115,14 +147,38 @@ class Dataset:
     def __init__(self, store: Store, name: str) -> None:
         self.store = store
         self.name = name
-        self.group = store.root[name]
-        self.attrs: dict[str, Any] = dict(self.group.attrs.get(L.ATTRS_KEY, {}))
+        try:
+            self.group = store.root[name]
+            self.attrs: dict[str, Any] = dict(self.group.attrs.get(L.ATTRS_KEY, {}))
+        except Exception as err:  # zarr raises many types on a corrupt zarr.json
+            raise StoreError(f"{store.path}/{name}/zarr.json: corrupt or unreadable dataset metadata ({type(err).__name__}: {err})") from None
         _check_version(f"{store.path}/{name}", self.attrs, L.DATASET_FORMAT_NAME)
-        self._frames = self.group[L.FRAMES]
-        self._audio = self.group[L.AUDIO]
+        try:
+            self._frames = self.group[L.FRAMES]
+            self._audio = self.group[L.AUDIO]
+        except Exception as err:
+            raise StoreError(f"{store.path}/{name}: frames or audio array missing or corrupt ({type(err).__name__}: {err}); run fdtools validate") from None
         self._frames_raw = ChunkFiles.for_array(self._frames)
         self._audio_raw = ChunkFiles.for_array(self._audio)
         self._index = {n: i for i, n in enumerate(self.sequences)}
+        self._identity = self._folder_identity()
+
+    # -- staleness ------------------------------------------------------------------------------
+    def _folder_identity(self) -> tuple[int, int] | None:
+        """(device, inode) of the dataset folder: an --overwrite moves a new folder in, with a new inode."""
+        if self.store.is_zip:
+            return None  # a packed store is never rewritten in place
+        try:
+            st = os.stat(self.store.path / self.name)
+        except FileNotFoundError:
+            return (-1, -1)
+        return (st.st_dev, st.st_ino)
+
+    def check_fresh(self) -> None:
+        """StaleStoreError when the dataset was replaced (or removed) since this handle opened it."""
+        if self._identity is not None and self._folder_identity() != self._identity:
+            raise StaleStoreError(f"{self.store.path}/{self.name}: the dataset was replaced or removed after this handle opened it "
+                                  "(an --overwrite ingest?); open the store again")
 
     # -- metadata -------------------------------------------------------------------------------
     kind = property(lambda self: self.attrs["kind"])
@@ -142,9 +198,14 @@ class Dataset:
 
     @cached_property
     def _columns(self) -> dict[str, np.ndarray]:
+        from fdtools.store.validate import declared_size_problem
+
         seqs = self.group[L.SEQUENCES]
         cols = {}
         for col in L.TABLE_COLUMNS:
+            inflated = declared_size_problem(seqs[col])
+            if inflated is not None:
+                raise StoreError(f"{self.store.path}/{self.name}/{L.SEQUENCES}/{col}: {inflated}")
             values = seqs[col][:] if int(self.attrs["n_sequences"]) else np.zeros(0)
             if col in L.JSON_COLUMNS:
                 values = np.array([json.loads(v) for v in values], dtype=object)
@@ -170,6 +231,15 @@ class Dataset:
             raise StoreError(f"{self.store.path}/{self.name}: no sequence {name!r}")
         i = self._index[name]
         return {c: (v[i].item() if isinstance(v[i], np.generic) else v[i]) for c, v in self._columns.items()}
+
+    @property
+    def has_filled_frames(self) -> bool:
+        """Whether ingest filled any frame (tracking loss, gaps): then ``Sequence.valid`` is worth reading."""
+        return int(self.attrs.get("n_filled_frames", 0)) > 0
+
+    @cached_property
+    def _valid_raw(self) -> ChunkFiles | None:
+        return ChunkFiles.for_array(self.group[L.VALID]) if L.VALID in self.group else None
 
     @cached_property
     def faces(self) -> np.ndarray | None:
@@ -278,6 +348,7 @@ class Dataset:
         group_dir = self._require_writable()
         with metadata_lock(self.store.path):  # another process may be adding splits or features
             self.attrs = update_zarr_attrs(group_dir, L.ATTRS_KEY, update)
+            refresh_consolidated(self.store.path)  # a published store's consolidated metadata stays current
 
     def write_split(self, scheme: str, splits: dict[str, list[str]], *, params: dict[str, Any] | None = None, seed: int | None = None) -> dict[str, Any]:
         """Record split ``scheme`` (split name -> sequence names); replaces an existing one."""
@@ -408,6 +479,7 @@ class Sequence:
         start, stop = max(0, int(start)), min(self.n_frames, int(stop))
         if stop <= start:
             return np.zeros((0, self.dataset.n_channels), np.float32)
+        self.dataset.check_fresh()
         if self.dataset._frames_raw is not None:
             return self.dataset._frames_raw.read(self._f0 + start, self._f0 + stop)
         with zarr.config.set({"async.concurrency": READ_CONCURRENCY}):
@@ -427,6 +499,7 @@ class Sequence:
         start, stop = max(0, int(start)), min(self.n_samples, int(stop))
         if stop <= start:
             return np.zeros(0, np.float32)
+        self.dataset.check_fresh()
         if self.dataset._audio_raw is not None:
             return self.dataset._audio_raw.read(self._a0 + start, self._a0 + stop)
         return self.dataset._audio[self._a0 + start:self._a0 + stop]
@@ -439,8 +512,23 @@ class Sequence:
 
     @property
     def timestamps(self) -> np.ndarray | None:
+        self.dataset.check_fresh()
         stamps = self.dataset.group[L.TIMESTAMPS][self._f0:self._f0 + self.n_frames]
         return None if np.isnan(stamps).all() else stamps
+
+    @property
+    def valid(self) -> np.ndarray:
+        """(T,) uint8: 1 where the frame holds source data, 0 where ingest filled it (tracking loss, gaps)."""
+        return self.read_valid(0, self.n_frames)
+
+    def read_valid(self, start: int, stop: int) -> np.ndarray:
+        """Validity mask of frames [start, stop) (all 1 in a dataset without filled frames)."""
+        start, stop = max(0, int(start)), min(self.n_frames, int(stop))
+        self.dataset.check_fresh()
+        if stop <= start or not self.dataset.has_filled_frames:
+            return np.ones(max(0, stop - start), np.uint8)
+        raw = self.dataset._valid_raw
+        return raw.read(self._f0 + start, self._f0 + stop) if raw is not None else self.dataset.group[L.VALID][self._f0 + start:self._f0 + stop]
 
     @property
     def template(self) -> np.ndarray | None:

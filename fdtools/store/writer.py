@@ -31,9 +31,11 @@ from fdtools._version import __version__
 from fdtools.errors import StoreError
 from fdtools.formats.base import DatasetDescription, SourceSequence
 from fdtools.store import layout as L
-from fdtools.store._json import to_jsonable, update_zarr_attrs, write_json_atomic
+from fdtools.store._json import read_json, to_jsonable, update_zarr_attrs, write_json_atomic
 from fdtools.store._lock import WriterLock, metadata_lock
+from fdtools.store.consolidate import refresh_consolidated
 from fdtools.store._chunkfiles import ChunkFiles
+from fdtools.store.checksums import ChunkDigests, rows_crc
 from fdtools.store.stats import RunningStats, load_stats, save_stats
 
 JOURNAL = "journal.json"
@@ -55,12 +57,27 @@ class _AppendBuffer:
     middle of each appended block is written straight from the caller's array.
     """
 
-    def __init__(self, array: zarr.Array, chunk_rows: int, written: int) -> None:
+    def __init__(self, array: zarr.Array, chunk_rows: int, written: int, digests: list[int] | None = None) -> None:
         self.array, self.chunk_rows, self.written = array, chunk_rows, written
         self.tail: np.ndarray | None = None
         self.raw = ChunkFiles.for_array(array)  # direct chunk-file writes when the layout allows
+        # checksums of the completed chunks come from the journal; the chunk in progress is re-read
+        complete = written // chunk_rows
+        known = (digests or [])[:complete]
+        if len(known) != complete:  # a journal without them: recompute, one chunk at a time
+            known = [rows_crc(array[i * chunk_rows:(i + 1) * chunk_rows]) for i in range(complete)]
+        partial = array[complete * chunk_rows:written] if written % chunk_rows else None
+        self.checksums = ChunkDigests(chunk_rows, known, partial)
 
     def _write(self, rows: np.ndarray) -> None:
+        try:
+            self._write_rows(rows)
+        except OSError as err:  # disk full (ENOSPC), file-size limit (EFBIG), I/O errors
+            where = err.filename or (Path(str(self.array.store.root)) / self.array.path if hasattr(self.array.store, "root") else self.array.path)
+            raise StoreError(f"{where}: cannot write ({err.strerror or err}); the partial dataset keeps its last checkpoint, "
+                             "re-run the ingest after freeing space") from None
+
+    def _write_rows(self, rows: np.ndarray) -> None:
         end = self.written + len(rows)
         if self.array.shape[0] < end:  # grow geometrically: each resize rewrites the array metadata
             capacity = max(end, 2 * self.array.shape[0], 8 * self.chunk_rows)
@@ -70,6 +87,7 @@ class _AppendBuffer:
         else:
             with zarr.config.set({"async.concurrency": WRITE_CONCURRENCY}):
                 self.array[self.written:end] = rows
+        self.checksums.update(np.asarray(rows, dtype=self.array.dtype))
         self.written = end
 
     def append(self, rows: np.ndarray) -> None:
@@ -110,6 +128,10 @@ class _AppendBuffer:
     def total(self) -> int:
         return self.written + (0 if self.tail is None else len(self.tail))
 
+    def journal_digests(self, rows: int) -> list[int]:
+        """Checksums of the chunks entirely below row ``rows`` (what a resumed run keeps)."""
+        return self.checksums.digests[: rows // self.chunk_rows]
+
 
 class DatasetWriter:
     """Append sequences to a new dataset; commit moves it into the store atomically.
@@ -129,6 +151,7 @@ class DatasetWriter:
         overwrite: bool = False,
         checkpoint_seconds: float = 10.0,
         compressors: Any = "default",
+        restart: bool = False,
     ) -> None:
         self.store = Path(store)
         self.name = name
@@ -148,6 +171,8 @@ class DatasetWriter:
         self._last_checkpoint = time.monotonic()
         self._stats_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="fdtools-stats")
         self._stats_job: Future | None = None
+        if restart and self.path.exists():
+            shutil.rmtree(self.path)  # e.g. a source written before the interruption has changed since
         self._open_partial()
 
     # -- setup ---------------------------------------------------------------------------------
@@ -159,7 +184,7 @@ class DatasetWriter:
             root = self.store / "zarr.json"
             if not root.is_file():
                 raise StoreError(f"{self.store}: exists and is not an fdtools store")
-            attrs = json.loads(root.read_text()).get("attributes", {}).get(L.ATTRS_KEY, {})
+            attrs = read_json(root).get("attributes", {}).get(L.ATTRS_KEY, {})
             if attrs.get("format") != L.FORMAT_NAME:
                 raise StoreError(f"{self.store}: exists and is not an fdtools store")
             if self.name in attrs.get("datasets", []) and not self.overwrite:
@@ -168,7 +193,7 @@ class DatasetWriter:
     def _open_partial(self) -> None:
         journal_path = self.path / JOURNAL
         if journal_path.is_file():
-            journal = json.loads(journal_path.read_text())
+            journal = read_json(journal_path)
             if journal.get("resume_key") == self.resume_key and self.resume_key:
                 self._resume(journal)
                 return
@@ -183,10 +208,12 @@ class DatasetWriter:
         frames = group.create_array(L.FRAMES, shape=(0, self.n_channels), chunks=(rows, self.n_channels), dtype="float32", compressors=self.compressors, fill_value=0.0, dimension_names=("frame", "channel"))
         audio = group.create_array(L.AUDIO, shape=(0,), chunks=(L.AUDIO_CHUNK_SAMPLES,), dtype="float32", compressors=self.compressors, fill_value=0.0, dimension_names=("sample",))
         stamps = group.create_array(L.TIMESTAMPS, shape=(0,), chunks=(max(rows, 4096),), dtype="float64", compressors=self.compressors, fill_value=float("nan"), dimension_names=("frame",))
+        valid = group.create_array(L.VALID, shape=(0,), chunks=(max(rows, 4096),), dtype="uint8", compressors=self.compressors, fill_value=0, dimension_names=("frame",))
         self.group = group
         self._frames = _AppendBuffer(frames, rows, 0)
         self._audio = _AppendBuffer(audio, L.AUDIO_CHUNK_SAMPLES, 0)
         self._stamps = _AppendBuffer(stamps, stamps.chunks[0], 0)
+        self._valid = _AppendBuffer(valid, valid.chunks[0], 0)
         self.subject_stats: dict[str, RunningStats] = {}
         self._names: set[str] = set()
         self._write_journal()
@@ -195,13 +222,16 @@ class DatasetWriter:
         group = zarr.open_group(str(self.path), mode="r+", zarr_format=3)
         self.group = group
         n_frames, n_samples = int(journal["n_frames"]), int(journal["n_samples"])
-        frames, audio, stamps = group[L.FRAMES], group[L.AUDIO], group[L.TIMESTAMPS]
+        frames, audio, stamps, valid = group[L.FRAMES], group[L.AUDIO], group[L.TIMESTAMPS], group[L.VALID]
         frames.resize((n_frames, self.n_channels))  # drop anything written after the checkpoint
         audio.resize((n_samples,))
         stamps.resize((n_frames,))
-        self._frames = _AppendBuffer(frames, frames.chunks[0], n_frames)
-        self._audio = _AppendBuffer(audio, audio.chunks[0], n_samples)
-        self._stamps = _AppendBuffer(stamps, stamps.chunks[0], n_frames)
+        valid.resize((n_frames,))
+        digests = journal.get("checksums", {})
+        self._frames = _AppendBuffer(frames, frames.chunks[0], n_frames, digests.get(L.FRAMES))
+        self._audio = _AppendBuffer(audio, audio.chunks[0], n_samples, digests.get(L.AUDIO))
+        self._stamps = _AppendBuffer(stamps, stamps.chunks[0], n_frames, digests.get(L.TIMESTAMPS))
+        self._valid = _AppendBuffer(valid, valid.chunks[0], n_frames, digests.get(L.VALID))
         self.rows = journal["rows"]
         self.skipped = journal["skipped"]
         stats_file = journal.get("stats_file")
@@ -219,7 +249,19 @@ class DatasetWriter:
         """Names already written or skipped (a resumed ingest does not load them again)."""
         return set(self._names)
 
-    def add(self, seq: SourceSequence, notes: dict[str, Any] | None = None, stats: RunningStats | None = None) -> None:
+    @property
+    def source_stamps(self) -> dict[str, str]:
+        """Sequence or skipped name -> the source stamp recorded when it was written (resume checks)."""
+        return {r["name"]: r["source_stamp"] for r in [*self.rows, *self.skipped] if r.get("source_stamp")}
+
+    def forget_skipped(self, names: set[str]) -> None:
+        """Drop skipped entries (their source changed: a resumed ingest tries them again)."""
+        self.skipped = [s for s in self.skipped if s["name"] not in names]
+        self._names = self._names_from_rows()
+        self.resumed_from = len(self.rows) + len(self.skipped)
+
+    def add(self, seq: SourceSequence, notes: dict[str, Any] | None = None, stats: RunningStats | None = None,
+            source_stamp: str | None = None) -> None:
         """Append one aligned sequence (frames (T, C) float32, audio at 16 kHz).
 
         ``stats``: the sequence's statistics when the caller already computed them (ingest workers
@@ -249,11 +291,19 @@ class DatasetWriter:
             "audio_source_rate": int(seq.audio_source_rate or 0),
             "fps": float(seq.fps),
         }
+        if source_stamp:
+            row["source_stamp"] = source_stamp  # journal only; not a table column
         if self.desc.kind == "vertex" and seq.subject not in self.desc.templates:
             raise StoreError(f"{seq.name}: no template for subject {seq.subject!r}")
         stamps = np.full(frames.shape[0], np.nan) if seq.timestamps is None else np.asarray(seq.timestamps, np.float64)
         if stamps.shape != (frames.shape[0],):
             raise StoreError(f"{seq.name}: {stamps.shape[0]} timestamps for {frames.shape[0]} frames")
+        valid = np.ones(frames.shape[0], np.uint8) if seq.valid is None else np.asarray(seq.valid, dtype=bool).astype(np.uint8)
+        if valid.shape != (frames.shape[0],):
+            raise StoreError(f"{seq.name}: validity mask of {valid.shape[0]} entries for {frames.shape[0]} frames")
+        filled = int(frames.shape[0] - int(valid.sum()))
+        if filled:
+            row["notes"] = {**row["notes"], "filled_frames": filled}
         self._wait_stats()
         subject_stats = self.subject_stats.setdefault(seq.subject, RunningStats(self.n_channels))
         if stats is not None:
@@ -265,6 +315,7 @@ class DatasetWriter:
         self._frames.append(frames)
         self._audio.append(audio)
         self._stamps.append(stamps)
+        self._valid.append(valid)
         self.rows.append(to_jsonable(row))
         self._names.add(seq.name)
         if time.monotonic() - self._last_checkpoint > self.checkpoint_seconds:
@@ -291,6 +342,7 @@ class DatasetWriter:
             subject_stats.update(chunk)
             self._frames.append(chunk)
             self._stamps.append(np.full(chunk.shape[0], np.nan))
+            self._valid.append(np.ones(chunk.shape[0], np.uint8))
             count += chunk.shape[0]
         if count == 0:
             raise StoreError(f"{seq.name}: sequence has no frames")
@@ -311,14 +363,14 @@ class DatasetWriter:
             self._stats_job.result()
             self._stats_job = None
 
-    def skip(self, name: str, source: str, reason: str) -> None:
+    def skip(self, name: str, source: str, reason: str, source_stamp: str | None = None) -> None:
         """Record a sequence that could not be read (``--skip-bad``)."""
-        self.skipped.append({"name": name, "source": source, "reason": reason})
+        self.skipped.append({"name": name, "source": source, "reason": reason, **({"source_stamp": source_stamp} if source_stamp else {})})
         self._names.add(name)
 
     def checkpoint(self) -> None:
         """Flush everything and record it in the journal: a resumed run continues from here."""
-        for buf in (self._frames, self._audio, self._stamps):
+        for buf in self._buffers():
             buf.flush()
         self._wait_stats()
         # The stats file is named by its row count and referenced from the journal, so a crash
@@ -331,14 +383,19 @@ class DatasetWriter:
                 old.unlink(missing_ok=True)
         self._last_checkpoint = time.monotonic()
 
+    def _buffers(self) -> tuple[_AppendBuffer, ...]:
+        return (self._frames, self._audio, self._stamps, self._valid)
+
     def _write_journal(self, stats_file: str | None = None) -> None:
         # Counts come from the rows, so frames of a half-added sequence are truncated on resume.
         n_frames = sum(r["frame_count"] for r in self.rows)
         n_samples = sum(r["audio_count"] for r in self.rows)
+        checksums = {L.FRAMES: self._frames.journal_digests(n_frames), L.AUDIO: self._audio.journal_digests(n_samples),
+                     L.TIMESTAMPS: self._stamps.journal_digests(n_frames), L.VALID: self._valid.journal_digests(n_frames)}
         write_json_atomic(
             self.path / JOURNAL,
             {"resume_key": self.resume_key, "n_frames": n_frames, "n_samples": n_samples, "rows": self.rows, "skipped": self.skipped,
-             "stats_file": stats_file},
+             "stats_file": stats_file, "checksums": checksums},
         )
 
     # -- finishing -----------------------------------------------------------------------------
@@ -363,6 +420,12 @@ class DatasetWriter:
             arr = seqs.create_array(col, shape=(n,), chunks=(max(1, n),), dtype=dtype, overwrite=True)
             if n:
                 arr[:] = data
+        sums = group.require_group(L.CHECKSUMS)
+        for array_name, buf in zip(L.CHECKSUMMED, self._buffers()):
+            digests = np.array(buf.checksums.final(), dtype=np.uint32)
+            carr = sums.create_array(array_name, shape=digests.shape, chunks=(max(1, len(digests)),), dtype="uint32", overwrite=True)
+            if len(digests):
+                carr[:] = digests
         subjects = sorted({r["subject"] for r in self.rows})
         attrs: dict[str, Any] = {
             "format": L.DATASET_FORMAT_NAME,
@@ -381,6 +444,8 @@ class DatasetWriter:
             "n_samples": self._audio.written,
             "subjects": subjects,
             "frame_alignment": "frame i of a sequence is aligned to audio time i / fps",
+            "n_filled_frames": sum(int(r["notes"].get("filled_frames", 0)) for r in self.rows),
+            "checksums": {"algorithm": L.CHECKSUM_ALGORITHM, "arrays": list(L.CHECKSUMMED), "of": "each chunk's logical rows, little-endian"},
             "stats": {"count": 0, "names": list(L.STAT_NAMES)},
             "splits": {},
             "features": {},
@@ -432,14 +497,16 @@ class DatasetWriter:
         """Finish the dataset and move it into the store; returns the store path."""
         try:
             with metadata_lock(self.store):
-                return self._commit()
+                committed = self._commit()
+                refresh_consolidated(self.store)  # a consolidated store stays consolidated
+                return committed
         finally:
             self._lock.release()
 
     def _commit(self) -> Path:
         if not self.rows:
             raise StoreError(f"{self.name}: no sequence could be written" + (f" ({len(self.skipped)} skipped)" if self.skipped else ""))
-        for buf in (self._frames, self._audio, self._stamps):
+        for buf in self._buffers():
             buf.finalize()
         attrs = self._write_static()
         self.group.attrs[L.ATTRS_KEY] = to_jsonable(attrs)
@@ -467,7 +534,7 @@ class DatasetWriter:
         target = self.store / self.name
         trash = None
         if target.exists():
-            listed = self.name in json.loads((self.store / "zarr.json").read_text())["attributes"][L.ATTRS_KEY].get("datasets", [])
+            listed = self.name in read_json(self.store / "zarr.json").get("attributes", {}).get(L.ATTRS_KEY, {}).get("datasets", [])
             if listed and not self.overwrite:
                 raise StoreError(f"{self.store}: dataset {self.name!r} already exists (use --overwrite to replace it)")
             trash = self.store.parent / f".{self.store.name}.{self.name}.{uuid.uuid4().hex[:8]}.old"
