@@ -1,35 +1,38 @@
 """Objective metrics for rig / blendshape animation (FaceDiffuser blendshape evaluation).
 
-Every function takes lists of sequences ``(T, C)`` (prediction and ground truth pairwise, cut to
-the shorter length). Reductions, as the reference implements them:
+Every list-level function takes lists of sequences ``(T, C)`` (prediction and ground truth pairwise,
+cut to the shorter length). Reductions, as the reference implements them:
 
 * **MBE** = mean over sequences of (mean over frames of ||pred_t - gt_t||_2 over all channels)
-  (sequence-weighted)
-* **LBE** = the same over the mouth channels only: a mean per-frame L2 norm (not a max of squares)
+  (sequence-weighted, unlike the frame-weighted vertex MVE)
+* **LBE** = the same over the mouth channels only: a mean per-frame L2 norm (not the vertex LVE's
+  max of squares)
 * **FDD** = mean over sequences of (s_gt - s_pred), s = mean over upper-face channels of the std over
   time of the squared raw value (the vertex formula with no template); ``abs_fdd`` uses |.|
 
+:func:`sequence_terms` / :func:`reduce_terms` compute the same one sequence at a time.
 Values are in the stored channel units (e.g. ARKit weights in [0, 1]).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
+
+
+def _pair(pred: np.ndarray, gt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    p, g = np.asarray(pred, np.float64), np.asarray(gt, np.float64)
+    if p.ndim != 2 or g.ndim != 2 or p.shape[1] != g.shape[1]:
+        raise ValueError(f"expected (T, C) arrays with equal C, got {p.shape} and {g.shape}")
+    n = min(len(p), len(g))
+    return p[:n], g[:n]
 
 
 def _pairs(preds: Sequence[np.ndarray], gts: Sequence[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray]]:
     if len(preds) != len(gts) or not preds:
         raise ValueError(f"need equally many predictions and ground truths (got {len(preds)} and {len(gts)})")
-    out = []
-    for p, g in zip(preds, gts):
-        p, g = np.asarray(p, np.float64), np.asarray(g, np.float64)
-        if p.ndim != 2 or g.ndim != 2 or p.shape[1] != g.shape[1]:
-            raise ValueError(f"expected (T, C) arrays with equal C, got {p.shape} and {g.shape}")
-        n = min(len(p), len(g))
-        out.append((p[:n], g[:n]))
-    return out
+    return [_pair(p, g) for p, g in zip(preds, gts)]
 
 
 def _channels(channels: np.ndarray | None, n: int) -> np.ndarray:
@@ -41,21 +44,61 @@ def _channels(channels: np.ndarray | None, n: int) -> np.ndarray:
     return idx
 
 
+def _mean_frame_l2(p: np.ndarray, g: np.ndarray, idx: np.ndarray) -> float:
+    return float(np.linalg.norm(p[:, idx] - g[:, idx], axis=1).mean())
+
+
+def _activity_std(frames: np.ndarray, idx: np.ndarray) -> float:
+    return float(np.std(frames[:, idx] ** 2, axis=0).mean())
+
+
+def sequence_terms(pred: np.ndarray, gt: np.ndarray, *, mouth_channels: np.ndarray | None = None,
+                   upper_channels: np.ndarray | None = None) -> dict[str, float]:
+    """Per-sequence values: ``frames``, ``MBE``, ``LBE`` (with mouth channels), ``s_gt``/``s_pred`` (FDD)."""
+    p, g = _pair(pred, gt)
+    terms = {"frames": float(len(p)), "MBE": _mean_frame_l2(p, g, _channels(None, p.shape[1]))}
+    if mouth_channels is not None:
+        terms["LBE"] = _mean_frame_l2(p, g, _channels(mouth_channels, 0))
+    if upper_channels is not None:
+        upper = _channels(upper_channels, 0)
+        terms["s_gt"], terms["s_pred"] = _activity_std(g, upper), _activity_std(p, upper)
+    return terms
+
+
+def sequence_values(terms: dict[str, float]) -> dict[str, float]:
+    out = {k: terms[k] for k in ("MBE", "LBE") if k in terms}
+    if "s_gt" in terms:
+        out["FDD"] = terms["s_gt"] - terms["s_pred"]
+    return out
+
+
+def reduce_terms(terms: Iterable[dict[str, float]]) -> dict[str, float]:
+    """MBE, LBE, FDD and ABS_FDD, each a plain mean over sequences (sequence-weighted)."""
+    rows = list(terms)
+    if not rows:
+        raise ValueError("no sequence to reduce")
+    out = {k: float(np.mean([r[k] for r in rows])) for k in ("MBE", "LBE") if all(k in r for r in rows)}
+    if all("s_gt" in r for r in rows):
+        fdd_seq = np.array([r["s_gt"] - r["s_pred"] for r in rows])
+        out["FDD"], out["ABS_FDD"] = float(fdd_seq.mean()), float(np.abs(fdd_seq).mean())
+    return out
+
+
 def mbe(preds: Sequence[np.ndarray], gts: Sequence[np.ndarray], channels: np.ndarray | None = None) -> float:
     """Mean blendshape error: mean over sequences of the mean per-frame L2 error over ``channels`` (all by default)."""
     pairs = _pairs(preds, gts)
     idx = _channels(channels, pairs[0][0].shape[1])
-    return float(np.mean([np.linalg.norm(p[:, idx] - g[:, idx], axis=1).mean() for p, g in pairs]))
+    return float(np.mean([_mean_frame_l2(p, g, idx) for p, g in pairs]))
 
 
 def lbe(preds: Sequence[np.ndarray], gts: Sequence[np.ndarray], mouth_channels: np.ndarray) -> float:
     """Lip blendshape error: :func:`mbe` restricted to the mouth channels."""
-    return mbe(preds, gts, _channels(mouth_channels, 0))
+    return reduce_terms(sequence_terms(p, g, mouth_channels=mouth_channels) for p, g in _pairs(preds, gts))["LBE"]
 
 
 def fdd_per_sequence(preds: Sequence[np.ndarray], gts: Sequence[np.ndarray], upper_channels: np.ndarray) -> np.ndarray:
     idx = _channels(upper_channels, 0)
-    return np.array([float(np.std(g[:, idx] ** 2, axis=0).mean() - np.std(p[:, idx] ** 2, axis=0).mean()) for p, g in _pairs(preds, gts)])
+    return np.array([_activity_std(g, idx) - _activity_std(p, idx) for p, g in _pairs(preds, gts)])
 
 
 def fdd(preds: Sequence[np.ndarray], gts: Sequence[np.ndarray], upper_channels: np.ndarray) -> float:
