@@ -86,7 +86,6 @@ def evaluate_run(run_dir: str | Path, store: str | Path, *, out: str | Path, spl
         raise ConfigError("--num-samples must be at least 1")
     started = time.perf_counter()
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     _, _, load_run, api = sampling_api()
     run = load_run(run_dir, checkpoint)
     meta = run.meta
@@ -99,6 +98,7 @@ def evaluate_run(run_dir: str | Path, store: str | Path, *, out: str | Path, spl
     scorer = Scorer(ds.kind, choice)
     stride = int(meta["frame_stride"])
     settings = _sampling_settings(run, sampler, steps, seed)
+    out.mkdir(parents=True, exist_ok=True)  # only once the inputs are known to be usable
     n_predictions = len(selection.members) * (1 if protocol == "test-a" else len(run.train_subjects)) * num_samples
 
     def sample(target_run: Any, target: Path, audio_from: dict[str, str] | None, what: str) -> PredictionStore:

@@ -1,0 +1,62 @@
+"""``fdtools evaluate RUN --store STORE --out DIR``: the paper's protocols and metrics, with plots."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from fdtools.cli._common import fail, out_console, print_json, progress
+
+
+def evaluate_command(
+    run: Path = typer.Argument(..., exists=True, file_okay=False, help="Training run directory (best.pt / last.pt)."),
+    store: Path = typer.Option(..., "--store", "-s", exists=True, help="Ground-truth store the run was trained on."),
+    out: Path = typer.Option(..., "--out", "-o", help="Report folder: metrics.json, metrics.md, per_sequence.csv, PNG plots, prediction stores."),
+    split: Optional[str] = typer.Option(None, "--split", help="Split name in the run's scheme (default: test_a / test_b when the scheme has them, else the run's test split)."),
+    protocol: str = typer.Option("test-a", "--protocol", help="test-a: seen subjects under their own condition; test-b: unseen subjects under every training condition, averaged."),
+    pred: Optional[Path] = typer.Option(None, "--pred", exists=True, help="Score this prediction store (written by `fdtools sample`) instead of sampling."),
+    num_samples: int = typer.Option(1, "--num-samples", "-k", min=1, help="Samples (seeds) per sequence and condition; K > 1 adds sample diversity."),
+    sampler: Optional[str] = typer.Option(None, "--sampler", help="ddpm or ddim (default: the run's pipeline sample.scheduler)."),
+    steps: Optional[int] = typer.Option(None, "--steps", min=1, help="Reverse diffusion steps (default: the pipeline's sample.steps)."),
+    seed: Optional[int] = typer.Option(None, "--seed", help="Seed of sample 0; sample k uses seed + k (default: the pipeline's)."),
+    checkpoint: Optional[str] = typer.Option(None, "--checkpoint", help="best or last (default: the pipeline's choice, best)."),
+    compare: Optional[list[Path]] = typer.Option(None, "--compare", help="Another run to sample and score the same way (repeatable); one table row each."),
+    regions: str = typer.Option("default", "--regions", help="Region set for lip/upper-face metrics: default (fdtools' regions and name-based channel groups) or reference (FaceDiffuser's masks, comparable with the paper)."),
+    controls: bool = typer.Option(True, "--controls/--no-controls", help="Also score the run driven by mismatched audio (another test member's, length-matched)."),
+    dataset: Optional[str] = typer.Option(None, "--dataset", "-d", help="Dataset in the store (default: the run's)."),
+    json_out: bool = typer.Option(False, "--json", help="Print metrics.json to stdout."),
+) -> None:
+    """Sample a run's test split (or score --pred), write the paper's metrics, baselines and plots."""
+    from fdtools.errors import FdtoolsError
+    from fdtools.evaluate.protocol import PROTOCOLS
+    from fdtools.evaluate.regions import REGION_SETS
+    from fdtools.evaluate.run import evaluate_run
+
+    if protocol not in PROTOCOLS:
+        raise typer.BadParameter(f"choose from {', '.join(PROTOCOLS)}", param_hint="--protocol")
+    if regions not in REGION_SETS:
+        raise typer.BadParameter(f"choose from {', '.join(REGION_SETS)}", param_hint="--regions")
+    if checkpoint not in (None, "best", "last"):
+        raise typer.BadParameter("choose best or last", param_hint="--checkpoint")
+    with progress(transient=True) as bar:
+        def factory(description: str, total: int):
+            task = bar.add_task(description, total=total)
+            return lambda: bar.advance(task)
+
+        try:
+            document = evaluate_run(run, store, out=out, split=split, protocol=protocol, pred=pred, num_samples=num_samples, sampler=sampler,
+                                    steps=steps, seed=seed, checkpoint=checkpoint, compare=list(compare or []), regions=regions,
+                                    controls=controls, dataset=dataset, progress=factory)
+        except FdtoolsError as err:
+            fail(str(err))
+    if json_out:
+        print_json({k: v for k, v in document.items() if k != "table"})
+        return
+    out_console.print(document["table"], highlight=False, markup=False)
+    out_console.print("wrote " + ", ".join([*document["files"].values(), *document["plots"].values()]), highlight=False)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("evaluate", no_args_is_help=True)(evaluate_command)
