@@ -2,13 +2,18 @@
 
 For one vertex dataset (synthetic BIWI, reduced mesh, ``biwi-demo``) and one rig dataset (synthetic
 BEAT, ``beat-demo``) this script runs the pipeline's own recipe (the library calls ``fdtools demo`` makes), the trainer
-and the sampler, and prints the lip error on the held-out test split against the neutral baselines:
+and the sampler, evaluates the held-out test split with ``fdtools evaluate``'s code path
+(:func:`fdtools.evaluate.lip_error.evaluate_lip_error`) and prints the lip error of
 
-* vertex: LVE (mean over frames of the max squared L2 over lip vertices) of the prediction vs the
-  subject template repeated over time;
-* rig: LBE (mean per-frame L2 over mouth channels) vs the training-set mean pose and vs zeros.
+* the trained model driven by the right audio;
+* the control *mismatched audio*: the same model driven by another test sequence's audio (cut or
+  repeated to the same length), so a model that ignores the audio scores as well with it;
+* the baselines: vertex, the subject template repeated over time and the training mean displacement
+  added to it; rig, the training mean pose and zeros.
 
-Target: >= 30 % below the baseline(s) with a training run of at most 5 minutes on 2 CPU cores.
+Lip error: vertex LVE (mean over frames of the max squared L2 over lip vertices), rig LBE (mean
+per-frame L2 over mouth channels). Target: the right audio >= 30 % below every baseline and clearly
+below the mismatched-audio control, with a training run of at most 5 minutes on 2 CPU cores.
 Usage: ``python benchmarks/bench_learns.py [--work DIR] [--only beat|biwi] [--threads 2]``.
 """
 
@@ -20,6 +25,8 @@ import shutil
 import tempfile
 import time
 from pathlib import Path
+
+from fdtools.evaluate.lip_error import margin_words
 
 
 def prepare(work: Path, pipeline_name: str) -> Path:
@@ -36,7 +43,7 @@ SAMPLERS = (("ddim", 20), ("ddpm", None))  # DDIM with 20 respaced steps; ancest
 
 
 def bench(work: Path, pipeline_name: str, overrides: list[str]) -> dict:
-    from fdtools.metrics.lip_error import evaluate_lip_error
+    from fdtools.evaluate.lip_error import evaluate_lip_error
     from fdtools.pipeline import load_pipeline
     from fdtools.train.loop import train
 
@@ -48,7 +55,7 @@ def bench(work: Path, pipeline_name: str, overrides: list[str]) -> dict:
     train_s = time.perf_counter() - started
     result = {"pipeline": pipe.name, "train_seconds": round(train_s, 1), "epochs": pipe.train.epochs,
               "best_epoch": summary["best"]["epoch"], "best_val_loss": summary["best"]["value"]}
-    result.update(evaluate_lip_error(store, run_dir, pipe, samplers=SAMPLERS))
+    result.update(evaluate_lip_error(store, run_dir, pipe, samplers=SAMPLERS, out=work / f"{pipe.name}-evaluation"))
     return result
 
 
@@ -69,21 +76,20 @@ def main() -> None:
         for name in (["biwi-demo"] if args.only != "beat" else []) + (["beat-demo"] if args.only != "biwi" else []):
             result = bench(work, name, args.overrides)
             results.append(result)
-            print(json.dumps(result, indent=2), flush=True)
+            print(json.dumps({k: v for k, v in result.items() if not k.startswith("table_")}, indent=2), flush=True)
     finally:
         if args.work is None:
             shutil.rmtree(work, ignore_errors=True)
-    print("\nsummary")
+    print("\nsummary (lip error on the test split; margin = 1 - model / other)")
     for r in results:
         name = r["metric"]
-        for key, value in r.items():
-            if key.startswith(f"{name}_") and not key.endswith("_baseline"):
-                label = key[len(name) + 1:]
-                against = ", ".join(f"{100 * r[k]:.1f}% below {k.split('_vs_')[1]}" for k in r if k.startswith(f"improvement_{label}_vs_"))
-                print(f"  {r['pipeline']} [{label}]: {name} {value:.4g} ({against}); baselines "
-                      + ", ".join(f"{k[len(name) + 1:-9]} {r[k]:.4g}" for k in r if k.endswith("_baseline"))
-                      + f"; trained {r['train_seconds']} s")
-
+        for key in [k for k in r if k.startswith("table_")]:
+            label = key[len("table_"):]
+            against = ", ".join(f"{margin_words(r[k])} {k.split('_vs_')[1].replace('_', ' ')}" for k in r if k.startswith(f"improvement_{label}_vs_"))
+            print(f"  {r['pipeline']} [{label}]: {name} {r[f'{name}_{label}']:.4g} ({against}); mismatched audio "
+                  f"{r.get(f'{name}_mismatched_audio_{label}', float('nan')):.4g}; baselines "
+                  + ", ".join(f"{k[len(name) + 1:-9]} {r[k]:.4g}" for k in r if k.endswith("_baseline"))
+                  + f"; trained {r['train_seconds']} s")
 
 if __name__ == "__main__":
     main()

@@ -1,4 +1,5 @@
-"""The training half of ``fdtools demo``: train a demo pipeline briefly, then score its lip error."""
+"""The training half of ``fdtools demo``: train a demo pipeline briefly, then evaluate it (``fdtools evaluate``'s
+code path: metrics table, plots, lip error against the controls and baselines)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from typing import Any, Callable
 def train_and_evaluate(pipeline_name: str, store: Path, run_dir: Path, *, dataset: str, epochs: int | None = None,
                        log: Callable[[str], None] = print) -> dict[str, Any]:
     """Train (or resume) ``pipeline_name`` on ``dataset`` and report LVE/LBE on its test split vs the baselines."""
-    from fdtools.metrics.lip_error import evaluate_lip_error
+    from fdtools.evaluate.lip_error import evaluate_lip_error, margin_words
     from fdtools.pipeline import load_pipeline
     from fdtools.train.checkpoint import LAST
     from fdtools.train.loop import train
@@ -24,10 +25,17 @@ def train_and_evaluate(pipeline_name: str, store: Path, run_dir: Path, *, datase
             log(f"train {pipeline_name}: epoch {data['epoch']}/{pipe.train.epochs} {losses}")
 
     summary = train(pipe, store, run_dir, dataset=dataset, resume=resume, reporter=report)
-    result = evaluate_lip_error(store, run_dir, pipe)
+    result = evaluate_lip_error(store, run_dir, pipe, out=run_dir / "evaluation")
     metric = result["metric"]
-    value = next(v for k, v in result.items() if k.startswith(f"{metric}_") and not k.endswith("_baseline"))
-    baselines = {k[len(metric) + 1:-len("_baseline")]: v for k, v in result.items() if k.endswith("_baseline")}
-    log(f"evaluate {pipeline_name}: {metric} {value:.4g} on {result['test_sequences']} test sequences; baselines "
-        + ", ".join(f"{k} {v:.4g} ({100 * (1 - value / v):.0f}% lower)" for k, v in baselines.items()))
+    label = next(k[len("table_"):] for k in result if k.startswith("table_"))
+    log(f"evaluate {pipeline_name} ({result['test_sequences']} test sequences, {label}):\n{_table_only(result[f'table_{label}'])}")
+    value = result[f"{metric}_{label}"]
+    margins = {k[len(f"improvement_{label}_vs_"):]: v for k, v in result.items() if k.startswith(f"improvement_{label}_vs_")}
+    log(f"evaluate {pipeline_name}: {metric} {value:.4g}; " + ", ".join(f"{margin_words(v)} {k.replace('_', ' ')}" for k, v in margins.items()))
+    log(f"evaluate {pipeline_name}: report {result[f'report_{label}']}; plots " + ", ".join(result[f"plots_{label}"].values()))
     return {"run": str(run_dir), "best": summary["best"], **result}
+
+
+def _table_only(markdown: str) -> str:
+    """The metrics table of a metrics.md report (its lines starting with '|')."""
+    return "\n".join(line for line in markdown.splitlines() if line.startswith("|"))

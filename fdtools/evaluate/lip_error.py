@@ -50,3 +50,10 @@ def evaluate_lip_error(store: str | Path, run_dir: str | Path, pipe: Any, *, sam
         result[f"plots_{label}"] = document["plots"]
         result[f"table_{label}"] = document["table"]
     return result
+
+
+def margin_words(margin: float | None) -> str:
+    """1 - model / other in words: '35% below' or '4% above'."""
+    if margin is None:
+        return "n/a vs"
+    return f"{100 * margin:.0f}% below" if margin >= 0 else f"{-100 * margin:.0f}% above"
