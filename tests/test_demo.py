@@ -23,6 +23,12 @@ def test_demo_runs_every_step(tmp_path):
         assert (out / "runs" / name / "best.pt").is_file()
         metric = run["metric"]
         assert run[f"{metric}_ddim20"] > 0 and run["test_sequences"] > 0
+        # the evaluation report, both controls and the plots (issue 16 item 3)
+        assert run[f"{metric}_mismatched_audio_ddim20"] > 0
+        assert any(k.endswith("_baseline") and "mean" in k for k in run)
+        assert (out / "runs" / name / "evaluation" / "ddim20" / "metrics.json").is_file()
+        assert run["plots_ddim20"] and all((out / "runs" / name / "evaluation" / "ddim20" / p).is_file() for p in ("metrics.md", "per_sequence.csv"))
+    assert "| method |" in result.output and "curves.png" in result.output  # the demo prints the table and the plot paths
     # a second run reuses the data steps instead of redoing them
     from fdtools.demo import run_demo
 
