@@ -25,7 +25,7 @@ from fdtools.evaluate.plots import PlotCollector
 from fdtools.evaluate.protocol import (GroundTruth, ProtocolSelection, iter_ground_truth, mismatched_audio, select_members,
                                        training_mean)
 from fdtools.evaluate.regions import resolve_regions
-from fdtools.evaluate.sampling import make_source, sample_predictions, sampling_api
+from fdtools.evaluate.sampling import make_source, sample_predictions
 from fdtools.evaluate.score import LIP_METRIC, PredictionStore, ScoreResult, Scorer, score_all
 from fdtools.train.data import resolve_split
 
@@ -65,14 +65,6 @@ def _baselines(ds: Any, train_members: list[str]) -> dict[str, Callable[[GroundT
             "zeros": lambda gt: np.zeros_like(gt.frames)}
 
 
-def _sampling_settings(run: Any, sampler: str | None, steps: int | None, seed: int | None) -> dict[str, Any]:
-    cfg = run.checkpoint["pipeline"].get("sample", {})
-    sampler = sampler or cfg.get("scheduler", "ddpm")
-    steps = steps if steps is not None else cfg.get("steps")
-    return {"sampler": sampler, "steps": steps if steps is not None else run.checkpoint["scheduler"]["num_train_timesteps"],
-            "seed": seed if seed is not None else cfg.get("seed", 0)}
-
-
 def evaluate_run(run_dir: str | Path, store: str | Path, *, out: str | Path, split: str | None = None, protocol: str = "test-a",
                  pred: str | Path | None = None, num_samples: int = 1, sampler: str | None = None, steps: int | None = None,
                  seed: int | None = None, checkpoint: str | None = None, compare: Sequence[str | Path] = (),
@@ -85,8 +77,10 @@ def evaluate_run(run_dir: str | Path, store: str | Path, *, out: str | Path, spl
     if num_samples < 1:
         raise ConfigError("--num-samples must be at least 1")
     started = time.perf_counter()
+    from fdtools.sample import load_run
+    from fdtools.sample.engine import SamplerSettings
+
     out = Path(out)
-    _, _, load_run, api = sampling_api()
     run = load_run(run_dir, checkpoint)
     meta = run.meta
     ds = open_store(store)[dataset or meta["dataset"]]
@@ -97,24 +91,25 @@ def evaluate_run(run_dir: str | Path, store: str | Path, *, out: str | Path, spl
     choice = resolve_regions(ds.kind, regions, regions=ds.regions, channel_names=ds.channel_names, channel_groups=ds.channel_groups)
     scorer = Scorer(ds.kind, choice)
     stride = int(meta["frame_stride"])
-    settings = _sampling_settings(run, sampler, steps, seed)
+    needs_sampling = pred is None or (controls and len(selection.members) >= 2) or bool(compare)
+    settings = SamplerSettings.resolve(run, sampler, steps, None, seed) if needs_sampling else None
     out.mkdir(parents=True, exist_ok=True)  # only once the inputs are known to be usable
-    n_predictions = len(selection.members) * (1 if protocol == "test-a" else len(run.train_subjects)) * num_samples
 
     def sample(target_run: Any, target: Path, audio_from: dict[str, str] | None, what: str) -> PredictionStore:
-        advance = progress(what, n_predictions)
         sample_predictions(target_run, _sources(ds, selection, stride, audio_from=audio_from), target, conditions=selection.sampler_conditions,
-                           num_samples=num_samples, sampler=settings["sampler"], steps=steps if steps is not None else settings["steps"],
-                           seed=settings["seed"], reference=ds, progress=advance)
+                           num_samples=num_samples, sampler=settings.sampler, steps=settings.steps, seed=settings.seed,
+                           on_clip=progress(what, len(selection.members)))
         return PredictionStore(target)
 
     stores: dict[str, PredictionStore] = {}
     if pred is not None:
         stores[RUN_LABEL] = PredictionStore(pred)
         first = stores[RUN_LABEL].ds.sequences[0]
-        settings = {**settings, **{k: v for k, v in (stores[RUN_LABEL].ds.row(first)["notes"].get("sampling") or {}).items()
-                                   if k in ("sampler", "steps", "seed")}, "from_store": str(pred)}
+        recorded = stores[RUN_LABEL].ds.row(first)["notes"].get("sampling") or {}
+        sampling = {**{k: recorded.get(k) for k in ("sampler", "steps", "eta", "seed")}, "num_samples": stores[RUN_LABEL].num_samples,
+                    "api": "prediction store given with --pred"}
     else:
+        sampling = {**settings.as_dict(run), "num_samples": num_samples, "api": "fdtools.sample.sample_to_store"}
         stores[RUN_LABEL] = sample(run, out / "predictions.zarr", None, "sampling")
     control_note = None
     if controls and len(selection.members) >= 2:
@@ -146,8 +141,7 @@ def evaluate_run(run_dir: str | Path, store: str | Path, *, out: str | Path, spl
         "split": {"scheme": selection.scheme, "name": selection.split, "scored": len(selection.members), "members": selection.members,
                   "skipped": selection.skipped, "conditions": sorted({c for cs in selection.conditions.values() for c in cs})},
         "regions": choice.describe(), "units": base_units, "normalization": ds.normalization,
-        "sampling": {**settings, "num_samples": num_samples, "api": api if pred is None else "prediction store given with --pred",
-                     "prediction_store": str(stores[RUN_LABEL].path)},
+        "sampling": {**sampling, "prediction_store": str(stores[RUN_LABEL].path)},
         "dataset_matches_run": ds.fingerprint == meta.get("dataset_fingerprint"),
         **report.result_document(results[RUN_LABEL], ds.kind, base_units),
         "controls": {MISMATCHED: report.result_document(results[MISMATCHED], ds.kind, base_units)} if MISMATCHED in results else {},

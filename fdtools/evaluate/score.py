@@ -78,6 +78,10 @@ class PredictionStore:
     def fps(self) -> float:
         return self.ds.fps
 
+    @property
+    def num_samples(self) -> int:
+        return max((len(samples) for conds in self.index.values() for samples in conds.values()), default=0)
+
     def check_compatible(self, gt_ds: Any) -> None:
         if self.ds.kind != gt_ds.kind or self.ds.n_channels != gt_ds.n_channels:
             raise StoreError(f"{self.path}: predictions are {self.ds.kind} data with {self.ds.n_channels} channels, "
