@@ -105,6 +105,8 @@ def write_markdown(path: Path, document: dict[str, Any], rows: list[tuple[str, S
              + ("The table uses the paper's scale (MVE ×10⁻³, LVE ×10⁻⁴, FDD ×10⁻⁵, Diversity ×10⁻³); the paper labels these mm "
                 "although its data are normalised." if kind == "vertex" else "The paper gives no units for rig metrics."),
              "", markdown_table(rows, kind, show_diversity=show_div), ""]
+    if document.get("controls_note"):
+        lines += [f"Note: {document['controls_note']}.", ""]
     if main.sample_diversity:
         lines += [f"Sample diversity across {main.num_samples} seeds (units {document['units']}):", "",
                   "| region | pairwise distance | spread (std) |", "|---|---|---|"]
@@ -137,6 +139,11 @@ def write_per_sequence(path: Path, rows: list[tuple[str, ScoreResult]], kind: st
             writer.writerow([label, row["member"], row["sequence"], row["subject"], row["condition"], row["sample"],
                              int(row["terms"]["frames"]), *("" if values.get(m) is None else f"{values[m]:.9g}" for m in metric_names)])
     atomic_write_text(path, buffer.getvalue())
+
+
+def definitions(kind: str, base_units: str) -> dict[str, dict[str, str]]:
+    """Definition and units of every metric name the report uses (per_condition / per_replicate values too)."""
+    return {m: {"definition": d, "units": units_of(m, kind, base_units)} for m, d in DEFINITIONS[kind].items()}
 
 
 def write_json(path: Path, document: dict[str, Any]) -> None:

@@ -71,15 +71,14 @@ def evaluate_run(run_dir: str | Path, store: str | Path, *, out: str | Path, spl
                  regions: str = "default", controls: bool = True, dataset: str | None = None,
                  progress: ProgressFactory = _no_progress) -> dict[str, Any]:
     """Evaluate ``run_dir`` on ``store`` and write the report into ``out``; returns the metrics.json document."""
+    from fdtools.sample import load_run
+    from fdtools.sample.engine import SamplerSettings
     from fdtools.store import open_store
     from fdtools.train.checkpoint import read_metrics
 
     if num_samples < 1:
         raise ConfigError("--num-samples must be at least 1")
     started = time.perf_counter()
-    from fdtools.sample import load_run
-    from fdtools.sample.engine import SamplerSettings
-
     out = Path(out)
     run = load_run(run_dir, checkpoint)
     meta = run.meta
@@ -141,6 +140,7 @@ def evaluate_run(run_dir: str | Path, store: str | Path, *, out: str | Path, spl
         "split": {"scheme": selection.scheme, "name": selection.split, "scored": len(selection.members), "members": selection.members,
                   "skipped": selection.skipped, "conditions": sorted({c for cs in selection.conditions.values() for c in cs})},
         "regions": choice.describe(), "units": base_units, "normalization": ds.normalization,
+        "definitions": report.definitions(ds.kind, base_units),
         "sampling": {**sampling, "prediction_store": str(stores[RUN_LABEL].path)},
         "dataset_matches_run": ds.fingerprint == meta.get("dataset_fingerprint"),
         **report.result_document(results[RUN_LABEL], ds.kind, base_units),
