@@ -28,7 +28,8 @@ def test_demo_runs_every_step(tmp_path):
         assert any(k.endswith("_baseline") and "mean" in k for k in run)
         assert (out / "runs" / name / "evaluation" / "ddim20" / "metrics.json").is_file()
         assert run["plots_ddim20"] and all((out / "runs" / name / "evaluation" / "ddim20" / p).is_file() for p in ("metrics.md", "per_sequence.csv"))
-    assert "| method |" in result.output and "curves.png" in result.output  # the demo prints the table and the plot paths
+    printed = result.output.replace("\n", "")  # the console may fold long paths
+    assert "| method |" in result.output and "curves.png" in printed  # the demo prints the table and the plot paths
     # a second run reuses the data steps instead of redoing them
     from fdtools.demo import run_demo
 
