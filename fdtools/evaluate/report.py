@@ -90,6 +90,10 @@ def markdown_table(rows: list[tuple[str, ScoreResult]], kind: str, *, show_diver
     return "\n".join(lines)
 
 
+def _recipe(normalization: Any) -> str:
+    return str(normalization.get("recipe", "none")) if isinstance(normalization, dict) else str(normalization)
+
+
 def write_markdown(path: Path, document: dict[str, Any], rows: list[tuple[str, ScoreResult]], main: ScoreResult, kind: str) -> str:
     show_div = any(r.condition_diversity is not None for _, r in rows)
     regions = document["regions"]
@@ -101,7 +105,7 @@ def write_markdown(path: Path, document: dict[str, Any], rows: list[tuple[str, S
              f"Regions: `{regions['region_set']}` ({regions['source']}): lips `{regions['lips']['name']}` ({regions['lips']['count']})"
              + (f", upper face `{regions['upper_face']['name']}` ({regions['upper_face']['count']})" if regions.get("upper_face") else ", no upper-face region (no FDD)")
              + ".",
-             f"Units: {document['units']} (normalisation: {document['normalization']}); squared metrics in those units squared. "
+             f"Units: {document['units']} (normalisation recipe: {_recipe(document['normalization'])}; see metrics.json); squared metrics in those units squared. "
              + ("The table uses the paper's scale (MVE ×10⁻³, LVE ×10⁻⁴, FDD ×10⁻⁵, Diversity ×10⁻³); the paper labels these mm "
                 "although its data are normalised." if kind == "vertex" else "The paper gives no units for rig metrics."),
              "", markdown_table(rows, kind, show_diversity=show_div), ""]
