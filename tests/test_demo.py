@@ -29,9 +29,10 @@ def test_demo_runs_every_step(trained_demo):
     assert validate_store(predictions) == []
     animation = fdtools.open_store(predictions)
     assert sorted(animation.datasets) == ["beat", "biwi"]
+    by_dataset = {v["dataset"]: v for k, v in summary["predictions"].items() if k != "store"}  # keyed by pipeline name
     for name in animation.datasets:
         ds = animation[name]
-        assert summary["predictions"][name]["n_sequences"] == len(ds.sequences) > 0
+        assert by_dataset[name]["n_sequences"] == len(ds.sequences) > 0
         assert ds.row(ds.sequences[0])["notes"]["sampling"]["checkpoint_sha256"]
     # a second run reuses the data steps instead of redoing them
     from fdtools.demo import run_demo
