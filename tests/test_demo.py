@@ -8,6 +8,7 @@ import fdtools
 def test_demo_runs_every_step(trained_demo):
     out, summary = trained_demo
     assert summary["valid"] is True
+    assert set(summary["previews"]) == {"biwi", "beat"} and len(list((out / "previews").glob("*.mp4"))) == 2
     store = fdtools.open_store(out / "store.zarr")
     assert store.datasets == ["biwi", "beat"]
     assert all(store[name].splits for name in store.datasets)
