@@ -20,6 +20,9 @@ class FormatError(FdtoolsError, ValueError):
         self.problem = problem
         super().__init__(f"{self.path}: {problem}")
 
+    def __reduce__(self):  # survive pickling back from an ingest worker process
+        return (type(self), (self.path, self.problem))
+
 
 class SourceNotFoundError(FdtoolsError, FileNotFoundError):
     """A source tree, file or store does not exist or has none of the expected content."""
@@ -31,6 +34,10 @@ class UnsafePickleError(FormatError):
 
 class StoreError(FdtoolsError, ValueError):
     """A store is missing, incomplete, of another format version, or used the wrong way."""
+
+
+class StaleStoreError(StoreError):
+    """A store handle refers to a dataset that was replaced or removed after it was opened."""
 
 
 class StoreVersionError(StoreError):
@@ -45,6 +52,9 @@ class ValidationError(StoreError):
         self.problems = list(problems)
         super().__init__(f"{self.path}: {len(self.problems)} problem(s): " + "; ".join(self.problems[:5]))
 
+    def __reduce__(self):
+        return (type(self), (self.path, self.problems))
+
 
 class SplitError(FdtoolsError, ValueError):
     """A split scheme cannot be applied (missing members, empty split, bad split file)."""
@@ -52,6 +62,10 @@ class SplitError(FdtoolsError, ValueError):
 
 class ConfigError(FdtoolsError, ValueError):
     """A pipeline file or command-line override is invalid."""
+
+
+class TrainingError(FdtoolsError, RuntimeError):
+    """Training cannot go on meaningfully: non-finite data or loss, a checkpoint that does not fit."""
 
 
 class MissingDependencyError(FdtoolsError, ImportError):

@@ -26,11 +26,13 @@ from __future__ import annotations
 import hashlib
 import json
 import multiprocessing
+import os
 import sys
 import time
 import warnings
 from collections import deque
 from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable
@@ -62,6 +64,7 @@ class IngestReport:
     skipped: list[dict[str, Any]] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     resumed_from: int = 0
+    n_filled_frames: int = 0  # frames filled by a reader (tracking loss, gaps); 0 in the validity mask
     # sequences per alignment outcome (exact, rounding, padded, trimmed, none) and the totals
     alignment: dict[str, int] = field(default_factory=dict)
     padded_samples: int = 0
@@ -87,7 +90,7 @@ def align_audio_and_frames(seq: SourceSequence, max_mismatch: float = DEFAULT_MA
     # the resampler's rounding); the count of such frames is ceil(n_samples / samples_per_frame)
     keep_frames = min(n_frames, int(np.ceil((n_samples - 1e-3) / samples_per_frame)))
     if keep_frames == 0:
-        raise FormatError(seq.source_file, f"audio ({audio_seconds:.3f} s) is shorter than one frame")
+        raise FormatError(seq.audio_file or seq.source_file, f"audio ({audio_seconds:.3f} s) is shorter than one frame")
     keep_samples = int(round(keep_frames * samples_per_frame))
     padded = max(0, keep_samples - n_samples)
     audio = seq.audio[:keep_samples]
@@ -111,7 +114,8 @@ def align_audio_and_frames(seq: SourceSequence, max_mismatch: float = DEFAULT_MA
         warning = f"{seq.source_file}: audio is {audio_seconds:.2f} s but frames cover {frame_seconds:.2f} s; trimmed to the overlap"
         notes["alignment_warning"] = warning
     stamps = seq.timestamps[:keep_frames] if seq.timestamps is not None else None
-    return replace(seq, frames=seq.frames[:keep_frames], audio=audio, timestamps=stamps, notes=notes), warning
+    valid = seq.valid[:keep_frames] if seq.valid is not None else None
+    return replace(seq, frames=seq.frames[:keep_frames], audio=audio, timestamps=stamps, valid=valid, notes=notes), warning
 
 
 def check_description(desc: DatasetDescription, where: str) -> None:
@@ -145,18 +149,165 @@ class LoadedSequence:
     sequence: SourceSequence
     warning: str | None
     stats: RunningStats
+    fill_warning: str | None = None  # frames the reader filled (tracking loss, gaps), counted
 
 
-def _load(reader: FormatReader, item: SourceItem, max_mismatch: float) -> LoadedSequence | FormatError:
-    """Parse, align and summarise one sequence; runs in a worker, so the writer only writes."""
+@dataclass(frozen=True)
+class DatasetChecks:
+    """What every loaded sequence must agree with (from the reader's description)."""
+
+    fps: float
+    channel_ranges: tuple[tuple[int, str, float, float], ...] = ()  # (column, name, low, high)
+    root: str = ""
+    follow_symlinks: bool = True
+
+    @classmethod
+    def of(cls, desc: DatasetDescription, root: Path, follow_symlinks: bool) -> "DatasetChecks":
+        names = desc.channel_names or []
+        ranges = tuple((i, n, float(desc.channel_ranges[n][0]), float(desc.channel_ranges[n][1]))
+                       for i, n in enumerate(names) if desc.channel_ranges and n in desc.channel_ranges)
+        return cls(float(desc.fps), ranges, str(root), follow_symlinks)
+
+
+# Values may leave a channel's declared range by this fraction of its width (exporters overshoot a little).
+RANGE_TOLERANCE = 0.05
+
+
+def check_sequence(seq: SourceSequence, checks: DatasetChecks, path: str) -> None:
+    """FormatError naming the file when a sequence disagrees with its dataset: frame rate, value ranges."""
+    if checks.fps > 0 and abs(seq.fps - checks.fps) > 1e-3 * checks.fps:
+        raise FormatError(path, f"frames are at {seq.fps:g} fps but the dataset is {checks.fps:g} fps; ingest such takes as a separate dataset (or give --fps)")
+    frames = np.asarray(seq.frames)
+    for column, name, low, high in checks.channel_ranges:
+        slack = RANGE_TOLERANCE * (high - low)
+        values = frames[:, column] if seq.valid is None else frames[np.asarray(seq.valid, bool), column]
+        if values.size and (values.min() < low - slack or values.max() > high + slack):
+            worst = float(values.min()) if values.min() < low - slack else float(values.max())
+            raise FormatError(path, f"channel {name} holds {worst:g}, outside its range [{low:g}, {high:g}]")
+
+
+def _item_path(reader: FormatReader, item: SourceItem) -> str:
+    return str(Path(reader.root) / item.paths[0]) if item.paths else str(reader.root)
+
+
+def _load(reader: FormatReader, item: SourceItem, max_mismatch: float, checks: DatasetChecks | None = None) -> LoadedSequence | FormatError:
+    """Parse, check, align and summarise one sequence; runs in a worker, so the writer only writes."""
     try:
-        seq, warning = align_audio_and_frames(reader.load(item), max_mismatch)
+        if checks is not None and not checks.follow_symlinks:
+            for path, target in outside_links(Path(checks.root), item)[:1]:
+                raise FormatError(path, f"symlink leaves the source tree (to {target}); pass --follow-symlinks to read it")
+        loaded = reader.load(item)
+        if checks is not None:
+            check_sequence(loaded, checks, _item_path(reader, item))
+        seq, warning = align_audio_and_frames(loaded, max_mismatch)
     except FormatError as err:  # returned, not raised, so the parent decides (skip or fail)
         return err
+    except SourceNotFoundError as err:  # a file the item names vanished or is missing
+        return FormatError(_item_path(reader, item), str(err))
+    except MemoryError:
+        return FormatError(_item_path(reader, item), "too large to load into memory")
+    except (OSError, ValueError, TypeError, IndexError, KeyError, OverflowError, RecursionError, EOFError, UnicodeError) as err:
+        # a reader bug or an input it did not anticipate: still name the file, never a bare traceback
+        return FormatError(_item_path(reader, item), f"unreadable ({type(err).__name__}: {err})")
     seq.frames = np.ascontiguousarray(seq.frames, dtype=np.float32)
     stats = RunningStats(seq.frames.shape[1] if seq.frames.ndim == 2 else 0)
     stats.update(seq.frames)
-    return LoadedSequence(seq, warning, stats)
+    fill_warning = None
+    if seq.valid is not None and not np.all(seq.valid):
+        filled = int(len(seq.valid) - np.count_nonzero(seq.valid))
+        fill_warning = f"{seq.source_file}: {filled} of {len(seq.valid)} frames filled ({_fill_reason(seq.notes)}); marked invalid in the store"
+    return LoadedSequence(seq, warning, stats, fill_warning)
+
+
+def _fill_reason(notes: dict[str, Any]) -> str:
+    parts = [f"{notes[k]} {label}" for k, label in (("tracking_loss_rows", "tracking-loss rows"), ("dropped_rows", "dropped rows"),
+                                                    ("interpolated_frames", "missing frames")) if notes.get(k)]
+    return ", ".join(parts) or "missing frames"
+
+
+def _watch_parent(parent_pid: int) -> None:
+    """Worker initializer: exit when the ingesting process is gone (no orphans after a kill -9)."""
+    import threading
+
+    def watch() -> None:
+        while True:
+            time.sleep(0.5)
+            try:
+                os.kill(parent_pid, 0)
+            except ProcessLookupError:
+                os._exit(1)
+            except PermissionError:  # the pid was reused by another user's process: ours is gone
+                os._exit(1)
+
+    threading.Thread(target=watch, name="fdtools-parent-watch", daemon=True).start()
+
+
+def _parallel_load(reader: FormatReader, todo: list[SourceItem], workers: int, max_mismatch: float, checks: DatasetChecks,
+                   handle: Callable[[SourceItem, Any], None]) -> None:
+    """Load ``todo`` in ``workers`` processes, handing results to ``handle`` in order (bounded in flight)."""
+    context = multiprocessing.get_context("forkserver")
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_watch_parent, initargs=(os.getpid(),))
+    pending: deque[tuple[SourceItem, Future]] = deque()
+    try:
+        queue = iter(todo)
+        for item in queue:
+            pending.append((item, pool.submit(_load, reader, item, max_mismatch, checks)))
+            if len(pending) >= workers + 1:
+                break
+        while pending:
+            item, future = pending.popleft()
+            try:
+                result = future.result()
+            except BrokenProcessPool as err:  # a worker died (killed, out of memory, crashed in C code)
+                raise FormatError(_item_path(reader, item), f"the reader process died while loading this item ({err})") from None
+            handle(item, result)
+            nxt = next(queue, None)
+            if nxt is not None:
+                pending.append((nxt, pool.submit(_load, reader, nxt, max_mismatch, checks)))
+    finally:
+        for _, future in pending:
+            future.cancel()
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _item_files(root: Path, item: SourceItem) -> list[Path]:
+    """The files an item reads: its paths, and the files directly inside those that are folders."""
+    files: list[Path] = []
+    for rel in item.paths:
+        path = root / rel
+        if path.is_dir():
+            files += sorted(p for p in path.iterdir() if not p.is_dir())
+        else:
+            files.append(path)
+    return files
+
+
+def source_stamp(root: Path, item: SourceItem) -> str:
+    """Size and modification time of every file an item reads, hashed: changes when a source is edited."""
+    doc = []
+    for path in _item_files(root, item):
+        try:
+            st = path.stat()
+            doc.append((path.relative_to(root).as_posix(), st.st_size, st.st_mtime_ns))
+        except (OSError, ValueError):
+            doc.append((str(path), -1, -1))
+    return hashlib.sha256(json.dumps(doc).encode()).hexdigest()[:16]
+
+
+def _changed_sources(root: Path, items: list[SourceItem], stamps: dict[str, str]) -> set[str]:
+    by_name = {it.name: it for it in items}
+    return {name for name, stamp in stamps.items() if name not in by_name or source_stamp(root, by_name[name]) != stamp}
+
+
+def outside_links(root: Path, item: SourceItem) -> list[tuple[Path, Path]]:
+    """(path, target) of the files of ``item`` that resolve outside the source tree ``root`` (through a symlink)."""
+    base = root.resolve()
+    found = []
+    for path in [root / rel for rel in item.paths] + _item_files(root, item):
+        target = path.resolve()
+        if target != base and base not in target.parents:
+            found.append((path, target))
+    return found
 
 
 def _size_on_disk(path: Path) -> int:
@@ -184,6 +335,7 @@ def ingest(
     skip_bad: bool = False,
     overwrite: bool = False,
     max_mismatch: float = DEFAULT_MAX_MISMATCH,
+    follow_symlinks: bool = False,
     command: str | None = None,
     on_progress: Callable[[int, int], None] | None = None,
 ) -> IngestReport:
@@ -206,6 +358,7 @@ def ingest(
             raise FormatError(regions, "--regions applies to vertex datasets; rig datasets carry channel groups")
         desc.regions.update(load_regions(Path(regions), int(desc.n_vertices)))
     check_description(desc, str(source))
+    checks = DatasetChecks.of(desc, source, follow_symlinks)
     items = reader.items()
     if not items:
         raise SourceNotFoundError(f"{source}: no {format_name} sequences found")
@@ -221,6 +374,15 @@ def ingest(
     key = _resume_key(format_name, source, options, Path(regions) if regions else None, name, max_mismatch)
     started = time.monotonic()
     writer = DatasetWriter(store, name, desc, provenance=provenance, resume_key=key, overwrite=overwrite)
+    if writer.resumed_from:  # sources changed since the interruption: redo what they fed
+        changed = _changed_sources(source, items, writer.source_stamps)
+        written_changed = changed & {r["name"] for r in writer.rows}
+        if written_changed:  # statistics are cumulative, so written data cannot be taken back one sequence at a time
+            writer.close()
+            report.warnings.append(f"{source}: source of {', '.join(sorted(written_changed)[:5])} changed since the interrupted ingest; restarted")
+            writer = DatasetWriter(store, name, desc, provenance=provenance, resume_key=key, overwrite=overwrite, restart=True)
+        elif changed:
+            writer.forget_skipped(changed)
     done = writer.done_names
     report.resumed_from = writer.resumed_from
     todo = [it for it in items if it.name not in done]
@@ -230,15 +392,19 @@ def ingest(
 
     def handle(item: SourceItem, result: LoadedSequence | FormatError) -> None:
         nonlocal completed
+        stamp = source_stamp(source, item)
         if isinstance(result, FormatError):
             if not skip_bad:
                 raise result
-            writer.skip(item.name, result.path, result.problem)
+            writer.skip(item.name, result.path, result.problem, source_stamp=stamp)
         else:
-            if result.warning:
-                report.warnings.append(result.warning)
-                warnings.warn(result.warning, FdtoolsDataWarning, stacklevel=2)
-            writer.add(result.sequence, stats=result.stats)
+            for message in (result.warning, result.fill_warning):
+                if message:
+                    report.warnings.append(message)
+                    warnings.warn(message, FdtoolsDataWarning, stacklevel=2)
+            if result.sequence.valid is not None:
+                report.n_filled_frames += int(len(result.sequence.valid) - np.count_nonzero(result.sequence.valid))
+            writer.add(result.sequence, stats=result.stats, source_stamp=stamp)
         report.source_bytes += sum(_size_on_disk(source / p) for p in item.paths)
         completed += 1
         if on_progress:
@@ -247,22 +413,9 @@ def ingest(
     try:
         if workers <= 1:
             for item in todo:
-                handle(item, _load(reader, item, max_mismatch))
+                handle(item, _load(reader, item, max_mismatch, checks))
         else:
-            context = multiprocessing.get_context("forkserver")
-            with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-                pending: deque[tuple[SourceItem, Future]] = deque()
-                queue = iter(todo)
-                for item in queue:
-                    pending.append((item, pool.submit(_load, reader, item, max_mismatch)))
-                    if len(pending) >= workers + 1:
-                        break
-                while pending:
-                    item, future = pending.popleft()
-                    handle(item, future.result())
-                    nxt = next(queue, None)
-                    if nxt is not None:
-                        pending.append((nxt, pool.submit(_load, reader, nxt, max_mismatch)))
+            _parallel_load(reader, todo, workers, max_mismatch, checks, handle)
         writer.provenance["warnings"] = report.warnings
         writer.commit()
     except BaseException:

@@ -14,6 +14,7 @@ or training loss without a validation split), and one JSON line in ``RUN/metrics
 from __future__ import annotations
 
 import json
+import logging
 import math
 import time
 from collections.abc import Callable
@@ -30,7 +31,7 @@ from fdtools.audio.align import frames_per_motion_frame
 from fdtools.audio.encoders import get_encoder
 from fdtools.audio.features import ensure_features
 from fdtools.diffusion import DDPMScheduler
-from fdtools.errors import ConfigError, SplitError, StoreError
+from fdtools.errors import ConfigError, SplitError, StoreError, TrainingError
 from fdtools.model.facediffuser import FaceDiffuser
 from fdtools.pipeline import Pipeline
 from fdtools.train import checkpoint as ckpt_io
@@ -40,6 +41,16 @@ from fdtools.train.subjects import order_training_subjects, validation_condition
 from fdtools.train.distributed import DistInfo, all_reduce_sum, barrier, epoch_indices, init_distributed, shutdown
 
 Reporter = Callable[[str, dict[str, Any]], None]
+log = logging.getLogger(__name__)
+
+
+def tensorboard_writer(run_dir: Path) -> Any:
+    """A TensorBoard SummaryWriter logging to ``RUN/tensorboard`` (``train.tensorboard: true``)."""
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        raise ConfigError("train.tensorboard needs the tensorboard package: pip install 'fdtools[tensorboard]'") from None
+    return SummaryWriter(log_dir=str(run_dir / "tensorboard"))
 
 
 class DenoiserStep(nn.Module):
@@ -51,7 +62,7 @@ class DenoiserStep(nn.Module):
 
     def forward(self, x_t: torch.Tensor, t: torch.Tensor, batch: dict[str, Any], template: torch.Tensor | None) -> torch.Tensor:
         if "audio_features" in batch:
-            cond = self.model.encode_frozen(batch["audio_features"])
+            cond = self.model.encode_frozen(batch["audio_features"], batch["lengths"].tolist(), batch["fps"], batch.get("feature_lengths"))
         else:
             cond = self.model.encode_audio(batch["audio"], [x_t.shape[1]] * x_t.shape[0], batch["fps"])
         return self.model(x_t, t, cond, batch["subject"], template)
@@ -93,6 +104,12 @@ def normalization_stats(ds: Any, target: str, normalize: str, std_floor: float, 
     scale = float(std.mean())
     floor = std_floor * scale if scale > 0 else 1.0
     return mean.astype(np.float32), np.maximum(std, max(floor, 1e-8)).astype(np.float32)
+
+
+def _bad_items(batch: dict[str, Any]) -> list[str]:
+    """Names of the batch items whose frames hold NaN/Inf."""
+    finite = torch.isfinite(batch["frames"].reshape(batch["frames"].shape[0], -1)).all(dim=1)
+    return [str(name) for name, ok in zip(batch["names"], finite.tolist()) if not ok][:5]
 
 
 def _pick_dataset(store: Any, name: str | None) -> Any:
@@ -175,6 +192,8 @@ class Trainer:
         self.model_cfg = model_cfg
         self.model = FaceDiffuser(model_cfg, encoder).to(self.device)
         mean, std = normalization_stats(ds, model_cfg.resolved_target, model_cfg.normalize, model_cfg.std_floor, self.train_members)
+        if not (np.isfinite(mean).all() and np.isfinite(std).all()):
+            raise TrainingError(f"{ds.name}: the training split's frames hold NaN/Inf values; run `fdtools validate {self.store_path}`")
         self.model.set_normalization(torch.from_numpy(mean), torch.from_numpy(std))
         self.scheduler = DDPMScheduler.from_config(pipeline.diffusion)
         self.step_module: nn.Module = DenoiserStep(self.model)
@@ -188,7 +207,8 @@ class Trainer:
         self.data_meta = self._data_meta(ds, store)
         subject_index = {s: i for i, s in enumerate(subjects)}
         common = dict(store_path=self.store_path, dataset=self.ds_name, subject_index=subject_index,
-                      fallback_subject=subject_index[fallback], stride=self.stride, feature_key=feature_key, seed=self.cfg.seed)
+                      fallback_subject=subject_index[fallback], stride=self.stride, feature_key=feature_key, seed=self.cfg.seed,
+                      raw_cached_frames=encoder.contextual_head)
         train_items = windows_per_member(ds, self.train_members, self.cfg.window_frames, self.stride, self.cfg.windows_per_take)
         self.train_data = WindowDataset(DataSpec(members=train_items, window_frames=self.cfg.window_frames, **common))
         self.val_data = WindowDataset(DataSpec(members=self.val_members, fixed_windows=True, max_frames=self.cfg.val_max_frames, **common))
@@ -207,7 +227,7 @@ class Trainer:
     def _data_meta(self, ds: Any, store: Any) -> dict[str, Any]:
         templates = {s: torch.from_numpy(np.asarray(t, np.float32).reshape(-1)) for s, t in ds.templates.items() if s in self.train_subjects}
         return {
-            "store_path": str(Path(self.store_path).resolve()), "store_fingerprint": store.fingerprint,
+            "store_path": self.store_path if store.is_remote else str(Path(self.store_path).resolve()), "store_fingerprint": store.fingerprint,
             "dataset": ds.name, "dataset_fingerprint": ds.fingerprint, "kind": ds.kind, "native_fps": ds.fps, "fps": self.fps,
             "frame_stride": self.stride, "units": ds.units, "normalization_recipe": json.loads(json.dumps(ds.normalization, default=str)),
             "channel_names": ds.channel_names, "channel_groups": ds.channel_groups, "topology_id": ds.topology_id,
@@ -221,7 +241,10 @@ class Trainer:
         }
 
     def _restore(self, ckpt: dict[str, Any]) -> None:
-        self.model.load_checkpoint_state(ckpt["model"])
+        try:
+            self.model.load_checkpoint_state(ckpt["model"])
+        except TrainingError as err:
+            raise TrainingError(f"{self.out_dir / ckpt_io.LAST}: {err}") from None
         self.optimizer.load_state_dict(ckpt["optimizer"])
         self.start_epoch = int(ckpt["epoch"]) + 1
         self.global_step = int(ckpt["global_step"])
@@ -256,6 +279,8 @@ class Trainer:
             return module(x_t, t, batch, template).float()
 
     def train_step(self, batch: dict[str, Any]) -> float:
+        if not torch.isfinite(batch["frames"]).all():
+            raise TrainingError(f"{self.ds_name}: NaN/Inf frames in {', '.join(_bad_items(batch))}; fix the data (fdtools validate) before training")
         x0, template, batch = self._prepare(batch)
         b = x0.shape[0]
         t = torch.randint(0, self.scheduler.num_train_timesteps, (b,), generator=self.generator)
@@ -263,7 +288,10 @@ class Trainer:
         x_t = self.scheduler.add_noise(x0, noise, t.to(self.device))
         pred = self._forward(x_t, t.to(self.device), batch, template)
         target = x0 if self.scheduler.prediction_type == "sample" else (noise if self.scheduler.prediction_type == "epsilon" else self.scheduler.get_velocity(x0, noise, t))
-        loss = masked_loss(pred, target, batch["mask"], self.cfg.loss, self.cfg.huber_delta)
+        loss = masked_loss(pred, target, batch.get("loss_mask", batch["mask"]), self.cfg.loss, self.cfg.huber_delta)
+        if not torch.isfinite(loss.detach()):
+            raise TrainingError(f"non-finite training loss ({float(loss.detach())}) at step {self.global_step} on {', '.join(batch['names'][:5])};"
+                                " lower train.lr, set train.grad_clip or check the data")
         self.optimizer.zero_grad(set_to_none=True)
         if self.scaler is not None:
             self.scaler.scale(loss).backward()
@@ -302,7 +330,7 @@ class Trainer:
                     pred = self._forward(x_t, t, {**batch, "subject": subject}, template, training=False)
                     for j in range(len(idx)):
                         if weights[j] > 0:
-                            total[0] += weights[j] * float(masked_loss(pred[j:j + 1], x0[j:j + 1], batch["mask"][j:j + 1], self.cfg.loss, self.cfg.huber_delta))
+                            total[0] += weights[j] * float(masked_loss(pred[j:j + 1], x0[j:j + 1], batch.get("loss_mask", batch["mask"])[j:j + 1], self.cfg.loss, self.cfg.huber_delta))
                             total[1] += weights[j]
         total = all_reduce_sum(total, self.dist)
         self.model.train()
@@ -330,6 +358,15 @@ class Trainer:
             self.out_dir.mkdir(parents=True, exist_ok=True)
             ckpt_io.atomic_write_text(self.out_dir / ckpt_io.PIPELINE, json.dumps(self.pipeline.to_dict(), indent=2) + "\n")
         self.model.train()
+        board = tensorboard_writer(self.out_dir) if cfg.tensorboard and self.dist.is_main else None
+        try:
+            return self._epochs(board)
+        finally:
+            if board is not None:
+                board.close()
+
+    def _epochs(self, board: Any) -> dict[str, Any]:
+        cfg = self.cfg
         last_record: dict[str, Any] = {}
         for epoch in range(self.start_epoch, cfg.epochs):
             started = time.perf_counter()
@@ -348,6 +385,8 @@ class Trainer:
             train_sum = all_reduce_sum(torch.tensor([sum(losses), len(losses)], dtype=torch.float64), self.dist)
             train_loss = float(train_sum[0] / max(train_sum[1], 1))
             val_loss = self.validate()
+            if val_loss is not None and not math.isfinite(val_loss):
+                raise TrainingError(f"non-finite validation loss ({val_loss}) after epoch {epoch}; lower train.lr or check the data")
             metric = val_loss if self.val_members else train_loss
             improved = self.best["value"] is None or (metric is not None and math.isfinite(metric) and metric < self.best["value"])
             if improved:
@@ -360,6 +399,13 @@ class Trainer:
                 if improved:
                     ckpt_io.atomic_torch_save(payload, self.out_dir / ckpt_io.BEST)
                 ckpt_io.append_metrics(self.out_dir, last_record)
+                if board is not None:
+                    for name, value in (("loss/train", train_loss), ("loss/val", val_loss), ("lr", last_record["lr"])):
+                        if value is not None:
+                            board.add_scalar(name, value, self.global_step)
+                    board.flush()
+                log.info("epoch %d/%d: train loss %.5f, val loss %s%s (%.1f s)", epoch + 1, cfg.epochs, train_loss,
+                         "n/a" if val_loss is None else f"{val_loss:.5f}", " (best)" if improved else "", last_record["seconds"])
             barrier(self.dist)
             self.reporter("epoch_end", last_record)
         return {"run": str(self.out_dir), "epochs": cfg.epochs, "global_step": self.global_step, "best": self.best,
