@@ -10,7 +10,7 @@ pipelines' own recipes. Three runs:
   every head sees as many windows as its single-dataset model did.
 
 Each model is scored on its dataset's held-out test split with the demo's lip-error evaluation
-(:func:`fdtools.metrics.lip_error.evaluate_lip_error`: LVE for BIWI, LBE for BEAT, DDIM 20 steps,
+(:func:`fdtools.evaluate.lip_error.evaluate_lip_error`: LVE for BIWI, LBE for BEAT, DDIM 20 steps,
 seed 0). Target: the joint heads no worse than 10 % above the single-dataset models.
 
 Usage: ``python benchmarks/bench_joint.py [--work DIR] [--scale 1.0] [--threads 2]``
@@ -56,7 +56,7 @@ def main() -> None:
     args = parser.parse_args()
     import torch
 
-    from fdtools.metrics.lip_error import evaluate_lip_error
+    from fdtools.evaluate.lip_error import evaluate_lip_error
     from fdtools.pipeline import load_pipeline
     from fdtools.train.checkpoint import load_checkpoint
     from fdtools.train.loop import train

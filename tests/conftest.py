@@ -35,4 +35,5 @@ def trained_demo(tmp_path_factory) -> tuple[Path, dict]:
     out = tmp_path_factory.mktemp("trained-demo") / "demo"
     result = CliRunner().invoke(app, ["demo", "--out", str(out), "--json"])
     assert result.exit_code == 0, result.output
+    (out / "demo-output.txt").write_text(result.output)  # what the demo printed (its log lines)
     return out, json.loads(result.stdout[result.stdout.index("{"):])
