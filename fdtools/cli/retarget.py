@@ -1,0 +1,152 @@
+"""``fdtools retarget``: name sets, retarget maps (check / init / apply) and the bundled maps."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.table import Table
+
+from fdtools.cli._common import err_console, fail, out_console, print_json, progress
+
+retarget_app = typer.Typer(
+    help="Retarget rig channels to a custom rig: built-in name sets, map files (check, init, apply), bundled maps.",
+    no_args_is_help=True,
+)
+
+
+@retarget_app.command("list")
+def list_command(json_out: bool = typer.Option(False, "--json", help="Print the name sets and bundled maps as JSON.")) -> None:
+    """List the built-in name sets and the bundled retarget maps."""
+    from fdtools.retarget import NAME_SETS, bundled_maps, load_map
+
+    maps = {name: load_map(path) for name, path in bundled_maps().items()}
+    if json_out:
+        print_json({
+            "name_sets": {n: {"title": s.title, "count": len(s), "description": s.description, "names": list(s.names)} for n, s in NAME_SETS.items()},
+            "bundled_maps": {n: {"source": m.source_name_set, "target": m.target_name, "targets": len(m.target_channels),
+                                 "description": m.description, "path": m.path} for n, m in maps.items()},
+        })
+        return
+    table = Table(title="name sets", show_header=True, header_style="bold", box=None, title_justify="left")
+    for column in ("name", "count", "description"):
+        table.add_column(column)
+    for name, s in NAME_SETS.items():
+        table.add_row(name, str(len(s)), s.description)
+    out_console.print(table)
+    table = Table(title="bundled maps (use the name as --map)", show_header=True, header_style="bold", box=None, title_justify="left")
+    for column in ("name", "source -> target", "description"):
+        table.add_column(column)
+    for name, m in maps.items():
+        table.add_row(name, f"{m.source_name_set} ({len(m.source_channels)}) -> {m.target_name} ({len(m.target_channels)})", m.description)
+    out_console.print(table)
+
+
+@retarget_app.command("check", no_args_is_help=True)
+def check_command(
+    map_file: str = typer.Argument(..., metavar="MAP", help="Retarget map file (YAML/JSON) or bundled map name."),
+    json_out: bool = typer.Option(False, "--json", help="Print {valid, problems, warnings} as JSON."),
+) -> None:
+    """Check a retarget map; list every problem at once (exit 1 if any)."""
+    from fdtools.retarget.mapfile import RetargetMapError, check_map_document, read_map_document, resolve_map_path
+
+    path = resolve_map_path(map_file)
+    try:
+        rmap, problems = check_map_document(read_map_document(path), str(path))
+    except RetargetMapError as err:
+        rmap, problems = None, err.problems
+    warnings = rmap.warnings if rmap is not None else []
+    if json_out:
+        print_json({"map": str(path), "valid": not problems, "problems": problems, "warnings": warnings})
+        if problems:
+            raise typer.Exit(1)
+        return
+    for problem in problems:
+        err_console.print(f"  - {problem}", highlight=False, soft_wrap=True)
+    if problems:
+        fail(f"{path}: {len(problems)} problem(s) found")
+    for warning in warnings:
+        err_console.print(f"  [yellow]warning:[/yellow] {warning}", highlight=False, soft_wrap=True)
+    assert rmap is not None
+    out_console.print(f"{path}: valid ({len(rmap.source_channels)} source -> {len(rmap.target_channels)} target channels)", highlight=False)
+
+
+@retarget_app.command("init", no_args_is_help=True)
+def init_command(
+    source: str = typer.Option(..., "--source", "-s", help="arkit52 | arkit61 | livelink | beat51 | mediapipe, or a STORE (its rig dataset's channels)."),
+    target: Path = typer.Option(..., "--target", "-t", help="Target rig: glTF/GLB, USD, a text list (one name per line) or a Maya control list."),
+    out: Path = typer.Option(..., "--out", "-o", help="Map file to write (.yaml or .json)."),
+    dataset: Optional[str] = typer.Option(None, "--dataset", "-d", help="Dataset of a --source store (may be left out when there is one rig dataset)."),
+    attributes: Optional[Path] = typer.Option(None, "--attributes", help="Attribute file of a Maya control list (default: <stem>2<suffix> beside it)."),
+    cutoff: float = typer.Option(0.75, "--cutoff", help="Least similarity (0-1) for a fuzzy match."),
+    name: Optional[str] = typer.Option(None, "--name", help="Map name (default: <source>-to-<rig file stem>)."),
+    force: bool = typer.Option(False, "--force", help="Overwrite an existing map file."),
+    json_out: bool = typer.Option(False, "--json", help="Print the matching report as JSON."),
+) -> None:
+    """Write a starter map by name matching (exact, canonical spelling, then fuzzy); report guesses and misses."""
+    from fdtools.retarget.init import init_map, source_channels, summarize_matches
+    from fdtools.retarget.mapfile import save_map
+    from fdtools.retarget.rigfiles import read_rig_channels
+
+    if out.exists() and not force:
+        fail(f"{out}: exists (use --force to overwrite)")
+    src = source_channels(source, dataset=dataset)
+    rig = read_rig_channels(target, attributes=attributes)
+    rmap, matches = init_map(src, rig, cutoff=cutoff, name=name)
+    summary = summarize_matches(matches)
+    save_map(rmap, out, header=f"Starter retarget map written by `fdtools retarget init`.\nReview the fuzzy guesses and the targets marked 'edit me', then run `fdtools retarget check {out}`.")
+    if json_out:
+        print_json({"map": str(out), "source": src.label, "target": str(target), "target_kind": rig.kind, "targets": len(rig.names), **summary})
+        return
+    counts = summary["counts"]
+    out_console.print(f"{out}: {len(rig.names)} target channels from {rig.kind} file {target}; "
+                      + ", ".join(f"{counts.get(k, 0)} {k}" for k in ("exact", "canonical", "fuzzy")) + f", {counts.get('none', 0)} unmapped",
+                      highlight=False)
+    for m in summary["guessed"]:
+        out_console.print(f"  guessed  {m['target']} <- {m['source']} (score {m['score']:.2f})", highlight=False)
+    for m in summary["unmapped"]:
+        hint = f" (closest: {', '.join(m['alternatives'])})" if m["alternatives"] else ""
+        out_console.print(f"  unmapped {m['target']}: held at 0{hint}", highlight=False)
+
+
+@retarget_app.command("apply", no_args_is_help=True)
+def apply_command(
+    store: Path = typer.Argument(..., help="Store holding the rig dataset to retarget (ground truth or sampled predictions)."),
+    map_file: str = typer.Option(..., "--map", "-m", help="Retarget map file or bundled map name (see `fdtools retarget list`)."),
+    out: Path = typer.Option(..., "--out", "-o", help="Store to write (created, or a dataset added to it)."),
+    dataset: Optional[str] = typer.Option(None, "--dataset", "-d", help="Dataset to retarget (may be left out when there is one rig dataset)."),
+    name: Optional[str] = typer.Option(None, "--name", help="Name of the written dataset (default: the source dataset's)."),
+    missing_sources: str = typer.Option("error", "--missing-sources", help="Map sources the dataset lacks: error, or zero (read as 0)."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing dataset of that name in OUT."),
+    json_out: bool = typer.Option(False, "--json", help="Print the result as JSON."),
+) -> None:
+    """Write a new store dataset of the target rig's channels (audio, timestamps, labels and splits kept)."""
+    from fdtools.retarget.apply import apply_map
+    from fdtools.retarget.mapfile import load_map
+    from fdtools.store.reader import open_store
+
+    rmap = load_map(map_file)
+    with open_store(store) as handle:
+        from fdtools.retarget.init import pick_dataset
+
+        chosen = pick_dataset(handle, dataset, kind="rig")
+        total = len(handle[chosen])
+    with progress(transient=json_out) as bar:
+        task = bar.add_task(f"retarget {chosen} ({rmap.name})", total=total)
+        report = apply_map(store, rmap, out, dataset=chosen, name=name, missing=missing_sources, overwrite=overwrite,
+                           on_sequence=lambda _n: bar.advance(task))
+    if json_out:
+        print_json(report)
+        return
+    for warning in report["warnings"]:
+        err_console.print(f"  [yellow]warning:[/yellow] {warning}", highlight=False, soft_wrap=True)
+    if report["missing_sources_zeroed"]:
+        err_console.print(f"  [yellow]warning:[/yellow] read as 0 (absent from the dataset): {', '.join(report['missing_sources_zeroed'])}", highlight=False, soft_wrap=True)
+    out_console.print(f"{report['source']} -> {report['store']}/{report['dataset']}: {report['sequences']} sequences, "
+                      f"{report['channels']} channels (map {report['map']})" + (f", splits {', '.join(report['splits_copied'])}" if report["splits_copied"] else ""),
+                      highlight=False)
+
+
+def register(app: typer.Typer) -> None:
+    app.add_typer(retarget_app, name="retarget")
