@@ -1,0 +1,46 @@
+"""``fdtools export STORE --format F --out DIR``: write sequences for engines and DCC tools."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from fdtools.cli._common import err_console, out_console, print_json, progress
+
+
+def export_command(
+    store: Path = typer.Argument(..., help="Store to export from (ingested ground truth or sampled predictions)."),
+    fmt: str = typer.Option(..., "--format", "-f", help="livelink | gltf | glb | usd | maya | maya-csv | obj | ply | npy."),
+    out: Path = typer.Option(..., "--out", "-o", help="Output folder (created); one file set per sequence."),
+    dataset: Optional[str] = typer.Option(None, "--dataset", "-d", help="Dataset to export (may be left out when there is one)."),
+    sequence: Optional[list[str]] = typer.Option(None, "--sequence", "-s", help="Sequence to export (repeatable; default: all)."),
+    timecode_fps: int = typer.Option(60, "--timecode-fps", help="livelink: frame base of the FF timecode field (the app uses 60)."),
+    timing: str = typer.Option("auto", "--timing", help="livelink: auto (a capture's stored timestamps when kept, else i/fps) or uniform (i/fps)."),
+    maya_node: str = typer.Option("blendShape1", "--maya-node", help="maya: blendShape node keyed for channels without a node name."),
+    json_out: bool = typer.Option(False, "--json", help="Print the export report as JSON."),
+) -> None:
+    """Export sequences of a dataset: Live Link Face CSV, glTF/GLB, USD, Maya .anim / control CSV, OBJ/PLY, npy (+ audio)."""
+    from fdtools.export import export_dataset
+    from fdtools.retarget.init import pick_dataset
+    from fdtools.store.reader import open_store
+
+    handle = open_store(store)
+    ds = handle[pick_dataset(handle, dataset)]
+    names = list(sequence) if sequence else ds.sequences
+    with progress(transient=json_out) as bar:
+        task = bar.add_task(f"export {ds.name} -> {fmt}", total=len(names))
+        report = export_dataset(ds, fmt, out, sequences=names, options={"timecode_fps": timecode_fps, "timing": timing, "maya_node": maya_node},
+                                on_sequence=lambda _n: bar.advance(task))
+    if json_out:
+        print_json(report)
+        return
+    for note in report["notes"]:
+        err_console.print(f"  [yellow]note:[/yellow] {note}", highlight=False, soft_wrap=True)
+    n_files = sum(len(e["files"]) for e in report["sequences"])
+    out_console.print(f"{store}/{ds.name} -> {out}: {len(report['sequences'])} sequences as {fmt} ({n_files} files, fps {ds.fps:g})", highlight=False)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("export", no_args_is_help=True)(export_command)

@@ -1,0 +1,114 @@
+"""``fdtools export``: write store sequences in the formats engines and DCC tools read.
+
+One module per format family; :data:`EXPORTERS` maps a format name to its per-sequence writer:
+
+=============  ===========  ==========================================================================
+format         data         files per sequence
+=============  ===========  ==========================================================================
+``livelink``   rig (ARKit)  ``<seq>.csv``: the 63-column Live Link Face CSV (:mod:`.livelink`)
+``gltf``       rig, vertex  ``<seq>.gltf`` + ``<seq>.bin``: morph-target weight animation (:mod:`.gltf`)
+``glb``        rig, vertex  ``<seq>.glb``: the same, one binary file
+``usd``        rig, vertex  ``<seq>.usda`` (SkelAnimation blendShapeWeights) / ``<seq>.usdc`` (points)
+``maya``       rig          ``<seq>.anim``: keyed curves, Maya ASCII anim format (:mod:`.maya`)
+``maya-csv``   rig          ``<seq>.csv``: Ray-rig control CSV (+ RayControls lists)
+``obj``/``ply``  vertex     ``<seq>/frame_NNNNNN.obj|ply`` + ``templates/`` (the meshseq layout)
+``npy``        rig, vertex  ``<seq>.npy`` + ``<seq>.json`` (fps, shape, channel names)
+=============  ===========  ==========================================================================
+
+Every format writes the sequence's audio as ``<seq>.wav`` (16 kHz, 16-bit) beside the animation,
+and ``fdtools-export.json`` in the output folder lists every file with fps, frame count and channels.
+Sequences are read and written one at a time.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Callable
+
+from fdtools.errors import ConfigError
+from fdtools.export.arrays import export_npy, export_obj, export_ply
+from fdtools.export.common import ExportInfo, atomic_file
+from fdtools.export.gltf import export_glb, export_gltf
+from fdtools.export.livelink import export_livelink
+from fdtools.export.maya import export_maya_anim, export_maya_csv
+from fdtools.export.usd import export_usd
+
+Exporter = Callable[[Any, ExportInfo, Path, dict[str, Any]], list[Path]]
+EXPORTERS: dict[str, tuple[Exporter, tuple[str, ...]]] = {
+    "livelink": (export_livelink, ("rig",)),
+    "gltf": (export_gltf, ("rig", "vertex")),
+    "glb": (export_glb, ("rig", "vertex")),
+    "usd": (export_usd, ("rig", "vertex")),
+    "maya": (export_maya_anim, ("rig",)),
+    "maya-csv": (export_maya_csv, ("rig",)),
+    "obj": (export_obj, ("vertex",)),
+    "ply": (export_ply, ("vertex",)),
+    "npy": (export_npy, ("rig", "vertex")),
+}
+MANIFEST = "fdtools-export.json"
+
+
+def formats_for(kind: str) -> list[str]:
+    """Export formats that accept a dataset of ``kind``."""
+    return [name for name, (_, kinds) in EXPORTERS.items() if kind in kinds]
+
+
+def export_info(ds: Any) -> ExportInfo:
+    names = ds.channel_names if ds.kind == "rig" else None
+    return ExportInfo(store=str(ds.store.path), dataset=ds.name, kind=ds.kind, fps=ds.fps,
+                      channel_names=tuple(names) if names else None, faces=ds.faces, extra=dict(ds.attrs.get("extra", {})))
+
+
+def export_dataset(ds: Any, fmt: str, out_dir: str | Path, *, sequences: list[str] | None = None, options: dict[str, Any] | None = None,
+                   on_sequence: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Export sequences (default: all) of dataset ``ds`` as ``fmt`` into ``out_dir``; returns a report."""
+    if fmt not in EXPORTERS:
+        raise ConfigError(f"unknown export format {fmt!r} (formats: {', '.join(EXPORTERS)})")
+    exporter, kinds = EXPORTERS[fmt]
+    if ds.kind not in kinds:
+        raise ConfigError(f"{ds.store.path}/{ds.name}: format {fmt!r} exports {' or '.join(kinds)} data; this dataset is {ds.kind} "
+                          f"(formats for it: {', '.join(formats_for(ds.kind))})")
+    names = list(sequences) if sequences else ds.sequences
+    unknown = [n for n in names if n not in set(ds.sequences)]
+    if unknown:
+        raise ConfigError(f"{ds.store.path}/{ds.name}: no sequence(s) {', '.join(unknown[:10])}")
+    info = export_info(ds)
+    options = dict(options or {})
+    notes: list[str] = []
+    if fmt == "livelink":
+        from fdtools.export.livelink import column_index
+
+        _, missing = column_index(info)  # fails early for non-ARKit channels
+        if missing:
+            notes.append(f"Live Link Face columns written as 0 (not in the dataset): {', '.join(missing)}")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    entries = []
+    for name in names:
+        seq = ds.sequence(name)
+        files = exporter(seq, info, out_dir, options)
+        entries.append({"sequence": name, "subject": seq.subject, "frames": seq.n_frames, "fps": seq.fps,
+                        "audio": any(Path(f).suffix == ".wav" for f in files),
+                        "files": [Path(f).relative_to(out_dir).as_posix() for f in files]})
+        if on_sequence is not None:
+            on_sequence(name)
+    report = {"format": fmt, "store": info.store, "dataset": ds.name, "kind": ds.kind, "out": str(out_dir),
+              "channels": list(info.channel_names) if info.channel_names else None, "sequences": entries, "notes": notes}
+    _update_manifest(out_dir, report)
+    return report
+
+
+def _update_manifest(out_dir: Path, report: dict[str, Any]) -> None:
+    path = out_dir / MANIFEST
+    try:
+        manifest = json.loads(path.read_text()) if path.is_file() else {}
+    except (OSError, json.JSONDecodeError):
+        manifest = {}
+    exports = manifest.get("exports", {}) if isinstance(manifest.get("exports"), dict) else {}
+    exports[report["format"]] = report
+    with atomic_file(path) as tmp:
+        tmp.write_text(json.dumps({"generator": "fdtools export", "exports": exports}, indent=2) + "\n", encoding="utf-8")
+
+
+__all__ = ["EXPORTERS", "ExportInfo", "export_dataset", "formats_for"]

@@ -1,0 +1,103 @@
+"""What every exporter shares: the dataset facts it needs, atomic file writes, audio beside.
+
+An exporter is ``export(seq, info, out_dir, options) -> list[Path]`` writing one sequence. Files are
+written to a hidden temporary name and moved into place when complete, so an interrupted export
+never leaves a half-written file under its final name.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import uuid
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterator
+
+import numpy as np
+
+from fdtools.errors import ConfigError
+
+AUDIO_SAMPLE_RATE = 16_000
+_UNSAFE = re.compile(r"[^A-Za-z0-9._@-]+")
+
+
+@dataclass(frozen=True)
+class ExportInfo:
+    """Dataset-level facts an exporter needs (read once from the store)."""
+
+    store: str
+    dataset: str
+    kind: str  # "vertex" or "rig"
+    fps: float
+    channel_names: tuple[str, ...] | None
+    faces: np.ndarray | None = field(default=None, compare=False)
+    extra: dict[str, Any] = field(default_factory=dict, compare=False)
+
+
+def file_stem(name: str) -> str:
+    """A sequence name made safe as a file name (``F1_e01``, ``2_scott_0_1_1@0:30`` -> ``..._0_30``)."""
+    stem = _UNSAFE.sub("_", name).strip("._") or "sequence"
+    return stem
+
+
+@contextmanager
+def atomic_file(path: Path) -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; move it onto ``path`` only when the block succeeds."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.partial{path.suffix}")
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+@contextmanager
+def atomic_folder(path: Path) -> Iterator[Path]:
+    """Yield a temporary folder beside ``path``; it replaces ``path`` only when the block succeeds."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.partial")
+    tmp.mkdir()
+    try:
+        yield tmp
+        old = None
+        if path.exists():
+            old = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.old")
+            os.replace(path, old)
+        os.replace(tmp, path)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def write_audio_beside(seq: Any, path: Path) -> Path | None:
+    """Write the sequence's 16 kHz audio as a 16-bit WAV at ``path``; None when it has no audio."""
+    from fdtools.audio.io import write_wav
+
+    if not seq.n_samples:
+        return None
+    with atomic_file(path) as tmp:
+        write_wav(tmp.with_suffix(".wav"), seq.audio, AUDIO_SAMPLE_RATE)
+        os.replace(tmp.with_suffix(".wav"), tmp)
+    return path
+
+
+def frame_times(n_frames: int, fps: float) -> np.ndarray:
+    """Frame i at i / fps seconds (the store's alignment rule)."""
+    return np.arange(n_frames, dtype=np.float64) / float(fps)
+
+
+def vertex_frames(seq: Any) -> np.ndarray:
+    """Frames of a vertex sequence as (T, V, 3) float32."""
+    return seq.frames.reshape(seq.n_frames, -1, 3)
+
+
+def require_kind(info: ExportInfo, kind: str, fmt: str) -> None:
+    if info.kind != kind:
+        raise ConfigError(f"{info.store}/{info.dataset}: export format {fmt!r} needs a {kind} dataset; this one is {info.kind}")

@@ -1,0 +1,136 @@
+"""glTF 2.0 (``.gltf`` + ``.bin``, or one ``.glb``): morph-target weight animation (pygltflib).
+
+Rig data: one node whose mesh carries one morph target per channel, the names in
+``mesh.extras.targetNames`` (the de facto place engines and three.js/VRM loaders read), and one
+animation whose ``weights`` channel samples every frame (input: T times ``i / fps``; output:
+T x channels floats, LINEAR). The placeholder geometry is a single triangle with zero-offset
+targets: the file carries the animation, to be bound to a rig with the same target names.
+
+Vertex data: the subject's template mesh (or the first frame when the store has no template) with
+one morph target per frame (its offsets from the template) and a STEP animation that shows frame k
+at time ``k / fps``; output T x T weights. ``asset.extras`` and ``animations[0].extras`` record fps,
+frame count, store, dataset and sequence.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fdtools.errors import MissingDependencyError
+from fdtools.export.common import ExportInfo, atomic_file, file_stem, frame_times, vertex_frames, write_audio_beside
+
+FLOAT, UINT32 = 5126, 5125
+ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
+
+
+def _gltf():
+    try:
+        import pygltflib
+    except ImportError as err:
+        raise MissingDependencyError("glTF export needs pygltflib (pip install 'fdtools[export]')") from err
+    return pygltflib
+
+
+class _Builder:
+    """Packs arrays into one binary buffer and describes them as accessors."""
+
+    def __init__(self, g: Any) -> None:
+        self.g = g
+        self.blob = bytearray()
+        self.views: list[Any] = []
+        self.accessors: list[Any] = []
+
+    def add(self, array: np.ndarray, kind: str, component: int, *, target: int | None = None, bounds: bool = False) -> int:
+        data = np.ascontiguousarray(array, dtype=np.float32 if component == FLOAT else np.uint32)
+        while len(self.blob) % 4:
+            self.blob.append(0)
+        self.views.append(self.g.BufferView(buffer=0, byteOffset=len(self.blob), byteLength=data.nbytes, target=target))
+        self.blob += data.tobytes()
+        width = {"SCALAR": 1, "VEC3": 3}[kind]
+        flat = data.reshape(-1, width)
+        accessor = self.g.Accessor(bufferView=len(self.views) - 1, componentType=component, count=len(flat), type=kind)
+        if bounds:
+            accessor.min = [float(v) for v in flat.min(axis=0)]
+            accessor.max = [float(v) for v in flat.max(axis=0)]
+        self.accessors.append(accessor)
+        return len(self.accessors) - 1
+
+
+def build_gltf(seq: Any, info: ExportInfo) -> tuple[Any, bytes]:
+    """The glTF document and its binary buffer for one sequence."""
+    g = _gltf()
+    b = _Builder(g)
+    times = frame_times(seq.n_frames, seq.fps)
+    if info.kind == "rig":
+        names = list(info.channel_names or [])
+        base = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32)
+        position = b.add(base, "VEC3", FLOAT, target=ARRAY_BUFFER, bounds=True)
+        indices = b.add(np.arange(3), "SCALAR", UINT32, target=ELEMENT_ARRAY_BUFFER)
+        zero = b.add(np.zeros_like(base), "VEC3", FLOAT, target=ARRAY_BUFFER, bounds=True)
+        targets = [g.Attributes(POSITION=zero) for _ in names]
+        weights = seq.frames
+        interpolation = "LINEAR"
+    else:
+        frames = vertex_frames(seq)
+        template = seq.template if seq.template is not None else frames[0]
+        template = np.asarray(template, np.float32)
+        position = b.add(template, "VEC3", FLOAT, target=ARRAY_BUFFER, bounds=True)
+        faces = info.faces if info.faces is not None else np.zeros((0, 3), np.int64)
+        indices = b.add(faces.reshape(-1), "SCALAR", UINT32, target=ELEMENT_ARRAY_BUFFER) if len(faces) else None
+        names = [f"frame_{k:06d}" for k in range(seq.n_frames)]
+        targets = [g.Attributes(POSITION=b.add(frames[k] - template, "VEC3", FLOAT, target=ARRAY_BUFFER, bounds=True))
+                   for k in range(seq.n_frames)]
+        weights = np.eye(seq.n_frames, dtype=np.float32)
+        interpolation = "STEP"
+    t_in = b.add(times, "SCALAR", FLOAT, bounds=True)
+    t_out = b.add(np.asarray(weights, np.float32).reshape(-1), "SCALAR", FLOAT)
+    record = {"fps": float(seq.fps), "frames": int(seq.n_frames), "store": info.store, "dataset": info.dataset, "sequence": seq.name,
+              "kind": info.kind}
+    mesh = g.Mesh(name=file_stem(seq.name),
+                  primitives=[g.Primitive(attributes=g.Attributes(POSITION=position), indices=indices, targets=targets, mode=4)],
+                  weights=[0.0] * len(names), extras={"targetNames": names})
+    animation = g.Animation(
+        name=seq.name,
+        samplers=[g.AnimationSampler(input=t_in, output=t_out, interpolation=interpolation)],
+        channels=[g.AnimationChannel(sampler=0, target=g.AnimationChannelTarget(node=0, path="weights"))],
+        extras=record,
+    )
+    doc = g.GLTF2(
+        asset=g.Asset(version="2.0", generator="fdtools export", extras=record),
+        scene=0, scenes=[g.Scene(nodes=[0])], nodes=[g.Node(mesh=0, name=file_stem(seq.name))], meshes=[mesh],
+        accessors=b.accessors, bufferViews=b.views, buffers=[g.Buffer(byteLength=len(b.blob))], animations=[animation],
+    )
+    return doc, bytes(b.blob)
+
+
+def _export(seq: Any, info: ExportInfo, out_dir: Path, binary: bool) -> list[Path]:
+    doc, blob = build_gltf(seq, info)
+    stem = file_stem(seq.name)
+    files = []
+    if binary:
+        path = out_dir / f"{stem}.glb"
+        doc.set_binary_blob(blob)
+        with atomic_file(path) as tmp:
+            doc.save_binary(str(tmp))
+        files.append(path)
+    else:
+        bin_path, path = out_dir / f"{stem}.bin", out_dir / f"{stem}.gltf"
+        doc.buffers[0].uri = bin_path.name
+        with atomic_file(bin_path) as tmp:
+            tmp.write_bytes(blob)
+        with atomic_file(path) as tmp:
+            tmp.write_text(doc.to_json(), encoding="utf-8")
+        files += [path, bin_path]
+    audio = write_audio_beside(seq, out_dir / f"{stem}.wav")
+    return files + ([audio] if audio else [])
+
+
+def export_gltf(seq: Any, info: ExportInfo, out_dir: Path, options: dict[str, Any]) -> list[Path]:
+    return _export(seq, info, out_dir, binary=False)
+
+
+def export_glb(seq: Any, info: ExportInfo, out_dir: Path, options: dict[str, Any]) -> list[Path]:
+    return _export(seq, info, out_dir, binary=True)
