@@ -4,7 +4,8 @@ Spelling families seen for the same shape: camelCase (``eyeBlinkLeft``), PascalC
 (``EyeBlinkLeft``), UPPER_SNAKE (``EYE_BLINK_LEFT``) and side suffixes (``eyeBlink_L``). A name's
 *canonical key* erases the differences: the namespace (``ns:``) is dropped, the name is split into
 lower-case words at case changes, digits and separators, the first side word (``L``, ``Left``,
-``lf``, ``R``, ``rt`` ...) is pulled out wherever it stands, and ARKit names with known typos
+``lf``, ``R``, ``rt`` ..., or a misspelt ``Rigt``, which makes the key approximate: matched only
+by the fuzzy stage) is pulled out wherever it stands, and ARKit names with known typos
 (``mouseRight``) are first resolved through :func:`fdtools.rigs.arkit.canonical_arkit_name`.
 
 :func:`match_names` pairs each target name with one source name, trying in turn
@@ -23,7 +24,7 @@ from __future__ import annotations
 import difflib
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from fdtools.rigs.arkit import canonicalize_names
 
@@ -38,6 +39,7 @@ class CanonicalKey:
 
     words: tuple[str, ...]
     side: str
+    approximate: bool = field(default=False, compare=False)  # the side word was misspelt ("Rigt")
 
     @property
     def core(self) -> str:
@@ -45,6 +47,17 @@ class CanonicalKey:
 
     def __str__(self) -> str:
         return " ".join(self.words) + (f" ({self.side})" if self.side else "")
+
+
+def _side_of(word: str) -> tuple[str, bool] | None:
+    """(``left``/``right``, misspelt?) for a side word, also misspelt ones (``rigt``, ``lefft``; ratio >= 0.85)."""
+    if word in _SIDES:
+        return _SIDES[word], False
+    if len(word) >= 4:
+        for side in ("left", "right"):
+            if difflib.SequenceMatcher(None, word, side).ratio() >= 0.85:
+                return side, True
+    return None
 
 
 def _words(name: str) -> list[str]:
@@ -58,15 +71,16 @@ def canonical_key(name: str) -> CanonicalKey:
     if arkit[0]:
         leaf = arkit[0]  # known ARKit variant or typo: use the canonical spelling
     words = _words(leaf)
-    side = ""
+    side, approximate = "", False
     kept: list[str] = []
     for word in words:
         # the first side word wherever it stands: eyeBlink_L, L_eyeBlink, ray_ac_lf_brow
-        if word in _SIDES and not side and len(words) > 1:
-            side = _SIDES[word]
+        found = _side_of(word) if not side and len(words) > 1 else None
+        if found:
+            side, approximate = found
         else:
             kept.append(word)
-    return CanonicalKey(tuple(kept), side)
+    return CanonicalKey(tuple(kept), side, approximate)
 
 
 @dataclass(frozen=True)
@@ -85,10 +99,11 @@ class NameMatch:
 
 
 def similarity(a: CanonicalKey, b: CanonicalKey) -> float:
-    """0..1 similarity of two keys; 0 when their sides differ."""
+    """0..1 similarity of two keys; 0 when their sides differ, lowered when a side word was misspelt."""
     if a.side != b.side:
         return 0.0
-    return difflib.SequenceMatcher(None, a.core, b.core, autojunk=False).ratio()
+    ratio = difflib.SequenceMatcher(None, a.core, b.core, autojunk=False).ratio()
+    return ratio * 0.95 if a.approximate or b.approximate else ratio
 
 
 def match_names(sources: Sequence[str], targets: Sequence[str], *, cutoff: float = DEFAULT_CUTOFF) -> list[NameMatch]:
@@ -106,7 +121,9 @@ def match_names(sources: Sequence[str], targets: Sequence[str], *, cutoff: float
     for target in targets:  # 2. canonical (only when exactly one free source has the key)
         if target in found:
             continue
-        candidates = [s for s in by_key.get(keys[target], []) if s in free]
+        if keys[target].approximate:
+            continue  # a misspelt side word is a guess: left to the fuzzy stage
+        candidates = [s for s in by_key.get(keys[target], []) if s in free and not keys[s].approximate]
         if len(candidates) == 1:
             found[target] = NameMatch(target, candidates[0], "canonical", 1.0)
             free.remove(candidates[0])
@@ -140,7 +157,7 @@ def match_names(sources: Sequence[str], targets: Sequence[str], *, cutoff: float
 def suggest(name: str, known: Sequence[str]) -> str | None:
     """The known name ``name`` most likely means (canonical key or fuzzy), or None."""
     key = canonical_key(name)
-    same = [k for k in known if canonical_key(k) == key]
+    same = [k for k in known if canonical_key(k) == key and not key.approximate]
     if same:
         return same[0]
     scored = sorted(((similarity(key, canonical_key(k)), k) for k in known), reverse=True)
