@@ -22,17 +22,16 @@ def export_command(
     json_out: bool = typer.Option(False, "--json", help="Print the export report as JSON."),
 ) -> None:
     """Export sequences of a dataset: Live Link Face CSV, glTF/GLB, USD, Maya .anim / control CSV, OBJ/PLY, npy (+ audio)."""
-    from fdtools.export import export_dataset
+    from fdtools.export import plan_export, run_export
     from fdtools.retarget.init import pick_dataset
     from fdtools.store.reader import open_store
 
     handle = open_store(store)
     ds = handle[pick_dataset(handle, dataset)]
-    names = list(sequence) if sequence else ds.sequences
+    plan = plan_export(ds, fmt, sequences=list(sequence or []), options={"timecode_fps": timecode_fps, "timing": timing, "maya_node": maya_node})
     with progress(transient=json_out) as bar:
-        task = bar.add_task(f"export {ds.name} -> {fmt}", total=len(names))
-        report = export_dataset(ds, fmt, out, sequences=names, options={"timecode_fps": timecode_fps, "timing": timing, "maya_node": maya_node},
-                                on_sequence=lambda _n: bar.advance(task))
+        task = bar.add_task(f"export {ds.name} -> {fmt}", total=len(plan.names))
+        report = run_export(plan, out, on_sequence=lambda _n: bar.advance(task))
     if json_out:
         print_json(report)
         return

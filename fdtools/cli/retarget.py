@@ -122,20 +122,13 @@ def apply_command(
     json_out: bool = typer.Option(False, "--json", help="Print the result as JSON."),
 ) -> None:
     """Write a new store dataset of the target rig's channels (audio, timestamps, labels and splits kept)."""
-    from fdtools.retarget.apply import apply_map
+    from fdtools.retarget.apply import plan_apply, run_apply
     from fdtools.retarget.mapfile import load_map
-    from fdtools.store.reader import open_store
 
-    rmap = load_map(map_file)
-    with open_store(store) as handle:
-        from fdtools.retarget.init import pick_dataset
-
-        chosen = pick_dataset(handle, dataset, kind="rig")
-        total = len(handle[chosen])
+    plan = plan_apply(store, load_map(map_file), dataset=dataset, missing=missing_sources)
     with progress(transient=json_out) as bar:
-        task = bar.add_task(f"retarget {chosen} ({rmap.name})", total=total)
-        report = apply_map(store, rmap, out, dataset=chosen, name=name, missing=missing_sources, overwrite=overwrite,
-                           on_sequence=lambda _n: bar.advance(task))
+        task = bar.add_task(f"retarget {plan.ds.name} ({plan.rmap.name})", total=len(plan.ds))
+        report = run_apply(plan, out, name=name, overwrite=overwrite, on_sequence=lambda _n: bar.advance(task))
     if json_out:
         print_json(report)
         return

@@ -23,6 +23,7 @@ Sequences are read and written one at a time.
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
@@ -60,9 +61,21 @@ def export_info(ds: Any) -> ExportInfo:
                       channel_names=tuple(names) if names else None, faces=ds.faces, extra=dict(ds.attrs.get("extra", {})))
 
 
-def export_dataset(ds: Any, fmt: str, out_dir: str | Path, *, sequences: list[str] | None = None, options: dict[str, Any] | None = None,
-                   on_sequence: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """Export sequences (default: all) of dataset ``ds`` as ``fmt`` into ``out_dir``; returns a report."""
+@dataclass
+class ExportPlan:
+    """A checked export: the writer, the dataset facts, the sequences and any notes for the user."""
+
+    ds: Any
+    fmt: str
+    exporter: Exporter
+    info: ExportInfo
+    names: list[str]
+    options: dict[str, Any]
+    notes: list[str] = field(default_factory=list)
+
+
+def plan_export(ds: Any, fmt: str, *, sequences: list[str] | None = None, options: dict[str, Any] | None = None) -> ExportPlan:
+    """Check that ``fmt`` can hold dataset ``ds`` and the sequences exist (before any file is written)."""
     if fmt not in EXPORTERS:
         raise ConfigError(f"unknown export format {fmt!r} (formats: {', '.join(EXPORTERS)})")
     exporter, kinds = EXPORTERS[fmt]
@@ -74,29 +87,40 @@ def export_dataset(ds: Any, fmt: str, out_dir: str | Path, *, sequences: list[st
     if unknown:
         raise ConfigError(f"{ds.store.path}/{ds.name}: no sequence(s) {', '.join(unknown[:10])}")
     info = export_info(ds)
-    options = dict(options or {})
-    notes: list[str] = []
+    plan = ExportPlan(ds, fmt, exporter, info, names, dict(options or {}))
     if fmt == "livelink":
         from fdtools.export.livelink import column_index
 
         _, missing = column_index(info)  # fails early for non-ARKit channels
         if missing:
-            notes.append(f"Live Link Face columns written as 0 (not in the dataset): {', '.join(missing)}")
+            plan.notes.append(f"Live Link Face columns written as 0 (not in the dataset): {', '.join(missing)}")
+    return plan
+
+
+def run_export(plan: ExportPlan, out_dir: str | Path, *, on_sequence: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Write every sequence of ``plan`` into ``out_dir`` and update its manifest; returns a report."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     entries = []
-    for name in names:
-        seq = ds.sequence(name)
-        files = exporter(seq, info, out_dir, options)
+    for name in plan.names:
+        seq = plan.ds.sequence(name)
+        files = plan.exporter(seq, plan.info, out_dir, plan.options)
         entries.append({"sequence": name, "subject": seq.subject, "frames": seq.n_frames, "fps": seq.fps,
                         "audio": any(Path(f).suffix == ".wav" for f in files),
                         "files": [Path(f).relative_to(out_dir).as_posix() for f in files]})
         if on_sequence is not None:
             on_sequence(name)
-    report = {"format": fmt, "store": info.store, "dataset": ds.name, "kind": ds.kind, "out": str(out_dir),
-              "channels": list(info.channel_names) if info.channel_names else None, "sequences": entries, "notes": notes}
+    info = plan.info
+    report = {"format": plan.fmt, "store": info.store, "dataset": info.dataset, "kind": info.kind, "out": str(out_dir),
+              "channels": list(info.channel_names) if info.channel_names else None, "sequences": entries, "notes": plan.notes}
     _update_manifest(out_dir, report)
     return report
+
+
+def export_dataset(ds: Any, fmt: str, out_dir: str | Path, *, sequences: list[str] | None = None, options: dict[str, Any] | None = None,
+                   on_sequence: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Export sequences (default: all) of dataset ``ds`` as ``fmt`` into ``out_dir``; returns a report."""
+    return run_export(plan_export(ds, fmt, sequences=sequences, options=options), out_dir, on_sequence=on_sequence)
 
 
 def _update_manifest(out_dir: Path, report: dict[str, Any]) -> None:
@@ -111,4 +135,4 @@ def _update_manifest(out_dir: Path, report: dict[str, Any]) -> None:
         tmp.write_text(json.dumps({"generator": "fdtools export", "exports": exports}, indent=2) + "\n", encoding="utf-8")
 
 
-__all__ = ["EXPORTERS", "ExportInfo", "export_dataset", "formats_for"]
+__all__ = ["EXPORTERS", "ExportInfo", "ExportPlan", "export_dataset", "formats_for", "plan_export", "run_export"]

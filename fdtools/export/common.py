@@ -7,6 +7,7 @@ never leaves a half-written file under its final name.
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import shutil
@@ -77,13 +78,22 @@ def atomic_folder(path: Path) -> Iterator[Path]:
 
 
 def write_audio_beside(seq: Any, path: Path) -> Path | None:
-    """Write the sequence's 16 kHz audio as a 16-bit WAV at ``path``; None when it has no audio."""
+    """Write the sequence's 16 kHz audio as a 16-bit WAV at ``path``; None when it has no audio.
+
+    The store keeps ``round(T * 16000 / fps)`` samples; when that rounds down, one zero sample is
+    appended so the file covers all T frames and a re-ingest (which keeps the frames the audio
+    covers) gets every frame back.
+    """
     from fdtools.audio.io import write_wav
 
     if not seq.n_samples:
         return None
+    audio = seq.audio
+    covering = int(math.ceil(seq.n_frames * AUDIO_SAMPLE_RATE / seq.fps - 1e-9))
+    if 0 < covering - len(audio) <= 1:
+        audio = np.concatenate([audio, np.zeros(covering - len(audio), np.float32)])
     with atomic_file(path) as tmp:
-        write_wav(tmp.with_suffix(".wav"), seq.audio, AUDIO_SAMPLE_RATE)
+        write_wav(tmp.with_suffix(".wav"), audio, AUDIO_SAMPLE_RATE)
         os.replace(tmp.with_suffix(".wav"), tmp)
     return path
 

@@ -11,13 +11,14 @@ copied, so a retargeted dataset can be evaluated, exported or trained on like th
 from __future__ import annotations
 
 import hashlib
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
 from fdtools.errors import ConfigError
 from fdtools.formats.base import DatasetDescription, SourceSequence
 from fdtools.retarget.init import pick_dataset
-from fdtools.retarget.mapfile import RetargetMap
+from fdtools.retarget.mapfile import CompiledMap, RetargetMap
 from fdtools.retarget.matching import canonical_key
 from fdtools.rigs.arkit import arkit_channel_groups, canonicalize_names
 from fdtools.rigs.ray import ray_channel_groups
@@ -85,12 +86,20 @@ def retarget_description(source: Any, rmap: RetargetMap, missing: list[str]) -> 
     )
 
 
-def apply_map(store: str | Path, rmap: RetargetMap, out: str | Path, *, dataset: str | None = None, name: str | None = None,
-              missing: str = "error", overwrite: bool = False,
-              on_sequence: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """Retarget one dataset of ``store`` into dataset ``name`` (default: the same name) of store ``out``."""
+@dataclass
+class ApplyPlan:
+    """A checked retarget: the source dataset, the map bound to its columns, what is read as 0."""
+
+    store: Path
+    ds: Any
+    rmap: RetargetMap
+    compiled: CompiledMap
+    missing_policy: str
+
+
+def plan_apply(store: str | Path, rmap: RetargetMap, *, dataset: str | None = None, missing: str = "error") -> ApplyPlan:
+    """Bind ``rmap`` to a rig dataset of ``store``; raises before anything is written when it cannot apply."""
     from fdtools.store.reader import open_store
-    from fdtools.store.writer import DatasetWriter
 
     if missing not in MISSING_POLICIES:
         raise ConfigError(f"missing-sources policy must be one of {', '.join(MISSING_POLICIES)}, got {missing!r}")
@@ -99,38 +108,52 @@ def apply_map(store: str | Path, rmap: RetargetMap, out: str | Path, *, dataset:
     ds = source_store[ds_name]
     if ds.kind != "rig" or not ds.channel_names:
         raise ConfigError(f"{store}/{ds_name}: only rig datasets (named channels) can be retargeted; this one is {ds.kind}")
-    columns = bind_columns(ds.channel_names, rmap.source_channels)
-    compiled = rmap.compile(columns)
+    compiled = rmap.compile(bind_columns(ds.channel_names, rmap.source_channels))
     if compiled.missing and missing == "error":
         raise ConfigError(
             f"{store}/{ds_name}: map {rmap.name!r} reads {len(compiled.missing)} channel(s) the dataset lacks: "
             f"{', '.join(compiled.missing[:12])}{' ...' if len(compiled.missing) > 12 else ''} (use --missing-sources zero to read them as 0)")
-    out_name = name or ds_name
+    return ApplyPlan(Path(store), ds, rmap, compiled, missing)
+
+
+def run_apply(plan: ApplyPlan, out: str | Path, *, name: str | None = None, overwrite: bool = False,
+              on_sequence: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Write the retargeted dataset ``name`` (default: the source dataset's) into store ``out``."""
+    from fdtools.store.writer import DatasetWriter
+
+    ds, rmap, compiled = plan.ds, plan.rmap, plan.compiled
+    out_name = name or ds.name
     desc = retarget_description(ds, rmap, compiled.missing)
-    resume_key = hashlib.sha256(f"{ds.fingerprint}:{rmap.digest}:{missing}".encode()).hexdigest()
-    provenance = {"source_root": str(store), "source_dataset": ds_name, "retarget_map": rmap.name, "retarget_map_sha256": rmap.digest}
+    resume_key = hashlib.sha256(f"{ds.fingerprint}:{rmap.digest}:{plan.missing_policy}".encode()).hexdigest()
+    provenance = {"source_root": str(plan.store), "source_dataset": ds.name, "retarget_map": rmap.name, "retarget_map_sha256": rmap.digest}
     frames_written = 0
     with DatasetWriter(out, out_name, desc, provenance=provenance, resume_key=resume_key, overwrite=overwrite) as writer:
         done = writer.done_names
         for seq in ds:
-            if seq.name in done:
-                continue
-            row = seq.row
-            frames = compiled.apply(seq.frames)
-            writer.add(SourceSequence(
-                name=seq.name, subject=seq.subject, frames=frames, fps=seq.fps,
-                source_file=row["source_file"], source_sha256=row["source_sha256"], sentence=seq.sentence,
-                audio=seq.audio if seq.n_samples else None, audio_source_rate=int(row["audio_source_rate"]) or None,
-                audio_file=row["audio_file"] or None, labels=dict(seq.labels), timestamps=seq.timestamps,
-                notes={**seq.notes, "retarget_map": rmap.name},
-            ))
+            if seq.name not in done:
+                row = seq.row
+                writer.add(SourceSequence(
+                    name=seq.name, subject=seq.subject, frames=compiled.apply(seq.frames), fps=seq.fps,
+                    source_file=row["source_file"], source_sha256=row["source_sha256"], sentence=seq.sentence,
+                    audio=seq.audio if seq.n_samples else None, audio_source_rate=int(row["audio_source_rate"]) or None,
+                    audio_file=row["audio_file"] or None, labels=dict(seq.labels), timestamps=seq.timestamps,
+                    notes={**seq.notes, "retarget_map": rmap.name},
+                ))
             frames_written += seq.n_frames
             if on_sequence is not None:
                 on_sequence(seq.name)
     copied = copy_splits(ds, out, out_name)
-    return {"store": str(out), "dataset": out_name, "source": f"{store}/{ds_name}", "map": rmap.name, "sequences": len(ds),
+    return {"store": str(out), "dataset": out_name, "source": f"{plan.store}/{ds.name}", "map": rmap.name, "sequences": len(ds),
             "frames": frames_written, "channels": len(rmap.target_channels), "missing_sources_zeroed": compiled.missing,
             "splits_copied": copied, "warnings": list(rmap.warnings)}
+
+
+def apply_map(store: str | Path, rmap: RetargetMap, out: str | Path, *, dataset: str | None = None, name: str | None = None,
+              missing: str = "error", overwrite: bool = False,
+              on_sequence: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Retarget one rig dataset of ``store`` into dataset ``name`` (default: the same name) of store ``out``."""
+    plan = plan_apply(store, rmap, dataset=dataset, missing=missing)
+    return run_apply(plan, out, name=name, overwrite=overwrite, on_sequence=on_sequence)
 
 
 def copy_splits(source: Any, out: str | Path, name: str) -> list[str]:

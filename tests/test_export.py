@@ -1,0 +1,268 @@
+"""``fdtools export``: every format re-read by an independent reader (pygltflib, usd-core, the fdtools
+ingest readers, numpy), with fps and audio checked."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+import soundfile as sf
+from typer.testing import CliRunner
+
+from fdtools import open_store
+from fdtools.cli import app
+from fdtools.errors import ConfigError
+from fdtools.export import EXPORTERS, export_dataset
+from fdtools.export.livelink import HEADER, format_timecode
+from fdtools.formats.livelink import parse_timecode
+from fdtools.rigs.arkit import ARKIT_51, LLF_VALUE_COLUMNS
+from fdtools.rigs.ray import parse_ray_controls, synthetic_ray_rig
+from tests.store_factory import rig_description, vertex_description, write_toy
+
+
+@pytest.fixture(scope="module")
+def rig_store(tmp_path_factory) -> Path:
+    store = tmp_path_factory.mktemp("rig") / "s.zarr"
+    write_toy(store, "toy", rig_description(), n=2)
+    return store
+
+
+@pytest.fixture(scope="module")
+def vertex_store(tmp_path_factory) -> Path:
+    store = tmp_path_factory.mktemp("vertex") / "v.zarr"
+    write_toy(store, "mesh", vertex_description(n_vertices=12), n=2)
+    return store
+
+
+def first(store: Path):
+    ds = next(iter(open_store(store)))
+    return ds, ds.sequence(ds.sequences[0])
+
+
+def gltf_arrays(path: Path):
+    import pygltflib
+
+    doc = pygltflib.GLTF2().load(str(path))
+    blob = doc.binary_blob() if path.suffix == ".glb" else (path.parent / doc.buffers[0].uri).read_bytes()
+
+    def read(index: int) -> np.ndarray:
+        accessor = doc.accessors[index]
+        view = doc.bufferViews[accessor.bufferView]
+        dtype = np.float32 if accessor.componentType == 5126 else np.uint32
+        return np.frombuffer(blob[view.byteOffset:view.byteOffset + view.byteLength], dtype)
+
+    return doc, read
+
+
+def check_audio(wav: Path, seq) -> None:
+    data, rate = sf.read(str(wav), dtype="float32")
+    assert rate == 16_000 and len(data) in (seq.n_samples, seq.n_samples + 1)  # + 1: padded to cover the last frame
+    assert len(data) >= seq.n_frames * 16_000 / seq.fps - 1e-6
+    assert np.abs(data[:seq.n_samples] - seq.audio).max() < 2 / 32768  # 16-bit quantisation
+
+
+@pytest.mark.parametrize("fmt", ["gltf", "glb"])
+def test_gltf_rig_animation_has_frames_times_targets_weights(rig_store, tmp_path, fmt):
+    ds, seq = first(rig_store)
+    export_dataset(ds, fmt, tmp_path)
+    doc, read = gltf_arrays(tmp_path / f"{seq.name}.{fmt}")
+    sampler = doc.animations[0].samplers[0]
+    names = doc.meshes[0].extras["targetNames"]
+    assert names == ds.channel_names and len(doc.meshes[0].primitives[0].targets) == len(names)
+    assert doc.accessors[sampler.input].count == seq.n_frames
+    assert doc.accessors[sampler.output].count == seq.n_frames * len(names)  # frames x targets
+    assert np.allclose(read(sampler.input), np.arange(seq.n_frames) / ds.fps)
+    assert np.array_equal(read(sampler.output).reshape(seq.n_frames, -1), seq.frames)
+    assert doc.animations[0].channels[0].target.path == "weights" and doc.animations[0].extras["fps"] == ds.fps
+    check_audio(tmp_path / f"{seq.name}.wav", seq)
+
+
+def test_gltf_vertex_animation_is_one_morph_target_per_frame(vertex_store, tmp_path):
+    ds, seq = first(vertex_store)
+    export_dataset(ds, "glb", tmp_path, sequences=[seq.name])
+    doc, read = gltf_arrays(tmp_path / f"{seq.name}.glb")
+    prim = doc.meshes[0].primitives[0]
+    assert np.array_equal(read(prim.attributes.POSITION).reshape(-1, 3), seq.template)
+    assert np.array_equal(read(prim.indices).reshape(-1, 3), ds.faces)
+    k = seq.n_frames // 2
+    assert np.allclose(read(prim.targets[k]["POSITION"]).reshape(-1, 3) + seq.template, seq.vertices[k], atol=1e-6)
+    sampler = doc.animations[0].samplers[0]
+    assert sampler.interpolation == "STEP" and doc.accessors[sampler.output].count == seq.n_frames * seq.n_frames
+
+
+def test_usd_rig_reopens_with_one_time_sample_per_frame(rig_store, tmp_path):
+    from pxr import Usd, UsdSkel
+
+    ds, seq = first(rig_store)
+    export_dataset(ds, "usd", tmp_path)
+    stage = Usd.Stage.Open(str(tmp_path / f"{seq.name}.usda"))
+    assert stage.GetTimeCodesPerSecond() == ds.fps and stage.GetFramesPerSecond() == ds.fps
+    assert (stage.GetStartTimeCode(), stage.GetEndTimeCode()) == (0, seq.n_frames - 1)
+    anim = UsdSkel.Animation(stage.GetPrimAtPath("/Root/Skeleton/Animation"))
+    assert list(anim.GetBlendShapesAttr().Get()) == ds.channel_names
+    weights = anim.GetBlendShapeWeightsAttr()
+    assert weights.GetTimeSamples() == [float(k) for k in range(seq.n_frames)]
+    for k in (0, seq.n_frames // 2, seq.n_frames - 1):
+        assert np.array_equal(np.array(weights.Get(k), np.float32), seq.frames[k])
+    skeleton = UsdSkel.Skeleton(stage.GetPrimAtPath("/Root/Skeleton"))
+    query = UsdSkel.Cache().GetSkelQuery(skeleton).GetAnimQuery()
+    assert query.GetPrim().GetPath() == anim.GetPath()  # the skeleton is bound to the animation
+    assert np.allclose(np.array(query.ComputeBlendShapeWeights(3)), seq.frames[3])
+    audio = stage.GetPrimAtPath("/Root/Audio")
+    assert audio.GetAttribute("filePath").Get().path == f"./{seq.name}.wav"
+    assert stage.GetRootLayer().customLayerData["fdtools"]["fps"] == ds.fps
+
+
+def test_usd_vertex_points_are_time_sampled(vertex_store, tmp_path):
+    from pxr import Usd, UsdGeom
+
+    ds, seq = first(vertex_store)
+    export_dataset(ds, "usd", tmp_path, sequences=[seq.name])
+    stage = Usd.Stage.Open(str(tmp_path / f"{seq.name}.usdc"))
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/Root/Face"))
+    assert len(mesh.GetPointsAttr().GetTimeSamples()) == seq.n_frames
+    assert np.array_equal(np.array(mesh.GetPointsAttr().Get(2)), seq.vertices[2])
+    assert np.array_equal(np.array(mesh.GetFaceVertexIndicesAttr().Get()).reshape(-1, 3), ds.faces)
+
+
+def parse_anim(path: Path) -> tuple[dict[str, str], dict[tuple[str, str], list[tuple[int, float]]]]:
+    header, curves, current = {}, {}, None
+    for line in path.read_text().splitlines():
+        words = line.strip().rstrip(";").split()
+        if not words:
+            continue
+        if words[0] in ("timeUnit", "startTime", "endTime", "animVersion"):
+            header[words[0]] = words[1]
+        elif words[0] == "anim":
+            current = (words[3], words[1])
+            curves[current] = []
+        elif re.fullmatch(r"\d+", words[0]) and len(words) == 7:
+            curves[current].append((int(words[0]), float(words[1])))
+    return header, curves
+
+
+def test_maya_anim_keys_every_frame_of_every_channel(rig_store, tmp_path):
+    ds, seq = first(rig_store)
+    export_dataset(ds, "maya", tmp_path)
+    header, curves = parse_anim(tmp_path / f"{seq.name}.anim")
+    assert header["timeUnit"] == "ntscf" and header["endTime"] == str(seq.n_frames)  # 60 fps
+    assert list(curves) == [("blendShape1", n) for n in ds.channel_names]
+    for column, keys in enumerate(curves.values()):
+        assert [k for k, _ in keys] == list(range(1, seq.n_frames + 1))
+        assert np.allclose([v for _, v in keys], seq.frames[:, column], rtol=1e-8, atol=0)
+
+
+def test_maya_ray_rig_exports_anim_attributes_and_the_control_csv(tmp_path):
+    from fdtools.formats.maya import read_rig_csv
+
+    rig = synthetic_ray_rig()
+    names = rig.channel_names[:10]
+    write_toy(tmp_path / "s.zarr", "ray", rig_description(names=tuple(names)), n=1)
+    ds, seq = first(tmp_path / "s.zarr")
+    export_dataset(ds, "maya", tmp_path / "anim")
+    _, curves = parse_anim(tmp_path / "anim" / f"{seq.name}.anim")
+    control, attribute = names[0].rsplit(".", 1)
+    assert next(iter(curves)) == (control, _compound(attribute))
+    export_dataset(ds, "maya-csv", tmp_path / "csv")
+    data, header, _ = read_rig_csv(tmp_path / "csv" / f"{seq.name}.csv", names)
+    assert header is None and np.array_equal(data, seq.frames)  # %.9g round-trips float32 exactly
+    assert (tmp_path / "csv" / f"{seq.name}.csv").read_text().endswith("\n#EOF")
+    lists = parse_ray_controls(tmp_path / "csv" / "RayControls.txt", tmp_path / "csv" / "RayControls2.txt")
+    assert lists.channel_names == names
+
+
+def _compound(attribute: str) -> str:
+    for prefix in ("translate", "rotate", "scale"):
+        if attribute.startswith(prefix):
+            return f"{prefix}.{attribute}"
+    return attribute
+
+
+@pytest.mark.parametrize("fmt", ["obj", "ply"])
+def test_mesh_sequences_reingest_exactly_as_meshseq(vertex_store, tmp_path, fmt):
+    from fdtools.ingest import ingest
+
+    ds, _ = first(vertex_store)
+    export_dataset(ds, fmt, tmp_path / "out")
+    assert sorted(p.name for p in (tmp_path / "out" / "templates").iterdir()) == [f"{s}.{fmt}" for s in sorted(ds.subjects)]
+    ingest("meshseq", tmp_path / "out", tmp_path / "again.zarr", name="mesh", options={"fps": ds.fps, "subject_pattern": r"^(.+)_[^_]+$"})
+    again = open_store(tmp_path / "again.zarr")["mesh"]
+    assert again.sequences == ds.sequences
+    for name in ds.sequences:
+        a, b = ds.sequence(name), again.sequence(name)
+        assert np.array_equal(a.frames, b.frames) and b.fps == a.fps and np.array_equal(a.template, b.template)
+        assert abs(b.n_samples - a.n_samples) <= 1 and b.n_frames == a.n_frames
+
+
+def test_npy_holds_the_frames_and_a_sidecar(vertex_store, rig_store, tmp_path):
+    for store in (vertex_store, rig_store):
+        ds, seq = first(store)
+        report = export_dataset(ds, "npy", tmp_path / ds.name, sequences=[seq.name])
+        data = np.load(tmp_path / ds.name / f"{seq.name}.npy", allow_pickle=False)
+        meta = json.loads((tmp_path / ds.name / f"{seq.name}.json").read_text())
+        expected = seq.vertices if ds.kind == "vertex" else seq.frames
+        assert np.array_equal(data, expected) and meta["fps"] == ds.fps and meta["shape"] == list(expected.shape)
+        manifest = json.loads((tmp_path / ds.name / "fdtools-export.json").read_text())
+        assert manifest["exports"]["npy"]["sequences"][0]["files"] == report["sequences"][0]["files"]
+
+
+def test_livelink_export_of_51_channels_fills_the_rest_with_zero(tmp_path):
+    from fdtools.ingest import ingest
+
+    write_toy(tmp_path / "s.zarr", "beat", rig_description(names=ARKIT_51), n=1)
+    ds, seq = first(tmp_path / "s.zarr")
+    report = export_dataset(ds, "livelink", tmp_path / "out")
+    assert "TongueOut" in report["notes"][0] and "HeadYaw" in report["notes"][0]
+    lines = (tmp_path / "out" / f"{seq.name}.csv").read_text().splitlines()
+    assert lines[0].split(",") == list(HEADER) and len(HEADER) == 63 and len(lines) == seq.n_frames + 1
+    first_row = lines[1].split(",")
+    assert first_row[0] == "00:00:00:00.000" and first_row[1] == "61" and re.fullmatch(r"-?\d\.\d{10}", first_row[2])
+    assert lines[2].split(",")[0] == "00:00:00:01.000"  # 60 fps on the 60-frame timecode base
+    ingest("livelink", tmp_path / "out", tmp_path / "again.zarr", name="llf")
+    again = open_store(tmp_path / "again.zarr")["llf"].sequence(seq.name)
+    assert again.fps == ds.fps and again.n_frames == seq.n_frames
+    columns = open_store(tmp_path / "again.zarr")["llf"].channel_names
+    got = again.frames[:, [columns.index(n) for n in ds.channel_names]]
+    assert np.allclose(got, seq.frames, atol=5e-11 + 1e-7)
+    assert not again.frames[:, columns.index("tongueOut")].any()
+
+
+def test_timecodes_carry_and_parse_back():
+    assert format_timecode(3600 * 12 + 27 * 60 + 47 + 47.169 / 60, 60) == "12:27:47:47.169"
+    assert format_timecode(59.9999999, 60) == "00:01:00:00.000"  # no "59:60.000"
+    for t in (0.0, 1 / 30, 12.345, 86_399.5):
+        assert abs(parse_timecode(format_timecode(t, 60), 60) - t) < 1e-3 / 60 + 1e-9
+
+
+def test_export_refuses_what_a_format_cannot_hold(rig_store, vertex_store, tmp_path):
+    ds, _ = first(vertex_store)
+    with pytest.raises(ConfigError, match="format 'livelink' exports rig data; this dataset is vertex"):
+        export_dataset(ds, "livelink", tmp_path)
+    write_toy(tmp_path / "s.zarr", "custom", rig_description(names=("Mouth_Open", "Blink_L", "Brows", "Lids")), n=1)
+    ds, _ = first(tmp_path / "s.zarr")
+    with pytest.raises(ConfigError, match="retarget to ARKit first"):
+        export_dataset(ds, "livelink", tmp_path / "x")
+    assert not (tmp_path / "x").exists()
+    ds, _ = first(rig_store)
+    with pytest.raises(ConfigError, match="no sequence"):
+        export_dataset(ds, "npy", tmp_path, sequences=["nope"])
+    with pytest.raises(ConfigError, match="unknown export format"):
+        export_dataset(ds, "fbx", tmp_path)
+    assert set(EXPORTERS) == {"livelink", "gltf", "glb", "usd", "maya", "maya-csv", "obj", "ply", "npy"}
+
+
+def test_export_cli_json_and_one_line_errors(rig_store, tmp_path):
+    ds, seq = first(rig_store)
+    result = CliRunner().invoke(app, ["export", str(rig_store), "--format", "glb", "--out", str(tmp_path), "--sequence", seq.name, "--json"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.stdout)
+    assert [e["sequence"] for e in report["sequences"]] == [seq.name] and report["sequences"][0]["fps"] == ds.fps
+    import subprocess
+    import sys
+
+    bad = subprocess.run([sys.executable, "-c", "from fdtools.cli import main; main()", "export", str(rig_store), "--format", "obj", "--out", str(tmp_path)],
+                         capture_output=True, text=True)
+    assert bad.returncode == 1 and bad.stderr.strip().count("\n") == 0 and "vertex" in bad.stderr
