@@ -266,3 +266,19 @@ def test_export_cli_json_and_one_line_errors(rig_store, tmp_path):
     bad = subprocess.run([sys.executable, "-c", "from fdtools.cli import main; main()", "export", str(rig_store), "--format", "obj", "--out", str(tmp_path)],
                          capture_output=True, text=True)
     assert bad.returncode == 1 and bad.stderr.strip().count("\n") == 0 and "vertex" in bad.stderr
+
+
+def test_demo_step_retargets_to_the_shipped_rig_and_exports_every_format(tmp_path):
+    from fdtools.export.demo import RIG_FORMATS, VERTEX_FORMATS, retarget_and_export
+
+    write_toy(tmp_path / "s.zarr", "beat", rig_description(names=ARKIT_51), n=2)
+    write_toy(tmp_path / "s.zarr", "mesh", vertex_description(n_vertices=12), n=1)
+    messages: list[str] = []
+    summary = retarget_and_export(tmp_path / "s.zarr", "beat", tmp_path / "export", messages.append, vertex_dataset="mesh", sequences=1)
+    assert summary["matches"] == {"canonical": 17}  # the rig's own convention, every name recognised
+    custom = open_store(summary["retargeted_store"])["beat"]
+    assert custom.channel_names[:2] == ["Jaw_Open", "Mouth_Close"]
+    exported = {key.split(":")[1] for key in summary["exports"]}
+    assert exported == set(RIG_FORMATS) | {"livelink"} | set(VERTEX_FORMATS)
+    assert all(summary["exports"][key]["files"] for key in summary["exports"])
+    assert any(m.startswith("retarget init") for m in messages)

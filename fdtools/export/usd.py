@@ -71,7 +71,6 @@ def write_usd(seq: Any, info: ExportInfo, path: Path, audio_name: str | None) ->
         audio = UsdMedia.SpatialAudio.Define(stage, "/Root/Audio")
         audio.CreateFilePathAttr(Sdf.AssetPath(f"./{audio_name}"))
         audio.CreateAuralModeAttr(UsdMedia.Tokens.nonSpatial)
-        audio.CreateStartTimeAttr(Sdf.TimeCode(0))
     stage.GetRootLayer().Save()
 
 
