@@ -18,7 +18,7 @@ from fdtools.errors import ConfigError
 from fdtools.export import EXPORTERS, export_dataset
 from fdtools.export.livelink import HEADER, format_timecode
 from fdtools.formats.livelink import parse_timecode
-from fdtools.rigs.arkit import ARKIT_51, LLF_VALUE_COLUMNS
+from fdtools.rigs.arkit import ARKIT_51
 from fdtools.rigs.ray import parse_ray_controls, synthetic_ray_rig
 from tests.store_factory import rig_description, vertex_description, write_toy
 

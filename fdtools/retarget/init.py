@@ -15,7 +15,7 @@ from fdtools.errors import ConfigError
 from fdtools.retarget.mapfile import ChannelMapping, RetargetMap
 from fdtools.retarget.matching import DEFAULT_CUTOFF, NameMatch, match_names
 from fdtools.retarget.namesets import NAME_SETS, get_name_set, is_name_set
-from fdtools.retarget.rigfiles import RigChannels, read_rig_channels
+from fdtools.retarget.rigfiles import RigChannels
 from fdtools.rigs.arkit import ARKIT_52, canonicalize_names
 
 _BLENDSHAPES = set(ARKIT_52)
