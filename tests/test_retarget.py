@@ -237,6 +237,7 @@ def test_rig_channel_names_from_gltf_usd_maya_and_text(tmp_path, shared_data):
     assert found.kind == "maya-attributes" and found.names == ("jaw_ctrl.translateY", "lip_ctrl.translateX")
     ray = read_rig_channels(shared_data / "rig" / "RayControls.txt")  # RayControls2.txt beside it
     assert ray.kind == "maya-controls" and len(ray.names) == 192 and "." in ray.names[0]
+    assert read_rig_channels("vrm1").names == NAME_SETS["vrm1"].names  # a name set serves as a target too
     (tmp_path / "dup.txt").write_text("a\nb\na\n")
     with pytest.raises(FormatError, match="line 3: 'a' repeats line 1"):
         read_rig_channels(tmp_path / "dup.txt")

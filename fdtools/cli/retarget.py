@@ -75,7 +75,7 @@ def check_command(
 @retarget_app.command("init", no_args_is_help=True)
 def init_command(
     source: str = typer.Option(..., "--source", "-s", help="arkit52 | arkit61 | livelink | beat51 | mediapipe, or a STORE (its rig dataset's channels)."),
-    target: Path = typer.Option(..., "--target", "-t", help="Target rig: glTF/GLB, USD, a text list (one name per line) or a Maya control list."),
+    target: Path = typer.Option(..., "--target", "-t", help="Target rig: glTF/GLB, USD, a text list (one name per line), a Maya control list, or a name set."),
     out: Path = typer.Option(..., "--out", "-o", help="Map file to write (.yaml or .json)."),
     dataset: Optional[str] = typer.Option(None, "--dataset", "-d", help="Dataset of a --source store (may be left out when there is one rig dataset)."),
     attributes: Optional[Path] = typer.Option(None, "--attributes", help="Attribute file of a Maya control list (default: <stem>2<suffix> beside it)."),
@@ -100,7 +100,7 @@ def init_command(
         print_json({"map": str(out), "source": src.label, "target": str(target), "target_kind": rig.kind, "targets": len(rig.names), **summary})
         return
     counts = summary["counts"]
-    out_console.print(f"{out}: {len(rig.names)} target channels from {rig.kind} file {target}; "
+    out_console.print(f"{out}: {len(rig.names)} target channels from {rig.kind} {target}; "
                       + ", ".join(f"{counts.get(k, 0)} {k}" for k in ("exact", "canonical", "fuzzy")) + f", {counts.get('none', 0)} unmapped",
                       highlight=False)
     for m in summary["guessed"]:

@@ -9,6 +9,7 @@
   (``--attributes``, or ``<stem>2<suffix>`` beside it), giving ``<control>.<attribute>``; or one
   ``[namespace:]control.attribute`` per line. Namespaces are dropped.
 * A text list: one name per line; blank lines and ``#`` comments (``#EOF`` too) are ignored.
+* A built-in name set's name (``vrm1``, ``livelink``, ...).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ class RigChannels:
     """Channel names of a rig file and what kind of file gave them."""
 
     names: tuple[str, ...]
-    kind: str  # "gltf", "usd", "maya-controls", "maya-attributes", "text"
+    kind: str  # "gltf", "usd", "maya-controls", "maya-attributes", "text", "name-set"
     path: str
 
 
@@ -130,8 +131,14 @@ def text_channel_names(path: str | Path) -> tuple[list[str], str]:
 
 
 def read_rig_channels(path: str | Path, *, attributes: str | Path | None = None) -> RigChannels:
-    """Channel names of the rig file ``path`` (glTF/GLB, USD, Maya control list, or a text list)."""
+    """Channel names of the rig file ``path`` (glTF/GLB, USD, Maya control list, or a text list),
+    or of a built-in name set (``vrm1``, ``livelink`` ...) when no such file exists."""
+    from fdtools.retarget.namesets import get_name_set, is_name_set
+
     path = Path(path)
+    if not path.exists() and is_name_set(str(path)):
+        name_set = get_name_set(str(path))
+        return RigChannels(name_set.names, "name-set", name_set.name)
     if not path.is_file():
         raise SourceNotFoundError(f"{path}: rig file not found")
     suffix = path.suffix.lower()
