@@ -180,6 +180,20 @@ def test_a_map_with_several_errors_lists_every_one(tmp_path):
     assert result.exit_code == 1 and len(json.loads(result.stdout)["problems"]) == len(problems)
 
 
+def test_check_against_a_rig_file_and_a_store(tmp_path):
+    (tmp_path / "rig.txt").write_text("aa\nih\nblink\nextra_shape\n")
+    write_toy(tmp_path / "s.zarr", "toy", rig_description(names=("jawOpen", "eyeBlinkLeft")), n=1)
+    result = CliRunner().invoke(app, ["retarget", "check", "arkit52-to-vrm1", "--target", str(tmp_path / "rig.txt"),
+                                      "--store", str(tmp_path / "s.zarr"), "--json"])
+    assert result.exit_code == 1
+    problems = json.loads(result.stdout)["problems"]
+    assert len(problems) == 3
+    assert problems[0] == "rig channel(s) the map does not drive: extra_shape"
+    assert problems[1].startswith("map target(s) the rig does not have: happy, angry")
+    assert problems[2].startswith("source channel(s) the dataset lacks: eyeLookDownLeft, eyeLookInLeft")
+    assert "jawOpen" not in problems[2] and "eyeBlinkLeft," not in problems[2]
+
+
 def test_map_files_round_trip_through_yaml_and_json(tmp_path):
     rmap = load_map("arkit52-to-vrm1")
     for suffix in (".yaml", ".json"):

@@ -46,16 +46,26 @@ def list_command(json_out: bool = typer.Option(False, "--json", help="Print the 
 @retarget_app.command("check", no_args_is_help=True)
 def check_command(
     map_file: str = typer.Argument(..., metavar="MAP", help="Retarget map file (YAML/JSON) or bundled map name."),
+    target: Optional[Path] = typer.Option(None, "--target", "-t", help="Also check the map's targets against this rig file (or name set)."),
+    store: Optional[Path] = typer.Option(None, "--store", help="Also check that this store's rig dataset has the map's sources."),
+    dataset: Optional[str] = typer.Option(None, "--dataset", "-d", help="Dataset of --store (may be left out when there is one rig dataset)."),
     json_out: bool = typer.Option(False, "--json", help="Print {valid, problems, warnings} as JSON."),
 ) -> None:
     """Check a retarget map; list every problem at once (exit 1 if any)."""
-    from fdtools.retarget.mapfile import RetargetMapError, check_map_document, read_map_document, resolve_map_path
+    from fdtools.retarget.mapfile import RetargetMapError, check_against, check_map_document, read_map_document, resolve_map_path
 
     path = resolve_map_path(map_file)
     try:
         rmap, problems = check_map_document(read_map_document(path), str(path))
     except RetargetMapError as err:
         rmap, problems = None, err.problems
+    if rmap is not None and (target is not None or store is not None):
+        from fdtools.retarget.init import source_channels
+        from fdtools.retarget.rigfiles import read_rig_channels
+
+        rig = list(read_rig_channels(target).names) if target is not None else None
+        channels = source_channels(str(store), dataset=dataset).names if store is not None else None
+        problems = check_against(rmap, rig=rig, dataset_channels=channels)
     warnings = rmap.warnings if rmap is not None else []
     if json_out:
         print_json({"map": str(path), "valid": not problems, "problems": problems, "warnings": warnings})

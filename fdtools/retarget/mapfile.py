@@ -321,6 +321,26 @@ def check_map_document(doc: Any, where: str = "<map>") -> tuple[RetargetMap | No
     return rmap, []
 
 
+def check_against(rmap: RetargetMap, *, rig: list[str] | None = None, dataset_channels: list[str] | None = None) -> list[str]:
+    """Problems of a valid map against a concrete rig (its channel list) and/or a dataset's channels."""
+    problems = []
+    if rig is not None:
+        targets = set(rmap.target_channels)
+        lacking = [n for n in rig if n not in targets]
+        unknown = [n for n in rmap.target_channels if n not in set(rig)]
+        if lacking:
+            problems.append(f"rig channel(s) the map does not drive: {', '.join(lacking[:20])}" + (" ..." if len(lacking) > 20 else ""))
+        if unknown:
+            problems.append(f"map target(s) the rig does not have: {', '.join(unknown[:20])}" + (" ..." if len(unknown) > 20 else ""))
+    if dataset_channels is not None:
+        from fdtools.retarget.apply import bind_columns
+
+        missing = rmap.compile(bind_columns(dataset_channels, rmap.source_channels)).missing
+        if missing:
+            problems.append(f"source channel(s) the dataset lacks: {', '.join(missing[:20])}" + (" ..." if len(missing) > 20 else ""))
+    return problems
+
+
 def load_map(name_or_path: str | Path) -> RetargetMap:
     """Load and check a map file or bundled map; raises :class:`RetargetMapError` listing every problem."""
     path = resolve_map_path(name_or_path)
