@@ -29,7 +29,7 @@ from typing import Any, Callable
 
 from fdtools.errors import ConfigError
 from fdtools.export.arrays import export_npy, export_obj, export_ply
-from fdtools.export.common import ExportInfo, atomic_file
+from fdtools.export.common import ExportInfo, atomic_file, file_stem
 from fdtools.export.gltf import export_glb, export_gltf
 from fdtools.export.livelink import export_livelink
 from fdtools.export.maya import export_maya_anim, export_maya_csv
@@ -86,6 +86,11 @@ def plan_export(ds: Any, fmt: str, *, sequences: list[str] | None = None, option
     unknown = [n for n in names if n not in set(ds.sequences)]
     if unknown:
         raise ConfigError(f"{ds.store.path}/{ds.name}: no sequence(s) {', '.join(unknown[:10])}")
+    stems: dict[str, str] = {}
+    for name in names:
+        other = stems.setdefault(file_stem(name), name)
+        if other != name:
+            raise ConfigError(f"{ds.store.path}/{ds.name}: sequences {other!r} and {name!r} would write the same file name {file_stem(name)!r}")
     info = export_info(ds)
     plan = ExportPlan(ds, fmt, exporter, info, names, dict(options or {}))
     if fmt == "livelink":
