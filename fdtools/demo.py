@@ -3,7 +3,8 @@
 For each demo pipeline (``pipelines/*-demo.yaml``: one vertex and one rig dataset) it runs the
 pipeline's own recipe, so the demo exercises exactly what a user would run by hand::
 
-    synth -> ingest -> split -> info/validate -> retarget + export -> train (short) -> sample + lip error vs baseline
+    synth -> ingest -> split -> info/validate -> train (short) -> sample + lip error vs baseline
+          -> sample the rig model -> retarget to a custom rig -> export to every format
 
 Every step is idempotent: a re-run skips the data steps already done and resumes training.
 """
@@ -48,15 +49,21 @@ def prepare_dataset(doc: dict[str, Any], out: Path, store: Path, log: Callable[[
     return dataset
 
 
-def _retarget_and_export_step(store: Path, datasets: list[dict[str, Any]], out: Path, log: Callable[[str], None]) -> dict[str, Any] | None:
-    """Retarget the rig dataset to the demo's custom rig and export it (and the vertex dataset) to every format."""
-    from fdtools.export.demo import retarget_and_export
+def _retarget_and_export_step(store: Path, datasets: list[dict[str, Any]], out: Path, log: Callable[[str], None],
+                              rig_run: Path | None) -> dict[str, Any] | None:
+    """Sample the rig run (when trained), retarget to the demo's custom rig, export to every format."""
+    from fdtools.export.demo import retarget_and_export, sample_for_export
 
     rig = next((d["name"] for d in datasets if d["kind"] == "rig"), None)
     vertex = next((d["name"] for d in datasets if d["kind"] == "vertex"), None)
     if rig is None:
         return None
-    return retarget_and_export(store, rig, out, log, vertex_dataset=vertex)
+    source = store
+    if rig_run is not None:
+        source = sample_for_export(rig_run, store, rig, out / "predictions.zarr", log)
+    else:
+        log(f"export: no trained run, so the {rig} ground truth is retargeted and exported")
+    return retarget_and_export(source, rig, out, log, vertex_store=store, vertex_dataset=vertex)
 
 
 def run_demo(out: str | Path, *, pipelines: tuple[str, ...] = DEMO_PIPELINES, train: bool = True, epochs: int | None = None,
@@ -80,10 +87,13 @@ def run_demo(out: str | Path, *, pipelines: tuple[str, ...] = DEMO_PIPELINES, tr
         log(f"info {ds['name']}: {ds['kind']}, {ds['sequences']} sequences, {ds['frames']} frames ({ds['duration_s'] / 60:.1f} min) "
             f"at {ds['fps']:g} fps, {len(ds['subjects'])} subjects, {shape}, splits {', '.join(ds['splits'])}")
     log(f"validate {store}: valid ({len(datasets)} datasets)")
-    summary["export"] = _retarget_and_export_step(store, summary["datasets"], out / "export", log)
+    rig_run = None
     if train:
         from fdtools.demo_train import train_and_evaluate
 
         for name in pipelines:
             summary["runs"][name] = train_and_evaluate(name, store, out / "runs" / name, dataset=datasets[name], epochs=epochs, log=log)
+            if any(d["name"] == datasets[name] and d["kind"] == "rig" for d in summary["datasets"]):
+                rig_run = out / "runs" / name
+    summary["export"] = _retarget_and_export_step(store, summary["datasets"], out / "export", log, rig_run)
     return summary

@@ -1,6 +1,7 @@
 """The demo's last step: retarget a rig dataset to a small custom rig and export to every format.
 
-``retarget_and_export`` writes a starter map from the dataset's ARKit channels to the rig shipped in
+:func:`sample_for_export` samples a trained rig run on held-out audio into a prediction store (the
+demo's usual input); ``retarget_and_export`` writes a starter map from the dataset's ARKit channels to the rig shipped in
 ``demo_rig.txt`` (Snake_Case names with ``_L``/``_R`` sides), checks it, writes the retargeted store,
 and exports a few sequences: the custom rig as glTF, GLB, USD, Maya ``.anim``, Maya control CSV and
 npy; the ARKit dataset itself as a Live Link Face CSV (the format is ARKit-only); and, when a vertex
@@ -24,6 +25,22 @@ def _pick_sequences(ds: Any, count: int) -> list[str]:
         preferred += [n for n in splits.get("test", []) if "@" not in n]
     ordered = list(dict.fromkeys(preferred + ds.sequences))
     return [n for n in ordered if n in set(ds.sequences)][:count]
+
+
+def sample_for_export(run_dir: str | Path, store: str | Path, dataset: str, out: str | Path, log: Callable[[str], None] = print, *,
+                      count: int = 2) -> Path:
+    """Sample a trained rig run on the audio of ``count`` held-out sequences into prediction store ``out``."""
+    from fdtools.sample import ClipSource, load_run, sample_to_store
+    from fdtools.store.reader import open_store
+
+    ds = open_store(store)[dataset]
+    names = _pick_sequences(ds, count)
+    run = load_run(run_dir)
+    report = sample_to_store(run, [ClipSource.from_store_sequence(ds, n) for n in names], out, overwrite=True, dataset=dataset)
+    summary = report.as_dict()
+    log(f"sample {Path(run_dir).name}: {summary['n_sequences']} sequence(s) from the audio of {', '.join(names)} "
+        f"({summary['audio_seconds']:.1f} s) -> {out}")
+    return Path(out)
 
 
 def retarget_and_export(store: str | Path, dataset: str, out_dir: str | Path, log: Callable[[str], None] = print, *,
