@@ -23,6 +23,10 @@ def test_demo_runs_every_step(tmp_path):
         assert (out / "runs" / name / "best.pt").is_file()
         metric = run["metric"]
         assert run[f"{metric}_ddim20"] > 0 and run["test_sequences"] > 0
+    # the BEAT model's predictions were retargeted to the demo rig and exported to every format
+    exports = summary["export"]["exports"]
+    assert {key.split(":")[1] for key in exports} >= {"gltf", "glb", "usd", "maya", "maya-csv", "npy", "livelink", "obj", "ply"}
+    assert summary["export"]["source_store"] == str(out / "export" / "predictions.zarr")
     # a second run reuses the data steps instead of redoing them
     from fdtools.demo import run_demo
 

@@ -65,7 +65,7 @@ def retarget_and_export(store: str | Path, dataset: str, out_dir: str | Path, lo
     retargeted = out_dir / "demo-rig.zarr"
     report = apply_map(store, rmap, retargeted, dataset=dataset, overwrite=True)
     log(f"retarget apply: {report['sequences']} sequences of {dataset} -> {retargeted} ({report['channels']} channels)")
-    summary: dict[str, Any] = {"map": str(map_path), "matches": counts, "retargeted_store": str(retargeted), "exports": {}}
+    summary: dict[str, Any] = {"source_store": str(store), "map": str(map_path), "matches": counts, "retargeted_store": str(retargeted), "exports": {}}
 
     def export(ds: Any, fmt: str, names: list[str], folder: Path) -> None:
         result = export_dataset(ds, fmt, folder, sequences=names)
