@@ -228,6 +228,15 @@ def _channel_list(section: Any, where: str, problems: list[str]) -> tuple[list[s
     return names, set_name if isinstance(set_name, str) else None
 
 
+def _term(term: Any) -> tuple[Any, Any]:
+    """(channel, weight) of a ``sources`` entry: a bare name (weight 1) or ``{channel, weight}``."""
+    if isinstance(term, str):
+        return term, 1.0
+    if isinstance(term, dict):
+        return term.get("channel"), term.get("weight", 1.0)
+    return None, None
+
+
 def _number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
@@ -260,7 +269,7 @@ def check_map_document(doc: Any, where: str = "<map>") -> tuple[RetargetMap | No
         terms: list[tuple[str, float]] = []
         seen_sources: set[str] = set()
         for term in entry.get("sources", []) if isinstance(entry.get("sources"), list) else []:
-            name, weight = (term, 1.0) if isinstance(term, str) else (term.get("channel"), term.get("weight", 1.0)) if isinstance(term, dict) else (None, None)
+            name, weight = _term(term)
             if not isinstance(name, str):
                 continue
             if name in seen_sources:
