@@ -14,7 +14,7 @@ from typer.testing import CliRunner
 
 from fdtools import open_store
 from fdtools.cli import app
-from fdtools.errors import ConfigError
+from fdtools.errors import ConfigError, FormatError
 from fdtools.export import EXPORTERS, export_dataset
 from fdtools.export.livelink import HEADER, format_timecode
 from fdtools.formats.livelink import parse_timecode
@@ -282,3 +282,44 @@ def test_demo_step_retargets_to_the_shipped_rig_and_exports_every_format(tmp_pat
     assert exported == set(RIG_FORMATS) | {"livelink"} | set(VERTEX_FORMATS)
     assert all(summary["exports"][key]["files"] for key in summary["exports"])
     assert any(m.startswith("retarget init") for m in messages)
+
+
+def write_two_mesh_model(path: Path) -> Path:
+    """A GLB rig: a head mesh with three named morph targets and a teeth mesh with one."""
+    import pygltflib as g
+
+    base = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32)
+    blob = base.tobytes() + np.full_like(base, 0.1).tobytes()
+    accessors = [g.Accessor(bufferView=0, componentType=5126, count=3, type="VEC3", min=[0, 0, 0], max=[1, 1, 0]),
+                 g.Accessor(bufferView=1, componentType=5126, count=3, type="VEC3", min=[0.1] * 3, max=[0.1] * 3)]
+    def mesh(names):
+        return g.Mesh(primitives=[g.Primitive(attributes=g.Attributes(POSITION=0), targets=[g.Attributes(POSITION=1)] * len(names))],
+                      weights=[0.0] * len(names), extras={"targetNames": names})
+    doc = g.GLTF2(scene=0, scenes=[g.Scene(nodes=[0, 1])], nodes=[g.Node(mesh=0, name="Head"), g.Node(mesh=1, name="Teeth")],
+                  meshes=[mesh(["Jaw_Open", "EyeBlink_L", "Tongue_Curl"]), mesh(["jawOpen"])], accessors=accessors,
+                  bufferViews=[g.BufferView(buffer=0, byteOffset=0, byteLength=36), g.BufferView(buffer=0, byteOffset=36, byteLength=36)],
+                  buffers=[g.Buffer(byteLength=len(blob))])
+    doc.set_binary_blob(blob)
+    doc.save_binary(str(path))
+    return path
+
+
+def test_glb_export_onto_a_users_model_drives_its_targets_by_name(rig_store, tmp_path):
+    ds, seq = first(rig_store)  # channels jawOpen, mouthClose, eyeBlinkLeft, browInnerUp
+    model = write_two_mesh_model(tmp_path / "avatar.glb")
+    report = export_dataset(ds, "glb", tmp_path / "out", sequences=[seq.name], options={"model": model})
+    assert report["notes"][0] == "avatar.glb Head: 2/3 morph targets driven; held at 0: Tongue_Curl"
+    assert report["notes"][2] == "channels no morph target of avatar.glb takes: mouthClose, browInnerUp"
+    doc, read = gltf_arrays(tmp_path / "out" / f"{seq.name}.glb")
+    assert [n.name for n in doc.nodes] == ["Head", "Teeth"] and len(doc.meshes) == 2  # the model itself is kept
+    animation = doc.animations[-1]
+    assert [c.target.node for c in animation.channels] == [0, 1] and animation.extras["fps"] == ds.fps
+    head = read(animation.samplers[0].output).reshape(seq.n_frames, 3)
+    teeth = read(animation.samplers[1].output).reshape(seq.n_frames, 1)
+    frames = seq.frames
+    assert np.array_equal(head[:, 0], frames[:, 0]) and np.array_equal(head[:, 1], frames[:, 2]) and not head[:, 2].any()
+    assert np.array_equal(teeth[:, 0], frames[:, 0])
+    assert np.array_equal(read(0)[:9].reshape(3, 3), np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32))
+    (tmp_path / "plain.glb").write_bytes((tmp_path / "out" / f"{seq.name}.glb").read_bytes()[:20])
+    with pytest.raises(FormatError, match="plain.glb"):
+        export_dataset(ds, "glb", tmp_path / "bad", options={"model": tmp_path / "plain.glb"})

@@ -99,6 +99,12 @@ def plan_export(ds: Any, fmt: str, *, sequences: list[str] | None = None, option
         _, missing = column_index(info)  # fails early for non-ARKit channels
         if missing:
             plan.notes.append(f"Live Link Face columns written as 0 (not in the dataset): {', '.join(missing)}")
+    if fmt in ("gltf", "glb") and plan.options.get("model"):
+        from fdtools.export.gltf import model_coverage
+
+        if ds.kind != "rig":
+            raise ConfigError(f"{ds.store.path}/{ds.name}: --model animates a model's morph targets; this dataset is {ds.kind}")
+        plan.notes += model_coverage(info, Path(plan.options["model"]))
     return plan
 
 

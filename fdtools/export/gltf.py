@@ -6,6 +6,11 @@ animation whose ``weights`` channel samples every frame (input: T times ``i / fp
 T x channels floats, LINEAR). The placeholder geometry is a single triangle with zero-offset
 targets: the file carries the animation, to be bound to a rig with the same target names.
 
+With option ``model`` (a glTF/GLB file of the rig itself, e.g. a VRM or Ready Player Me avatar), the
+output is that model plus one animation: every node whose mesh has named morph targets gets a
+``weights`` channel, each target driven by the dataset channel of the same name (exact, else the same
+canonical spelling) and held at 0 when no channel has its name.
+
 Vertex data: the subject's template mesh (or the first frame when the store has no template) with
 one morph target per frame (its offsets from the template) and a STEP animation that shows frame k
 at time ``k / fps``; output T x T weights. ``asset.extras`` and ``animations[0].extras`` record fps,
@@ -19,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from fdtools.errors import MissingDependencyError
+from fdtools.errors import ConfigError, FormatError, MissingDependencyError
 from fdtools.export.common import ExportInfo, atomic_file, file_stem, frame_times, vertex_frames, write_audio_beside
 
 FLOAT, UINT32 = 5126, 5125
@@ -106,8 +111,109 @@ def build_gltf(seq: Any, info: ExportInfo) -> tuple[Any, bytes]:
     return doc, bytes(b.blob)
 
 
-def _export(seq: Any, info: ExportInfo, out_dir: Path, binary: bool) -> list[Path]:
-    doc, blob = build_gltf(seq, info)
+def model_target_columns(info: ExportInfo, target_names: list[str]) -> np.ndarray:
+    """For each morph target of a model mesh, the dataset column driving it (exact, else canonical name; -1: none)."""
+    from fdtools.retarget.matching import canonical_key
+
+    channels = list(info.channel_names or [])
+    exact = {c: i for i, c in enumerate(channels)}
+    by_key: dict[Any, list[int]] = {}
+    for i, c in enumerate(channels):
+        by_key.setdefault(canonical_key(c), []).append(i)
+    columns = []
+    for name in target_names:
+        if name in exact:
+            columns.append(exact[name])
+            continue
+        same = by_key.get(canonical_key(name), [])
+        columns.append(same[0] if len(same) == 1 and not canonical_key(name).approximate else -1)
+    return np.array(columns, dtype=np.int64)
+
+
+def model_morph_nodes(doc: Any) -> list[tuple[int, list[str]]]:
+    """(node index, morph target names) of every node whose mesh has named morph targets."""
+    found = []
+    for index, node in enumerate(doc.nodes):
+        if node.mesh is None:
+            continue
+        mesh = doc.meshes[node.mesh]
+        extras = mesh.extras if isinstance(mesh.extras, dict) else {}
+        names = extras.get("targetNames") or next(
+            (p.extras["targetNames"] for p in mesh.primitives if isinstance(p.extras, dict) and p.extras.get("targetNames")), None)
+        if names:
+            found.append((index, [str(n) for n in names]))
+    return found
+
+
+def load_model(path: Path) -> tuple[Any, bytearray]:
+    """A glTF/GLB model with its single buffer as a binary blob."""
+    import warnings
+
+    g = _gltf()
+    try:
+        doc = g.GLTF2().load(str(path))
+    except Exception as err:  # pygltflib raises whatever its parser hits
+        raise FormatError(path, f"not a readable glTF/GLB model ({type(err).__name__}: {err})") from err
+    if doc is None:
+        raise FormatError(path, "not a readable glTF/GLB model")
+    if len(doc.buffers) > 1:
+        raise FormatError(path, f"{len(doc.buffers)} buffers: only single-buffer models can take an animation")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # "bin file left orphaned": we never write over the model
+        doc.convert_buffers(g.BufferFormat.BINARYBLOB)
+    if not model_morph_nodes(doc):
+        raise FormatError(path, "no mesh with named morph targets (mesh.extras.targetNames)")
+    return doc, bytearray(doc.binary_blob() or b"")
+
+
+def build_on_model(seq: Any, info: ExportInfo, model: Path) -> tuple[Any, bytes]:
+    """The model with one more animation driving its morph targets by name from the sequence's channels."""
+    g = _gltf()
+    doc, blob = load_model(model)
+    b = _Builder(g)
+    b.blob, b.views, b.accessors = blob, list(doc.bufferViews), list(doc.accessors)
+    frames = seq.frames
+    t_in = b.add(frame_times(seq.n_frames, seq.fps), "SCALAR", FLOAT, bounds=True)
+    samplers, channels = [], []
+    for node, names in model_morph_nodes(doc):
+        columns = model_target_columns(info, names)
+        weights = np.where(columns[None, :] >= 0, frames[:, np.maximum(columns, 0)], 0.0).astype(np.float32)
+        samplers.append(g.AnimationSampler(input=t_in, output=b.add(weights.reshape(-1), "SCALAR", FLOAT), interpolation="LINEAR"))
+        channels.append(g.AnimationChannel(sampler=len(samplers) - 1, target=g.AnimationChannelTarget(node=node, path="weights")))
+    doc.bufferViews, doc.accessors = b.views, b.accessors
+    doc.buffers[0].byteLength = len(b.blob)
+    doc.buffers[0].uri = None
+    record = {"fps": float(seq.fps), "frames": int(seq.n_frames), "store": info.store, "dataset": info.dataset, "sequence": seq.name,
+              "model": str(model)}
+    doc.animations = list(doc.animations or []) + [g.Animation(name=seq.name, samplers=samplers, channels=channels, extras=record)]
+    return doc, bytes(b.blob)
+
+
+def model_coverage(info: ExportInfo, model: Path) -> list[str]:
+    """Notes on how a model's morph targets match the dataset's channels (for the export report)."""
+    doc, _ = load_model(model)
+    notes = []
+    used: set[int] = set()
+    for node, names in model_morph_nodes(doc):
+        columns = model_target_columns(info, names)
+        used |= {int(c) for c in columns if c >= 0}
+        idle = [n for n, c in zip(names, columns) if c < 0]
+        label = doc.nodes[node].name or f"node {node}"
+        notes.append(f"{model.name} {label}: {int((columns >= 0).sum())}/{len(names)} morph targets driven"
+                     + (f"; held at 0: {', '.join(idle[:12])}{' ...' if len(idle) > 12 else ''}" if idle else ""))
+    unused = [c for i, c in enumerate(info.channel_names or []) if i not in used]
+    if unused:
+        notes.append(f"channels no morph target of {model.name} takes: {', '.join(unused[:12])}{' ...' if len(unused) > 12 else ''}")
+    return notes
+
+
+def _export(seq: Any, info: ExportInfo, out_dir: Path, binary: bool, model: Path | None = None) -> list[Path]:
+    if model is not None:
+        if info.kind != "rig":
+            raise ConfigError(f"{info.store}/{info.dataset}: --model animates a model's morph targets; this dataset is {info.kind}")
+        doc, blob = build_on_model(seq, info, model)
+    else:
+        doc, blob = build_gltf(seq, info)
     stem = file_stem(seq.name)
     files = []
     if binary:
@@ -129,8 +235,12 @@ def _export(seq: Any, info: ExportInfo, out_dir: Path, binary: bool) -> list[Pat
 
 
 def export_gltf(seq: Any, info: ExportInfo, out_dir: Path, options: dict[str, Any]) -> list[Path]:
-    return _export(seq, info, out_dir, binary=False)
+    return _export(seq, info, out_dir, binary=False, model=_model(options))
 
 
 def export_glb(seq: Any, info: ExportInfo, out_dir: Path, options: dict[str, Any]) -> list[Path]:
-    return _export(seq, info, out_dir, binary=True)
+    return _export(seq, info, out_dir, binary=True, model=_model(options))
+
+
+def _model(options: dict[str, Any]) -> Path | None:
+    return Path(options["model"]) if options.get("model") else None
