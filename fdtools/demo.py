@@ -3,8 +3,8 @@
 For each demo pipeline (``pipelines/*-demo.yaml``: one vertex and one rig dataset) it runs the
 pipeline's own recipe, so the demo exercises exactly what a user would run by hand::
 
-    synth -> ingest -> split -> info/validate -> train (short) -> sample + lip error vs baseline
-          -> sample the rig model -> retarget to a custom rig -> export to every format
+    synth -> ingest -> split -> info/validate -> train (short) -> lip error vs baseline -> sample into a store
+          -> retarget the rig predictions to a custom rig -> export to every format
 
 Every step is idempotent: a re-run skips the data steps already done and resumes training.
 """
@@ -50,20 +50,21 @@ def prepare_dataset(doc: dict[str, Any], out: Path, store: Path, log: Callable[[
 
 
 def _retarget_and_export_step(store: Path, datasets: list[dict[str, Any]], out: Path, log: Callable[[str], None],
-                              rig_run: Path | None) -> dict[str, Any] | None:
-    """Sample the rig run (when trained), retarget to the demo's custom rig, export to every format."""
-    from fdtools.export.demo import retarget_and_export, sample_for_export
+                              predictions: Path | None) -> dict[str, Any] | None:
+    """Retarget the rig predictions (ground truth without a trained run) to the demo's custom rig; export to every format."""
+    from fdtools.export.demo import retarget_and_export
 
     rig = next((d["name"] for d in datasets if d["kind"] == "rig"), None)
     vertex = next((d["name"] for d in datasets if d["kind"] == "vertex"), None)
     if rig is None:
         return None
-    source = store
-    if rig_run is not None:
-        source = sample_for_export(rig_run, store, rig, out / "predictions.zarr", log)
-    else:
-        log(f"export: no trained run, so the {rig} ground truth is retargeted and exported")
-    return retarget_and_export(source, rig, out, log, vertex_store=store, vertex_dataset=vertex)
+    from fdtools import open_store
+
+    sampled = open_store(predictions).datasets if predictions is not None and predictions.exists() else []
+    if rig not in sampled:
+        log(f"export: no predictions of {rig}, so its ground truth is retargeted and exported")
+    return retarget_and_export(predictions if rig in sampled else store, rig, out, log,
+                               vertex_store=predictions if vertex in sampled else store, vertex_dataset=vertex)
 
 
 def run_demo(out: str | Path, *, pipelines: tuple[str, ...] = DEMO_PIPELINES, train: bool = True, epochs: int | None = None,
@@ -87,13 +88,18 @@ def run_demo(out: str | Path, *, pipelines: tuple[str, ...] = DEMO_PIPELINES, tr
         log(f"info {ds['name']}: {ds['kind']}, {ds['sequences']} sequences, {ds['frames']} frames ({ds['duration_s'] / 60:.1f} min) "
             f"at {ds['fps']:g} fps, {len(ds['subjects'])} subjects, {shape}, splits {', '.join(ds['splits'])}")
     log(f"validate {store}: valid ({len(datasets)} datasets)")
-    rig_run = None
     if train:
         from fdtools.demo_train import train_and_evaluate
 
+        from fdtools.demo_sample import sample_demo_run
+
         for name in pipelines:
             summary["runs"][name] = train_and_evaluate(name, store, out / "runs" / name, dataset=datasets[name], epochs=epochs, log=log)
-            if any(d["name"] == datasets[name] and d["kind"] == "rig" for d in summary["datasets"]):
-                rig_run = out / "runs" / name
-    summary["export"] = _retarget_and_export_step(store, summary["datasets"], out / "export", log, rig_run)
+        predictions = out / "predictions.zarr"
+        summary["predictions"] = {"store": str(predictions)}
+        for name in pipelines:
+            summary["predictions"][name] = sample_demo_run(out / "runs" / name, store, datasets[name], predictions, log=log)
+        log(f"animation store: {predictions} (try: fdtools info {predictions})")
+    summary["export"] = _retarget_and_export_step(store, summary["datasets"], out / "export", log,
+                                                  predictions=out / "predictions.zarr")
     return summary
