@@ -98,7 +98,7 @@ def run_demo(out: str | Path, *, pipelines: tuple[str, ...] = DEMO_PIPELINES, tr
         predictions = out / "predictions.zarr"
         summary["predictions"] = {"store": str(predictions)}
         for name in pipelines:
-            summary["predictions"][name] = sample_demo_run(out / "runs" / name, store, datasets[name], predictions, log=log)
+            summary["predictions"][datasets[name]] = sample_demo_run(out / "runs" / name, store, datasets[name], predictions, log=log)
         log(f"animation store: {predictions} (try: fdtools info {predictions})")
     summary["export"] = _retarget_and_export_step(store, summary["datasets"], out / "export", log,
                                                   predictions=out / "predictions.zarr")
