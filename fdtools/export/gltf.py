@@ -149,13 +149,10 @@ def load_model(path: Path) -> tuple[Any, bytearray]:
     """A glTF/GLB model with its single buffer as a binary blob."""
     import warnings
 
+    from fdtools.retarget.rigfiles import read_gltf
+
     g = _gltf()
-    try:
-        doc = g.GLTF2().load(str(path))
-    except Exception as err:  # pygltflib raises whatever its parser hits
-        raise FormatError(path, f"not a readable glTF/GLB model ({type(err).__name__}: {err})") from err
-    if doc is None:
-        raise FormatError(path, "not a readable glTF/GLB model")
+    doc = read_gltf(path)
     if len(doc.buffers) > 1:
         raise FormatError(path, f"{len(doc.buffers)} buffers: only single-buffer models can take an animation")
     with warnings.catch_warnings():

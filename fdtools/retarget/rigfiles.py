@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from fdtools.errors import FormatError, MissingDependencyError, SourceNotFoundError
 from fdtools.rigs.ray import parse_ray_controls, split_namespace
@@ -39,19 +40,26 @@ def _unique(path: Path, names: list[str]) -> tuple[str, ...]:
     return tuple(dict.fromkeys(names))
 
 
-def gltf_target_names(path: str | Path) -> list[str]:
-    """Morph target names of every mesh of a glTF/GLB file, in mesh order."""
+def read_gltf(path: str | Path) -> Any:
+    """A parsed glTF/GLB document (pygltflib); FormatError naming the file when it cannot be read."""
     try:
         import pygltflib
     except ImportError as err:
         raise MissingDependencyError("reading glTF needs pygltflib (pip install 'fdtools[export]')") from err
     path = Path(path)
     try:
-        gltf = pygltflib.GLTF2().load(str(path))
+        doc = pygltflib.GLTF2().load(str(path))
     except Exception as err:  # pygltflib raises whatever its parser hits
         raise FormatError(path, f"not a readable glTF/GLB file ({type(err).__name__}: {err})") from err
-    if gltf is None:
+    if doc is None:
         raise FormatError(path, "not a readable glTF/GLB file")
+    return doc
+
+
+def gltf_target_names(path: str | Path) -> list[str]:
+    """Morph target names of every mesh of a glTF/GLB file, in mesh order."""
+    path = Path(path)
+    gltf = read_gltf(path)
     names: list[str] = []
     unnamed = 0
     for mesh in gltf.meshes:
