@@ -338,10 +338,14 @@ def test_maya_sorts_by_start_frame_not_by_name(maya_copy):
         _write_rows(folder / f"head_3_{start}-{start + 4}-v2.csv", range(start, start + 5))
     reader = get_reader("maya")(maya_copy)
     item = next(it for it in reader.items() if it.name == "actor3_2020-05-05_S2_T7")
-    seq = reader.load(item)
-    assert seq.frames[:, 0].tolist() == [float(i) for i in [*range(15), *range(100, 105)]]
+    with pytest.raises(FormatError, match="85 frame.s. missing inside the sequence"):  # never concatenated across the gap
+        reader.load(item)
+    seq = get_reader("maya")(maya_copy, fill_gaps=True).load(item)
+    real = seq.valid
+    assert seq.frames[real, 0].tolist() == [float(i) for i in [*range(15), *range(100, 105)]]
+    assert len(seq.frames) == 105 and int((~real).sum()) == 85 and seq.notes["interpolated_frames"] == 85
     assert seq.notes["gaps"] == [{"after_frame": 14, "missing": 85}]
-    assert seq.timestamps[15] == pytest.approx(100 / 30.0)
+    assert seq.timestamps[100] == pytest.approx(100 / 30.0)
     assert seq.audio is None and seq.audio_source_rate is None
 
 
@@ -457,7 +461,9 @@ def test_real_live_link_capture():
     [item] = reader.items()
     assert item.name == "S07-001"
     seq = reader.load(item)
-    assert seq.frames.shape == (2028, 61) and seq.fps == 30.0
+    # 2028 rows; the timecodes skip two frames, which are filled (not compacted) and marked invalid
+    assert seq.frames.shape == (2030, 61) and seq.fps == 30.0
+    assert seq.notes["dropped_rows"] == 2 and int((~seq.valid).sum()) == 2
     assert seq.timestamps[0] == 0.0 and seq.timestamps[-1] == pytest.approx(67.624, abs=0.01)
     assert seq.notes["timecode_start"] == "12:27:47:47.169"
     assert seq.audio is None
@@ -520,7 +526,12 @@ def test_live_link_variants(tmp_path, variant, n_channels):
 def test_live_link_mixed_tree_keeps_common_channels(tmp_path):
     synth_livelink.write(tmp_path / "a", subjects=1, sentences=1, seconds=2.0, vertices=None, seed=0)
     synth_livelink.write(tmp_path / "b", subjects=1, sentences=1, seconds=2.0, vertices=None, seed=1, variant="facediffuser51")
-    reader = get_reader("livelink")(tmp_path)
+    # by default a take lacking channels other takes have is an error, never a silent drop from every take
+    strict = get_reader("livelink")(tmp_path)
+    assert len(strict.describe().channel_names) == 61
+    with pytest.raises(FormatError, match="lacks channel"):
+        strict.load(strict.items()[1])
+    reader = get_reader("livelink")(tmp_path, missing_channels="drop")
     desc = reader.describe()
     assert desc.channel_names == list(ARKIT_51)
     assert desc.extra["dropped_channels"] == ["tongueOut", *HEAD_EYE_ROTATIONS]

@@ -180,12 +180,20 @@ class FaceDiffuser(nn.Module):
 
     def load_checkpoint_state(self, state: dict[str, torch.Tensor], assign: bool = False) -> None:
         """Load :meth:`checkpoint_state`; ``assign`` adopts the given tensors instead of copying them
-        (a model built on the meta device, loaded from a memory-mapped checkpoint, holds one copy)."""
+        (a model built on the meta device, loaded from a memory-mapped checkpoint, holds one copy).
+        TrainingError listing the tensors whose shapes differ when the checkpoint does not fit."""
+        from fdtools.errors import TrainingError
+
+        own = self.state_dict()
+        differ = [f"{k} {tuple(v.shape)} in the checkpoint vs {tuple(own[k].shape)} in the model"
+                  for k, v in state.items() if k in own and hasattr(v, "shape") and tuple(v.shape) != tuple(own[k].shape)]
+        if differ:
+            raise TrainingError(f"checkpoint does not match the model: {len(differ)} tensor shape(s) differ: " + "; ".join(differ[:5]))
         missing, unexpected = self.load_state_dict(state, strict=False, assign=assign)
         frozen_prefix = "audio_encoder.backbone."
         missing = [k for k in missing if not (k.startswith(frozen_prefix) and getattr(self.audio_encoder, "freeze", None) == "all")]
         if missing or unexpected:
-            raise ValueError(f"checkpoint does not match the model: missing {missing[:5]}, unexpected {unexpected[:5]}")
+            raise TrainingError(f"checkpoint does not match the model: missing {missing[:5]}, unexpected {unexpected[:5]}")
 
 
 def build_model(config: ModelConfig, encoder_spec: str = "logmel", encoder_options: dict | None = None) -> FaceDiffuser:

@@ -19,7 +19,7 @@ from typing import Any, Iterable, Iterator, Literal
 import numpy as np
 import zarr
 
-from fdtools.errors import StoreError, StoreVersionError
+from fdtools.errors import StaleStoreError, StoreError, StoreVersionError
 from fdtools.store import layout as L
 from fdtools.store._json import to_jsonable, update_zarr_attrs
 from fdtools.store._lock import metadata_lock
@@ -66,7 +66,7 @@ class Store:
         try:
             self.root = zarr.open_group(self._zstore, mode="r" if mode == "r" else "r+", zarr_format=3)
         except Exception as err:
-            raise StoreError(f"{self.path}: cannot open as a zarr v3 group ({err})") from err
+            raise StoreError(f"{self.path / 'zarr.json'}: cannot open as a zarr v3 group ({err})") from err
         self.attrs: dict[str, Any] = dict(self.root.attrs.get(L.ATTRS_KEY, {}))
         _check_version(str(self.path), self.attrs, L.FORMAT_NAME)
         self._datasets: dict[str, Dataset] = {}
@@ -115,14 +115,38 @@ class Dataset:
     def __init__(self, store: Store, name: str) -> None:
         self.store = store
         self.name = name
-        self.group = store.root[name]
-        self.attrs: dict[str, Any] = dict(self.group.attrs.get(L.ATTRS_KEY, {}))
+        try:
+            self.group = store.root[name]
+            self.attrs: dict[str, Any] = dict(self.group.attrs.get(L.ATTRS_KEY, {}))
+        except Exception as err:  # zarr raises many types on a corrupt zarr.json
+            raise StoreError(f"{store.path}/{name}/zarr.json: corrupt or unreadable dataset metadata ({type(err).__name__}: {err})") from None
         _check_version(f"{store.path}/{name}", self.attrs, L.DATASET_FORMAT_NAME)
-        self._frames = self.group[L.FRAMES]
-        self._audio = self.group[L.AUDIO]
+        try:
+            self._frames = self.group[L.FRAMES]
+            self._audio = self.group[L.AUDIO]
+        except Exception as err:
+            raise StoreError(f"{store.path}/{name}: frames or audio array missing or corrupt ({type(err).__name__}: {err}); run fdtools validate") from None
         self._frames_raw = ChunkFiles.for_array(self._frames)
         self._audio_raw = ChunkFiles.for_array(self._audio)
         self._index = {n: i for i, n in enumerate(self.sequences)}
+        self._identity = self._folder_identity()
+
+    # -- staleness ------------------------------------------------------------------------------
+    def _folder_identity(self) -> tuple[int, int] | None:
+        """(device, inode) of the dataset folder: an --overwrite moves a new folder in, with a new inode."""
+        if self.store.is_zip:
+            return None  # a packed store is never rewritten in place
+        try:
+            st = os.stat(self.store.path / self.name)
+        except FileNotFoundError:
+            return (-1, -1)
+        return (st.st_dev, st.st_ino)
+
+    def check_fresh(self) -> None:
+        """StaleStoreError when the dataset was replaced (or removed) since this handle opened it."""
+        if self._identity is not None and self._folder_identity() != self._identity:
+            raise StaleStoreError(f"{self.store.path}/{self.name}: the dataset was replaced or removed after this handle opened it "
+                                  "(an --overwrite ingest?); open the store again")
 
     # -- metadata -------------------------------------------------------------------------------
     kind = property(lambda self: self.attrs["kind"])
@@ -142,9 +166,14 @@ class Dataset:
 
     @cached_property
     def _columns(self) -> dict[str, np.ndarray]:
+        from fdtools.store.validate import declared_size_problem
+
         seqs = self.group[L.SEQUENCES]
         cols = {}
         for col in L.TABLE_COLUMNS:
+            inflated = declared_size_problem(seqs[col])
+            if inflated is not None:
+                raise StoreError(f"{self.store.path}/{self.name}/{L.SEQUENCES}/{col}: {inflated}")
             values = seqs[col][:] if int(self.attrs["n_sequences"]) else np.zeros(0)
             if col in L.JSON_COLUMNS:
                 values = np.array([json.loads(v) for v in values], dtype=object)
@@ -170,6 +199,15 @@ class Dataset:
             raise StoreError(f"{self.store.path}/{self.name}: no sequence {name!r}")
         i = self._index[name]
         return {c: (v[i].item() if isinstance(v[i], np.generic) else v[i]) for c, v in self._columns.items()}
+
+    @property
+    def has_filled_frames(self) -> bool:
+        """Whether ingest filled any frame (tracking loss, gaps): then ``Sequence.valid`` is worth reading."""
+        return int(self.attrs.get("n_filled_frames", 0)) > 0
+
+    @cached_property
+    def _valid_raw(self) -> ChunkFiles | None:
+        return ChunkFiles.for_array(self.group[L.VALID]) if L.VALID in self.group else None
 
     @cached_property
     def faces(self) -> np.ndarray | None:
@@ -408,6 +446,7 @@ class Sequence:
         start, stop = max(0, int(start)), min(self.n_frames, int(stop))
         if stop <= start:
             return np.zeros((0, self.dataset.n_channels), np.float32)
+        self.dataset.check_fresh()
         if self.dataset._frames_raw is not None:
             return self.dataset._frames_raw.read(self._f0 + start, self._f0 + stop)
         with zarr.config.set({"async.concurrency": READ_CONCURRENCY}):
@@ -427,6 +466,7 @@ class Sequence:
         start, stop = max(0, int(start)), min(self.n_samples, int(stop))
         if stop <= start:
             return np.zeros(0, np.float32)
+        self.dataset.check_fresh()
         if self.dataset._audio_raw is not None:
             return self.dataset._audio_raw.read(self._a0 + start, self._a0 + stop)
         return self.dataset._audio[self._a0 + start:self._a0 + stop]
@@ -439,8 +479,23 @@ class Sequence:
 
     @property
     def timestamps(self) -> np.ndarray | None:
+        self.dataset.check_fresh()
         stamps = self.dataset.group[L.TIMESTAMPS][self._f0:self._f0 + self.n_frames]
         return None if np.isnan(stamps).all() else stamps
+
+    @property
+    def valid(self) -> np.ndarray:
+        """(T,) uint8: 1 where the frame holds source data, 0 where ingest filled it (tracking loss, gaps)."""
+        return self.read_valid(0, self.n_frames)
+
+    def read_valid(self, start: int, stop: int) -> np.ndarray:
+        """Validity mask of frames [start, stop) (all 1 in a dataset without filled frames)."""
+        start, stop = max(0, int(start)), min(self.n_frames, int(stop))
+        self.dataset.check_fresh()
+        if stop <= start or not self.dataset.has_filled_frames:
+            return np.ones(max(0, stop - start), np.uint8)
+        raw = self.dataset._valid_raw
+        return raw.read(self._f0 + start, self._f0 + stop) if raw is not None else self.dataset.group[L.VALID][self._f0 + start:self._f0 + stop]
 
     @property
     def template(self) -> np.ndarray | None:
