@@ -212,7 +212,15 @@ def test_npy_holds_the_frames_and_a_sidecar(vertex_store, rig_store, tmp_path):
 def test_livelink_export_of_51_channels_fills_the_rest_with_zero(tmp_path):
     from fdtools.ingest import ingest
 
-    write_toy(tmp_path / "s.zarr", "beat", rig_description(names=ARKIT_51), n=1)
+    from dataclasses import replace
+
+    from fdtools.store import DatasetWriter
+    from tests.store_factory import toy_sequences
+
+    desc = rig_description(names=ARKIT_51)
+    with DatasetWriter(tmp_path / "s.zarr", "beat", desc, provenance={"command": "test"}) as writer:
+        for toy in toy_sequences(desc, 1):  # blendshape weights live in [0, 1]; ingest checks the range
+            writer.add(replace(toy, frames=(1 / (1 + np.exp(-toy.frames))).astype(np.float32)))
     ds, seq = first(tmp_path / "s.zarr")
     report = export_dataset(ds, "livelink", tmp_path / "out")
     assert "TongueOut" in report["notes"][0] and "HeadYaw" in report["notes"][0]

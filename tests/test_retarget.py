@@ -371,7 +371,8 @@ def test_real_live_link_capture_round_trips_exactly(tmp_path, shared_data):
     first, last = open_store(tmp_path / "a.zarr")["llf"], open_store(tmp_path / "c.zarr")["llf"]
     assert last.channel_names == first.channel_names and len(first.channel_names) == 61
     a, c = first.sequence("S07-001"), last.sequence("S07-001")
-    assert a.n_frames == c.n_frames == 2028 and a.fps == c.fps == 30.0
+    assert a.n_frames == c.n_frames == 2030 and a.fps == c.fps == 30.0  # 2028 rows + 2 dropped rows ingest fills
+    assert np.array_equal(a.valid, c.valid) and int((a.valid == 0).sum()) == 2
     assert np.array_equal(a.frames, c.frames)  # exact on every one of the 61 channels
     assert np.array_equal(a.timestamps, c.timestamps)
     assert exported.read_bytes() == capture.read_bytes()  # even the file comes back byte for byte

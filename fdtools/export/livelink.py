@@ -6,7 +6,8 @@ frame, ``BlendShapeCount`` = 61, values printed with 10 decimals as the app does
 timecode rate, so 30 fps rows step ``FF`` by 2 as in a real capture; the reader assumes the same
 base). Frame i gets the time ``start + i / fps``, or, with ``timing="auto"`` (the default) and a
 sequence that kept its capture timestamps (an ingested take), ``start + timestamp[i]``, so a
-capture's own timecodes come back. ``start`` is the capture's start timecode when the store kept
+capture's own timecodes come back; frames ingest filled for dropped rows (validity 0) are then
+left out, so the dropped rows stay dropped. ``start`` is the capture's start timecode when the store kept
 it, else 00:00:00:00.000.
 
 Channels are matched by canonical ARKit name, so any ARKit-named dataset exports (BEAT's 51,
@@ -69,8 +70,11 @@ def export_livelink(seq: Any, info: ExportInfo, out_dir: Path, options: dict[str
     if timing not in ("auto", "uniform"):
         raise ConfigError(f"livelink: timing must be auto or uniform, got {timing!r}")
     stamps = seq.timestamps if timing == "auto" else None
-    if stamps is None or not np.isfinite(stamps).all():
+    captured = stamps is not None and bool(np.isfinite(stamps).all())
+    if not captured:
         stamps = np.arange(seq.n_frames, dtype=np.float64) / seq.fps
+    # with the capture's own timecodes, frames ingest filled (dropped rows) are left out again
+    keep = seq.valid.astype(bool) if captured else np.ones(seq.n_frames, bool)
     path = out_dir / f"{file_stem(seq.name)}.csv"
     with atomic_file(path) as tmp:
         with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
@@ -80,9 +84,11 @@ def export_livelink(seq: Any, info: ExportInfo, out_dir: Path, options: dict[str
                 values = np.where(index[None, :] >= 0, block[:, np.maximum(index, 0)], 0.0)
                 lines = []
                 for k, row in enumerate(values):
+                    if not keep[block_start + k]:
+                        continue
                     stamp = format_timecode(start + float(stamps[block_start + k]), timecode_fps)
                     lines.append(f"{stamp},{BLENDSHAPE_COUNT}," + ",".join(f"{v:.10f}" for v in row))
-                fh.write("\n".join(lines) + "\n")
+                fh.write("".join(line + "\n" for line in lines))
     files = [path]
     audio = write_audio_beside(seq, path.with_suffix(".wav"))
     return files + ([audio] if audio else [])

@@ -4,7 +4,7 @@ The source dataset's channels are bound to the map's source names by exact name,
 key (so a map written for ``livelink`` PascalCase names applies to a store of camelCase ARKit
 channels). Sequences are converted one at a time and written through
 :class:`fdtools.store.writer.DatasetWriter` (atomic: the output appears only when complete). Audio,
-timestamps, labels, provenance columns and notes are kept, and the source dataset's splits are
+timestamps, the validity mask, labels, provenance columns and notes are kept, and the source dataset's splits are
 copied, so a retargeted dataset can be evaluated, exported or trained on like the original.
 """
 
@@ -138,6 +138,7 @@ def run_apply(plan: ApplyPlan, out: str | Path, *, name: str | None = None, over
                     audio=seq.audio if seq.n_samples else None, audio_source_rate=int(row["audio_source_rate"]) or None,
                     audio_file=row["audio_file"] or None, labels=dict(seq.labels), timestamps=seq.timestamps,
                     notes={**seq.notes, "retarget_map": rmap.name},
+                    valid=seq.valid.astype(bool) if ds.has_filled_frames else None,  # filled frames stay marked
                 ))
             frames_written += seq.n_frames
             if on_sequence is not None:
