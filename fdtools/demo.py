@@ -4,6 +4,7 @@ For each demo pipeline (``pipelines/*-demo.yaml``: one vertex and one rig datase
 pipeline's own recipe, so the demo exercises exactly what a user would run by hand::
 
     synth -> ingest -> split -> info/validate -> train (short) -> lip error vs baseline -> sample into a store
+          -> retarget the rig predictions to a custom rig -> export to every format
 
 Every step is idempotent: a re-run skips the data steps already done and resumes training.
 """
@@ -48,6 +49,24 @@ def prepare_dataset(doc: dict[str, Any], out: Path, store: Path, log: Callable[[
     return dataset
 
 
+def _retarget_and_export_step(store: Path, datasets: list[dict[str, Any]], out: Path, log: Callable[[str], None],
+                              predictions: Path | None) -> dict[str, Any] | None:
+    """Retarget the rig predictions (ground truth without a trained run) to the demo's custom rig; export to every format."""
+    from fdtools.export.demo import retarget_and_export
+
+    rig = next((d["name"] for d in datasets if d["kind"] == "rig"), None)
+    vertex = next((d["name"] for d in datasets if d["kind"] == "vertex"), None)
+    if rig is None:
+        return None
+    from fdtools import open_store
+
+    sampled = open_store(predictions).datasets if predictions is not None and predictions.exists() else []
+    if rig not in sampled:
+        log(f"export: no predictions of {rig}, so its ground truth is retargeted and exported")
+    return retarget_and_export(predictions if rig in sampled else store, rig, out, log,
+                               vertex_store=predictions if vertex in sampled else store, vertex_dataset=vertex)
+
+
 def run_demo(out: str | Path, *, pipelines: tuple[str, ...] = DEMO_PIPELINES, train: bool = True, epochs: int | None = None,
              log: Callable[[str], None] = print) -> dict[str, Any]:
     """Run the demo into folder ``out``; returns a JSON-able summary."""
@@ -85,4 +104,6 @@ def run_demo(out: str | Path, *, pipelines: tuple[str, ...] = DEMO_PIPELINES, tr
         for name in pipelines:
             summary["predictions"][datasets[name]] = sample_demo_run(out / "runs" / name, store, datasets[name], predictions, log=log)
         log(f"animation store: {predictions} (try: fdtools info {predictions})")
+    summary["export"] = _retarget_and_export_step(store, summary["datasets"], out / "export", log,
+                                                  predictions=out / "predictions.zarr")
     return summary

@@ -35,6 +35,10 @@ def test_demo_runs_every_step(trained_demo):
         ds = animation[name]
         assert by_dataset[name]["n_sequences"] == len(ds.sequences) > 0
         assert ds.row(ds.sequences[0])["notes"]["sampling"]["checkpoint_sha256"]
+    # the BEAT model's predictions were retargeted to the demo rig and exported to every format
+    exports = summary["export"]["exports"]
+    assert {key.split(":")[1] for key in exports} >= {"gltf", "glb", "usd", "maya", "maya-csv", "npy", "livelink", "obj", "ply"}
+    assert summary["export"]["source_store"] == str(out / "predictions.zarr")
     # a second run reuses the data steps instead of redoing them
     from fdtools.demo import run_demo
 

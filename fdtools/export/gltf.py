@@ -1,0 +1,243 @@
+"""glTF 2.0 (``.gltf`` + ``.bin``, or one ``.glb``): morph-target weight animation (pygltflib).
+
+Rig data: one node whose mesh carries one morph target per channel, the names in
+``mesh.extras.targetNames`` (the de facto place engines and three.js/VRM loaders read), and one
+animation whose ``weights`` channel samples every frame (input: T times ``i / fps``; output:
+T x channels floats, LINEAR). The placeholder geometry is a single triangle with zero-offset
+targets: the file carries the animation, to be bound to a rig with the same target names.
+
+With option ``model`` (a glTF/GLB file of the rig itself, e.g. a VRM or Ready Player Me avatar), the
+output is that model plus one animation: every node whose mesh has named morph targets gets a
+``weights`` channel, each target driven by the dataset channel of the same name (exact, else the same
+canonical spelling) and held at 0 when no channel has its name.
+
+Vertex data: the subject's template mesh (or the first frame when the store has no template) with
+one morph target per frame (its offsets from the template) and a STEP animation that shows frame k
+at time ``k / fps``; output T x T weights. ``asset.extras`` and ``animations[0].extras`` record fps,
+frame count, store, dataset and sequence.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fdtools.errors import ConfigError, FormatError, MissingDependencyError
+from fdtools.export.common import ExportInfo, atomic_file, file_stem, frame_times, vertex_frames, write_audio_beside
+
+FLOAT, UINT32 = 5126, 5125
+ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
+
+
+def _gltf():
+    try:
+        import pygltflib
+    except ImportError as err:
+        raise MissingDependencyError("glTF export needs pygltflib (pip install 'fdtools[export]')") from err
+    return pygltflib
+
+
+class _Builder:
+    """Packs arrays into one binary buffer and describes them as accessors."""
+
+    def __init__(self, g: Any) -> None:
+        self.g = g
+        self.blob = bytearray()
+        self.views: list[Any] = []
+        self.accessors: list[Any] = []
+
+    def add(self, array: np.ndarray, kind: str, component: int, *, target: int | None = None, bounds: bool = False) -> int:
+        data = np.ascontiguousarray(array, dtype=np.float32 if component == FLOAT else np.uint32)
+        while len(self.blob) % 4:
+            self.blob.append(0)
+        self.views.append(self.g.BufferView(buffer=0, byteOffset=len(self.blob), byteLength=data.nbytes, target=target))
+        self.blob += data.tobytes()
+        width = {"SCALAR": 1, "VEC3": 3}[kind]
+        flat = data.reshape(-1, width)
+        accessor = self.g.Accessor(bufferView=len(self.views) - 1, componentType=component, count=len(flat), type=kind)
+        if bounds:
+            accessor.min = [float(v) for v in flat.min(axis=0)]
+            accessor.max = [float(v) for v in flat.max(axis=0)]
+        self.accessors.append(accessor)
+        return len(self.accessors) - 1
+
+
+def build_gltf(seq: Any, info: ExportInfo) -> tuple[Any, bytes]:
+    """The glTF document and its binary buffer for one sequence."""
+    g = _gltf()
+    b = _Builder(g)
+    times = frame_times(seq.n_frames, seq.fps)
+    if info.kind == "rig":
+        names = list(info.channel_names or [])
+        base = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32)
+        position = b.add(base, "VEC3", FLOAT, target=ARRAY_BUFFER, bounds=True)
+        indices = b.add(np.arange(3), "SCALAR", UINT32, target=ELEMENT_ARRAY_BUFFER)
+        zero = b.add(np.zeros_like(base), "VEC3", FLOAT, target=ARRAY_BUFFER, bounds=True)
+        targets = [g.Attributes(POSITION=zero) for _ in names]
+        weights = seq.frames
+        interpolation = "LINEAR"
+    else:
+        frames = vertex_frames(seq)
+        template = seq.template if seq.template is not None else frames[0]
+        template = np.asarray(template, np.float32)
+        position = b.add(template, "VEC3", FLOAT, target=ARRAY_BUFFER, bounds=True)
+        faces = info.faces if info.faces is not None else np.zeros((0, 3), np.int64)
+        indices = b.add(faces.reshape(-1), "SCALAR", UINT32, target=ELEMENT_ARRAY_BUFFER) if len(faces) else None
+        names = [f"frame_{k:06d}" for k in range(seq.n_frames)]
+        targets = [g.Attributes(POSITION=b.add(frames[k] - template, "VEC3", FLOAT, target=ARRAY_BUFFER, bounds=True))
+                   for k in range(seq.n_frames)]
+        weights = np.eye(seq.n_frames, dtype=np.float32)
+        interpolation = "STEP"
+    t_in = b.add(times, "SCALAR", FLOAT, bounds=True)
+    t_out = b.add(np.asarray(weights, np.float32).reshape(-1), "SCALAR", FLOAT)
+    record = {"fps": float(seq.fps), "frames": int(seq.n_frames), "store": info.store, "dataset": info.dataset, "sequence": seq.name,
+              "kind": info.kind}
+    mesh = g.Mesh(name=file_stem(seq.name),
+                  primitives=[g.Primitive(attributes=g.Attributes(POSITION=position), indices=indices, targets=targets, mode=4)],
+                  weights=[0.0] * len(names), extras={"targetNames": names})
+    animation = g.Animation(
+        name=seq.name,
+        samplers=[g.AnimationSampler(input=t_in, output=t_out, interpolation=interpolation)],
+        channels=[g.AnimationChannel(sampler=0, target=g.AnimationChannelTarget(node=0, path="weights"))],
+        extras=record,
+    )
+    doc = g.GLTF2(
+        asset=g.Asset(version="2.0", generator="fdtools export", extras=record),
+        scene=0, scenes=[g.Scene(nodes=[0])], nodes=[g.Node(mesh=0, name=file_stem(seq.name))], meshes=[mesh],
+        accessors=b.accessors, bufferViews=b.views, buffers=[g.Buffer(byteLength=len(b.blob))], animations=[animation],
+    )
+    return doc, bytes(b.blob)
+
+
+def model_target_columns(info: ExportInfo, target_names: list[str]) -> np.ndarray:
+    """For each morph target of a model mesh, the dataset column driving it (exact, else canonical name; -1: none)."""
+    from fdtools.retarget.matching import canonical_key
+
+    channels = list(info.channel_names or [])
+    exact = {c: i for i, c in enumerate(channels)}
+    by_key: dict[Any, list[int]] = {}
+    for i, c in enumerate(channels):
+        by_key.setdefault(canonical_key(c), []).append(i)
+    columns = []
+    for name in target_names:
+        if name in exact:
+            columns.append(exact[name])
+            continue
+        same = by_key.get(canonical_key(name), [])
+        columns.append(same[0] if len(same) == 1 and not canonical_key(name).approximate else -1)
+    return np.array(columns, dtype=np.int64)
+
+
+def model_morph_nodes(doc: Any) -> list[tuple[int, list[str]]]:
+    """(node index, morph target names) of every node whose mesh has named morph targets."""
+    found = []
+    for index, node in enumerate(doc.nodes):
+        if node.mesh is None:
+            continue
+        mesh = doc.meshes[node.mesh]
+        extras = mesh.extras if isinstance(mesh.extras, dict) else {}
+        names = extras.get("targetNames") or next(
+            (p.extras["targetNames"] for p in mesh.primitives if isinstance(p.extras, dict) and p.extras.get("targetNames")), None)
+        if names:
+            found.append((index, [str(n) for n in names]))
+    return found
+
+
+def load_model(path: Path) -> tuple[Any, bytearray]:
+    """A glTF/GLB model with its single buffer as a binary blob."""
+    import warnings
+
+    from fdtools.retarget.rigfiles import read_gltf
+
+    g = _gltf()
+    doc = read_gltf(path)
+    if len(doc.buffers) > 1:
+        raise FormatError(path, f"{len(doc.buffers)} buffers: only single-buffer models can take an animation")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # "bin file left orphaned": we never write over the model
+        doc.convert_buffers(g.BufferFormat.BINARYBLOB)
+    if not model_morph_nodes(doc):
+        raise FormatError(path, "no mesh with named morph targets (mesh.extras.targetNames)")
+    return doc, bytearray(doc.binary_blob() or b"")
+
+
+def build_on_model(seq: Any, info: ExportInfo, model: Path) -> tuple[Any, bytes]:
+    """The model with one more animation driving its morph targets by name from the sequence's channels."""
+    g = _gltf()
+    doc, blob = load_model(model)
+    b = _Builder(g)
+    b.blob, b.views, b.accessors = blob, list(doc.bufferViews), list(doc.accessors)
+    frames = seq.frames
+    t_in = b.add(frame_times(seq.n_frames, seq.fps), "SCALAR", FLOAT, bounds=True)
+    samplers, channels = [], []
+    for node, names in model_morph_nodes(doc):
+        columns = model_target_columns(info, names)
+        weights = np.where(columns[None, :] >= 0, frames[:, np.maximum(columns, 0)], 0.0).astype(np.float32)
+        samplers.append(g.AnimationSampler(input=t_in, output=b.add(weights.reshape(-1), "SCALAR", FLOAT), interpolation="LINEAR"))
+        channels.append(g.AnimationChannel(sampler=len(samplers) - 1, target=g.AnimationChannelTarget(node=node, path="weights")))
+    doc.bufferViews, doc.accessors = b.views, b.accessors
+    doc.buffers[0].byteLength = len(b.blob)
+    doc.buffers[0].uri = None
+    record = {"fps": float(seq.fps), "frames": int(seq.n_frames), "store": info.store, "dataset": info.dataset, "sequence": seq.name,
+              "model": str(model)}
+    doc.animations = list(doc.animations or []) + [g.Animation(name=seq.name, samplers=samplers, channels=channels, extras=record)]
+    return doc, bytes(b.blob)
+
+
+def model_coverage(info: ExportInfo, model: Path) -> list[str]:
+    """Notes on how a model's morph targets match the dataset's channels (for the export report)."""
+    doc, _ = load_model(model)
+    notes = []
+    used: set[int] = set()
+    for node, names in model_morph_nodes(doc):
+        columns = model_target_columns(info, names)
+        used |= {int(c) for c in columns if c >= 0}
+        idle = [n for n, c in zip(names, columns) if c < 0]
+        label = doc.nodes[node].name or f"node {node}"
+        notes.append(f"{model.name} {label}: {int((columns >= 0).sum())}/{len(names)} morph targets driven"
+                     + (f"; held at 0: {', '.join(idle[:12])}{' ...' if len(idle) > 12 else ''}" if idle else ""))
+    unused = [c for i, c in enumerate(info.channel_names or []) if i not in used]
+    if unused:
+        notes.append(f"channels no morph target of {model.name} takes: {', '.join(unused[:12])}{' ...' if len(unused) > 12 else ''}")
+    return notes
+
+
+def _export(seq: Any, info: ExportInfo, out_dir: Path, binary: bool, model: Path | None = None) -> list[Path]:
+    if model is not None:
+        if info.kind != "rig":
+            raise ConfigError(f"{info.store}/{info.dataset}: --model animates a model's morph targets; this dataset is {info.kind}")
+        doc, blob = build_on_model(seq, info, model)
+    else:
+        doc, blob = build_gltf(seq, info)
+    stem = file_stem(seq.name)
+    files = []
+    if binary:
+        path = out_dir / f"{stem}.glb"
+        doc.set_binary_blob(blob)
+        with atomic_file(path) as tmp:
+            doc.save_binary(str(tmp))
+        files.append(path)
+    else:
+        bin_path, path = out_dir / f"{stem}.bin", out_dir / f"{stem}.gltf"
+        doc.buffers[0].uri = bin_path.name
+        with atomic_file(bin_path) as tmp:
+            tmp.write_bytes(blob)
+        with atomic_file(path) as tmp:
+            tmp.write_text(doc.to_json(), encoding="utf-8")
+        files += [path, bin_path]
+    audio = write_audio_beside(seq, out_dir / f"{stem}.wav")
+    return files + ([audio] if audio else [])
+
+
+def export_gltf(seq: Any, info: ExportInfo, out_dir: Path, options: dict[str, Any]) -> list[Path]:
+    return _export(seq, info, out_dir, binary=False, model=_model(options))
+
+
+def export_glb(seq: Any, info: ExportInfo, out_dir: Path, options: dict[str, Any]) -> list[Path]:
+    return _export(seq, info, out_dir, binary=True, model=_model(options))
+
+
+def _model(options: dict[str, Any]) -> Path | None:
+    return Path(options["model"]) if options.get("model") else None
