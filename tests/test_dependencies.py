@@ -12,7 +12,7 @@ import pytest
 from fdtools.errors import ConfigError
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
-IMPORT_NAMES = {"pyyaml": "yaml", "scikit-learn": "sklearn", "imageio-ffmpeg": "imageio_ffmpeg"}
+IMPORT_NAMES = {"pyyaml": "yaml", "scikit-learn": "sklearn", "imageio-ffmpeg": "imageio_ffmpeg", "google-crc32c": "google_crc32c"}
 
 
 def _requirement_name(requirement: str) -> str:

@@ -98,7 +98,7 @@ class Store:
             self.root = zarr.open_group(self._zstore, mode="r" if mode == "r" else "r+", zarr_format=3,
                                         use_consolidated=None if self.is_remote else False)
         except Exception as err:
-            raise StoreError(f"{self.path / 'zarr.json'}: cannot open as a zarr v3 group ({err})") from err
+            raise StoreError(f"{self.path}/zarr.json: cannot open as a zarr v3 group ({err})") from err
         self.attrs: dict[str, Any] = dict(self.root.attrs.get(L.ATTRS_KEY, {}))
         _check_version(str(self.path), self.attrs, L.FORMAT_NAME)
         self._datasets: dict[str, Dataset] = {}
@@ -166,8 +166,8 @@ class Dataset:
     # -- staleness ------------------------------------------------------------------------------
     def _folder_identity(self) -> tuple[int, int] | None:
         """(device, inode) of the dataset folder: an --overwrite moves a new folder in, with a new inode."""
-        if self.store.is_zip:
-            return None  # a packed store is never rewritten in place
+        if self.store.is_zip or self.store.is_remote:
+            return None  # a packed or published (read-only) store is never rewritten in place
         try:
             st = os.stat(self.store.path / self.name)
         except FileNotFoundError:
