@@ -275,22 +275,7 @@ class DatasetWriter:
         if seq.name in self._names:
             raise StoreError(f"{seq.name}: duplicate sequence name in dataset {self.name!r}")
         audio = np.zeros(0, np.float32) if seq.audio is None else np.ascontiguousarray(seq.audio, dtype=np.float32)
-        row = {
-            "name": seq.name,
-            "subject": seq.subject,
-            "sentence": seq.sentence,
-            "labels": seq.labels,
-            "source_file": seq.source_file,
-            "source_sha256": seq.source_sha256,
-            "audio_file": seq.audio_file,
-            "notes": {**seq.notes, **(notes or {})},
-            "frame_offset": self._frames.total,
-            "frame_count": int(frames.shape[0]),
-            "audio_offset": self._audio.total,
-            "audio_count": int(audio.shape[0]),
-            "audio_source_rate": int(seq.audio_source_rate or 0),
-            "fps": float(seq.fps),
-        }
+        row = self._row(seq, notes, self._frames.total, int(frames.shape[0]), int(audio.shape[0]))
         if source_stamp:
             row["source_stamp"] = source_stamp  # journal only; not a table column
         if self.desc.kind == "vertex" and seq.subject not in self.desc.templates:
@@ -346,17 +331,21 @@ class DatasetWriter:
             count += chunk.shape[0]
         if count == 0:
             raise StoreError(f"{seq.name}: sequence has no frames")
-        row = {
-            "name": seq.name, "subject": seq.subject, "sentence": seq.sentence, "labels": seq.labels,
-            "source_file": seq.source_file, "source_sha256": seq.source_sha256, "audio_file": seq.audio_file,
-            "notes": {**seq.notes, **(notes or {})}, "frame_offset": frame_offset, "frame_count": count,
-            "audio_offset": self._audio.total, "audio_count": int(audio.shape[0]),
-            "audio_source_rate": int(seq.audio_source_rate or 0), "fps": float(seq.fps),
-        }
+        row = self._row(seq, notes, frame_offset, count, int(audio.shape[0]))
         self._audio.append(audio)
         self.rows.append(to_jsonable(row))
         self._names.add(seq.name)
         return count
+
+    def _row(self, seq: SourceSequence, notes: dict[str, Any] | None, frame_offset: int, frame_count: int, audio_count: int) -> dict[str, Any]:
+        """The sequence-table row of ``seq`` (its audio starts at the current end of the audio array)."""
+        return {
+            "name": seq.name, "subject": seq.subject, "sentence": seq.sentence, "labels": seq.labels,
+            "source_file": seq.source_file, "source_sha256": seq.source_sha256, "audio_file": seq.audio_file,
+            "notes": {**seq.notes, **(notes or {})}, "frame_offset": frame_offset, "frame_count": frame_count,
+            "audio_offset": self._audio.total, "audio_count": audio_count,
+            "audio_source_rate": int(seq.audio_source_rate or 0), "fps": float(seq.fps),
+        }
 
     def _wait_stats(self) -> None:
         if self._stats_job is not None:

@@ -42,7 +42,7 @@ from fdtools.train import checkpoint as ckpt_io
 from fdtools.train.config import TrainConfig
 from fdtools.train.data import DataSpec, WindowDataset, collate, frame_stride, resolve_split, windows_per_member
 from fdtools.train.joint_config import head_weights
-from fdtools.train.loop import Reporter, Trainer, _autocast, _pick_dataset, _to, masked_loss, normalization_stats
+from fdtools.train.loop import Reporter, Trainer, _autocast, _pick_dataset, _to, masked_loss, normalization_stats, optimizer_step
 from fdtools.train.subjects import order_training_subjects
 
 JOINT_FORMAT = "joint"
@@ -297,19 +297,7 @@ class JointTrainer:
             preds = self.model.forward_mixed(groups, t, cond, union.to(self.device))
         loss = sum(masked_loss(preds[n].float(), tgt, mask, self.cfg.loss, self.cfg.huber_delta) * (len(mask) / b)
                    for n, (tgt, mask) in targets.items())
-        self.optimizer.zero_grad(set_to_none=True)
-        if self.scaler is not None:
-            self.scaler.scale(loss).backward()
-            self.scaler.unscale_(self.optimizer)
-        else:
-            loss.backward()
-        if self.cfg.grad_clip is not None:
-            torch.nn.utils.clip_grad_norm_(self.model.parameters(), self.cfg.grad_clip)
-        if self.scaler is not None:
-            self.scaler.step(self.optimizer)
-            self.scaler.update()
-        else:
-            self.optimizer.step()
+        optimizer_step(self.optimizer, self.scaler, loss, self.model.parameters(), self.cfg.grad_clip)
         self.global_step += 1
         return float(loss.detach())
 

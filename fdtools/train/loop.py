@@ -135,6 +135,23 @@ def _to(batch: dict[str, Any], device: torch.device) -> dict[str, Any]:
     return {k: (v.to(device, non_blocking=True) if isinstance(v, torch.Tensor) else v) for k, v in batch.items()}
 
 
+def optimizer_step(optimizer: torch.optim.Optimizer, scaler: Any, loss: torch.Tensor, parameters: Any, grad_clip: float | None) -> None:
+    """Backward, optional gradient clipping and one optimiser step (through the AMP grad scaler when on)."""
+    optimizer.zero_grad(set_to_none=True)
+    if scaler is not None:
+        scaler.scale(loss).backward()
+        scaler.unscale_(optimizer)
+    else:
+        loss.backward()
+    if grad_clip is not None:
+        torch.nn.utils.clip_grad_norm_(parameters, grad_clip)
+    if scaler is not None:
+        scaler.step(optimizer)
+        scaler.update()
+    else:
+        optimizer.step()
+
+
 class Trainer:
     """Holds the resolved state of one run; ``fit()`` trains it."""
 
@@ -292,19 +309,7 @@ class Trainer:
         if not torch.isfinite(loss.detach()):
             raise TrainingError(f"non-finite training loss ({float(loss.detach())}) at step {self.global_step} on {', '.join(batch['names'][:5])};"
                                 " lower train.lr, set train.grad_clip or check the data")
-        self.optimizer.zero_grad(set_to_none=True)
-        if self.scaler is not None:
-            self.scaler.scale(loss).backward()
-            self.scaler.unscale_(self.optimizer)
-        else:
-            loss.backward()
-        if self.cfg.grad_clip is not None:
-            torch.nn.utils.clip_grad_norm_(self.model.parameters(), self.cfg.grad_clip)
-        if self.scaler is not None:
-            self.scaler.step(self.optimizer)
-            self.scaler.update()
-        else:
-            self.optimizer.step()
+        optimizer_step(self.optimizer, self.scaler, loss, self.model.parameters(), self.cfg.grad_clip)
         self.global_step += 1
         return float(loss.detach())
 
