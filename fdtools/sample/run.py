@@ -48,13 +48,20 @@ class Run:
     checkpoint: dict[str, Any]
     path: Path
     device: torch.device
-    checkpoint_sha256: str = ""
+    _checkpoint_sha256: str = field(default="", repr=False)
     # joint runs: the head this Run samples and the whole joint model (its other heads share the trunk)
     head: str | None = None
     joint_model: Any = field(default=None, repr=False)
     _faces: np.ndarray | None = field(default=None, repr=False)
 
     # -- metadata ----------------------------------------------------------------------------------
+    @property
+    def checkpoint_sha256(self) -> str:
+        """sha256 of the checkpoint file, hashed on first use (provenance of written predictions), not at load."""
+        if not self._checkpoint_sha256:
+            self._checkpoint_sha256 = file_sha256(self.path)
+        return self._checkpoint_sha256
+
     @property
     def meta(self) -> dict[str, Any]:
         return self.checkpoint["data"]
@@ -143,7 +150,7 @@ class Run:
         ckpt = {**self.checkpoint, "head": name, "pipeline": heads[name]["pipeline"], "model_config": heads[name]["model_config"],
                 "data": heads[name]["data"]}
         return Run(model=self.joint_model.head(name), checkpoint=ckpt, path=self.path, device=self.device,
-                   checkpoint_sha256=self.checkpoint_sha256, head=name, joint_model=self.joint_model)
+                   _checkpoint_sha256=self._checkpoint_sha256, head=name, joint_model=self.joint_model)
 
     # -- sampling (see fdtools.sample.engine) ------------------------------------------------------
     def sample(self, audio: np.ndarray, **options: Any) -> np.ndarray:
@@ -271,4 +278,4 @@ def load_run(run_dir: str | Path, checkpoint: str | None = None, device: str | t
     loaded.to(device).eval()
     for param in loaded.parameters():
         param.requires_grad_(False)
-    return Run(model=model, checkpoint=ckpt, path=path, device=device, checkpoint_sha256=file_sha256(path), head=head, joint_model=joint)
+    return Run(model=model, checkpoint=ckpt, path=path, device=device, head=head, joint_model=joint)
