@@ -229,3 +229,69 @@ def test_init_starts_a_new_head_from_the_joint_trunk(joint_run, store, tmp_path)
     assert summary["global_step"] > 0 and (tmp_path / "fine" / "last.pt").is_file()
     with pytest.raises(ConfigError, match="does not fit"):  # raw x_t into the GRU: another input width
         init_trunk(Trainer(load_pipeline("beat-demo", single), store, tmp_path / "raw").model, joint_run)
+
+
+def test_all_heads_encode_each_clip_once_and_match_each_head_alone(joint_run, store, tmp_path, monkeypatch):
+    from fdtools.model.facediffuser import FaceDiffuser
+    from fdtools.sample import load_run
+    from fdtools.sample.sources import ClipSource
+    from fdtools.sample.to_store import sample_heads_to_store, sample_to_store
+    from fdtools.store import open_store
+
+    beat = open_store(store)["beat"]
+    clips = [ClipSource(name=n, audio=beat.sequence(n).audio) for n in beat.sequences[:2]]
+    calls = []
+    original = FaceDiffuser.audio_front
+    monkeypatch.setattr(FaceDiffuser, "audio_front", lambda self, audio: calls.append(audio.shape[-1]) or original(self, audio))
+    first = load_run(joint_run, head="biwi")
+    runs = [first, first.with_head("beat")]
+    # 3 samples x every subject, 1 item per batch (a tiny memory budget): the encoder still runs once per clip
+    reports = sample_heads_to_store(runs, clips, tmp_path / "all.zarr", conditions="all", num_samples=3, steps=3, memory_budget=1)
+    assert len(calls) == len(clips)
+    assert [r.dataset for r in reports] == ["biwi", "beat"] and all(len(r.sequences) == len(clips) * 3 * 2 for r in reports)
+    together = open_store(tmp_path / "all.zarr")
+    for run in runs:
+        sample_to_store(run, clips, tmp_path / f"{run.head}.zarr", conditions="all", num_samples=3, steps=3)
+        alone = open_store(tmp_path / f"{run.head}.zarr")[run.head]
+        for name in alone.sequences:  # heads at 25 and 30 fps share the 50 Hz front end: cropped, not re-encoded
+            np.testing.assert_allclose(together[run.head].sequence(name).frames, alone.sequence(name).frames, rtol=0, atol=1e-5)
+    # a clip longer than one window: 3.2 s windows span the same audio at 25 and 30 fps, so each window is encoded once
+    long = [ClipSource(name="long", audio=np.concatenate([c.audio for c in clips]))]
+    calls.clear()
+    sample_heads_to_store(runs, long, tmp_path / "long.zarr", num_samples=2, steps=3, window_seconds=3.0, memory_budget=1)
+    assert len(calls) == 2
+    for run in runs:
+        sample_to_store(run, long, tmp_path / f"long-{run.head}.zarr", num_samples=2, steps=3, window_seconds=3.2)
+        alone, together = open_store(tmp_path / f"long-{run.head}.zarr")[run.head], open_store(tmp_path / "long.zarr")[run.head]
+        for name in alone.sequences:
+            np.testing.assert_allclose(together.sequence(name).frames, alone.sequence(name).frames, rtol=0, atol=1e-5)
+    with pytest.raises(ConfigError, match="its own output dataset"):
+        sample_heads_to_store(runs, clips, tmp_path / "same.zarr", datasets=["x", "x"], steps=3)
+
+
+def test_evaluate_scores_every_head_on_its_own_protocol(joint_run, store, tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from fdtools.cli import app
+
+    runner = CliRunner()
+    result = runner.invoke(app, ["evaluate", str(joint_run), "--store", str(store), "--out", str(tmp_path / "eval"), "--steps", "3",
+                                 "--no-controls", "--json"])
+    assert result.exit_code == 0, result.output
+    summary = json.loads((tmp_path / "eval" / "metrics.json").read_text())
+    assert sorted(summary["heads"]) == ["beat", "biwi"]
+    assert (summary["heads"]["biwi"]["metric"], summary["heads"]["beat"]["metric"]) == ("LVE", "LBE")
+    for head in ("biwi", "beat"):
+        document = json.loads((tmp_path / "eval" / head / "metrics.json").read_text())
+        assert document["dataset"] == head and document["split"]["scheme"] == "tiny" and document["split"]["members"]
+        assert summary["heads"][head]["value"] == document["metrics"][summary["heads"][head]["metric"]]["value"]
+    assert "| biwi |" in (tmp_path / "eval" / "metrics.md").read_text()
+    one = runner.invoke(app, ["evaluate", str(joint_run), "--store", str(store), "--out", str(tmp_path / "one"), "--head", "beat", "--steps", "3",
+                              "--no-controls", "--json"])
+    assert one.exit_code == 0, one.output
+    assert json.loads((tmp_path / "one" / "metrics.json").read_text())["dataset"] == "beat"
+    refused = runner.invoke(app, ["evaluate", str(joint_run), "--store", str(store), "--out", str(tmp_path / "bad"),
+                                  "--pred", str(tmp_path / "one" / "predictions.zarr")])
+    assert refused.exit_code != 0 and "--head" in refused.output and not (tmp_path / "bad").exists()

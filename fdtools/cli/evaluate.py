@@ -26,13 +26,15 @@ def evaluate_command(
     regions: str = typer.Option("default", "--regions", help="Region set for lip/upper-face metrics: default (fdtools' regions and name-based channel groups) or reference (FaceDiffuser's masks, comparable with the paper)."),
     controls: bool = typer.Option(True, "--controls/--no-controls", help="Also score the run driven by mismatched audio (another test member's, length-matched)."),
     dataset: Optional[str] = typer.Option(None, "--dataset", "-d", help="Dataset in the store (default: the run's)."),
+    head: Optional[str] = typer.Option(None, "--head", help="Joint runs: score this head only (default: every head, each on its own dataset and protocol, into OUT/<head>/)."),
     json_out: bool = typer.Option(False, "--json", help="Print metrics.json to stdout."),
 ) -> None:
     """Sample a run's test split (or score --pred), write the paper's metrics, baselines and plots."""
     from fdtools.errors import FdtoolsError
     from fdtools.evaluate.protocol import PROTOCOLS
     from fdtools.evaluate.regions import REGION_SETS
-    from fdtools.evaluate.run import evaluate_run
+    from fdtools.evaluate.run import evaluate_heads, evaluate_run
+    from fdtools.sample.run import run_heads
 
     if protocol not in PROTOCOLS:
         raise typer.BadParameter(f"choose from {', '.join(PROTOCOLS)}", param_hint="--protocol")
@@ -46,16 +48,19 @@ def evaluate_command(
             return lambda: bar.advance(task)
 
         try:
-            document = evaluate_run(run, store, out=out, split=split, protocol=protocol, pred=pred, num_samples=num_samples, sampler=sampler,
-                                    steps=steps, seed=seed, checkpoint=checkpoint, compare=list(compare or []), regions=regions,
-                                    controls=controls, dataset=dataset, progress=factory)
+            options = dict(split=split, protocol=protocol, num_samples=num_samples, sampler=sampler, steps=steps, seed=seed,
+                           checkpoint=checkpoint, regions=regions, controls=controls, progress=factory)
+            if head is None and run_heads(run, checkpoint):  # a joint run: every head on its own protocol
+                document = evaluate_heads(run, store, out=out, pred=pred, compare=list(compare or []), dataset=dataset, **options)
+            else:
+                document = evaluate_run(run, store, out=out, pred=pred, compare=list(compare or []), dataset=dataset, head=head, **options)
         except FdtoolsError as err:
             fail(str(err))
     if json_out:
-        print_json({k: v for k, v in document.items() if k != "table"})
+        print_json({k: v for k, v in document.items() if k not in ("table", "documents")})
         return
     out_console.print(document["table"], highlight=False, markup=False)
-    out_console.print("wrote " + ", ".join([*document["files"].values(), *document["plots"].values()]), highlight=False)
+    out_console.print("wrote " + ", ".join([*document["files"].values(), *document.get("plots", {}).values()]), highlight=False)
 
 
 def register(app: typer.Typer) -> None:

@@ -37,7 +37,7 @@ def sample_command(
     from fdtools.errors import ConfigError
     from fdtools.sample.run import load_run, run_heads
     from fdtools.sample.sources import ClipSource, find_audio_files, load_template
-    from fdtools.sample.to_store import sample_to_store
+    from fdtools.sample.to_store import sample_heads_to_store
 
     if subject and all_subjects:
         raise ConfigError("choose --subject or --all-subjects, not both")
@@ -54,20 +54,20 @@ def sample_command(
             raise ConfigError("--dataset-name names one output dataset; with --all-heads each head writes its own dataset")
         if tmpl is not None:
             raise ConfigError("--template applies to one vertex head; use --head NAME with it")
+        if subject:
+            raise ConfigError("--subject names one head's subject; use --head NAME with it, or --all-subjects")
     first = load_run(run_dir, checkpoint, device=device, head=heads[0] if all_heads else head)
     runs = [first.with_head(name) for name in heads] if all_heads else [first]
     conditions = "all" if all_subjects else (list(subject) if subject else None)
-    summaries = []
     with progress(transient=True) as bar:
-        for run in runs:
-            label = f" ({run.head})" if run.head else ""
-            task = bar.add_task(f"sampling {len(files)} clip(s){label}", total=len(files))
-            report = sample_to_store(
-                run, (ClipSource.from_file(f) for f in files), out, conditions=conditions, num_samples=num_samples, sampler=sampler,
-                steps=steps, eta=eta, seed=seed, template=tmpl, template_name=template.stem if template else "template",
-                overwrite=overwrite, append=append, dataset=dataset, window_seconds=window, precision=precision,
-                on_clip=lambda _, task=task: bar.advance(task))
-            summaries.append(report.as_dict())
+        label = f" ({', '.join(r.head for r in runs)})" if first.head else ""
+        task = bar.add_task(f"sampling {len(files)} clip(s){label}", total=len(files))
+        reports = sample_heads_to_store(
+            runs, (ClipSource.from_file(f) for f in files), out, conditions=conditions, num_samples=num_samples, sampler=sampler,
+            steps=steps, eta=eta, seed=seed, template=tmpl, template_name=template.stem if template else "template",
+            overwrite=overwrite, append=append, datasets=[dataset] if dataset else None, window_seconds=window, precision=precision,
+            on_clip=lambda _: bar.advance(task))
+    summaries = [report.as_dict() for report in reports]
     if json_out:
         print_json({"heads": {r.head: s for r, s in zip(runs, summaries)}} if all_heads else summaries[0])
         return

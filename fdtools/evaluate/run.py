@@ -27,6 +27,7 @@ from fdtools.evaluate.protocol import (GroundTruth, ProtocolSelection, iter_grou
 from fdtools.evaluate.regions import resolve_regions
 from fdtools.evaluate.sampling import make_source, sample_predictions
 from fdtools.evaluate.score import LIP_METRIC, PredictionStore, ScoreResult, Scorer, score_all
+from fdtools.train.checkpoint import atomic_write_text
 from fdtools.train.data import resolve_split
 
 RUN_LABEL = "run"
@@ -176,3 +177,50 @@ def lip_error_summary(document: dict[str, Any]) -> dict[str, Any]:
               **{f"{k}_control": v["metrics"][metric]["value"] for k, v in document["controls"].items()}}
     return {"metric": metric, "value": value, "units": document["metrics"][metric]["units"], **others,
             "margins": {k: 1 - value / v if v else None for k, v in others.items()}}
+
+
+def evaluate_heads(run_dir: str | Path, store: str | Path, *, out: str | Path, heads: Sequence[str] | None = None,
+                   checkpoint: str | None = None, **options: Any) -> dict[str, Any]:
+    """Evaluate every head of a jointly trained run (or ``heads``) on its own dataset and protocol.
+
+    Each head is scored exactly as a single-dataset run by :func:`evaluate_run`, into ``OUT/<head>/``;
+    ``OUT/metrics.json`` and ``OUT/metrics.md`` list each head's lip error with its baselines and
+    link the head's own report. ``options`` go to :func:`evaluate_run` (not ``pred``, ``compare`` or
+    ``dataset``: those name one head's data, so use ``head=`` for them).
+    """
+    from fdtools.sample.run import run_heads
+
+    for single_only in ("pred", "compare", "dataset", "head"):
+        if options.get(single_only):
+            raise ConfigError(f"{single_only.replace('_', '-')} applies to one head of a joint run; evaluate that head alone with --head NAME")
+        options.pop(single_only, None)
+    known = run_heads(run_dir, checkpoint)
+    if not known:
+        raise ConfigError(f"{run_dir}: not a joint run (it has no heads); evaluate it without --all-heads")
+    chosen = list(heads or known)
+    unknown = [h for h in chosen if h not in known]
+    if unknown:
+        raise ConfigError(f"{run_dir}: no head {', '.join(unknown)} (heads: {', '.join(known)})")
+    started = time.perf_counter()
+    out = Path(out)
+    documents = {head: evaluate_run(run_dir, store, out=out / head, checkpoint=checkpoint, head=head, **options) for head in chosen}
+    summary: dict[str, Any] = {
+        "fdtools_version": __version__, "run": str(run_dir), "store": str(store), "heads": {},
+        "seconds": round(time.perf_counter() - started, 1),
+    }
+    lines = [f"# Evaluation of the joint run {run_dir}", "", "Each head is scored on its own dataset's protocol; its full report is linked.", "",
+             "| head | dataset | kind | protocol | lip metric | value | baselines | report |", "|---|---|---|---|---|---|---|---|"]
+    for head, document in documents.items():
+        lip = lip_error_summary(document)
+        summary["heads"][head] = {"dataset": document["dataset"], "kind": document["kind"], "protocol": document["protocol"], **lip,
+                                  "metrics": str(out / head / "metrics.json"), "report": str(out / head / "metrics.md")}
+        baselines = ", ".join(f"{k.removesuffix('_baseline')} {v:.4g}" for k, v in lip.items() if k.endswith("_baseline"))
+        lines.append(f"| {head} | {document['dataset']} | {document['kind']} | {document['protocol']} | {lip['metric']} | {lip['value']:.4g} "
+                     f"| {baselines} | [{head}/metrics.md]({head}/metrics.md) |")
+    table = "\n".join(lines) + "\n"
+    atomic_write_text(out / "metrics.md", table)
+    report.write_json(out / "metrics.json", summary)
+    summary["files"] = {"metrics.json": str(out / "metrics.json"), "metrics.md": str(out / "metrics.md")}
+    summary["table"] = table
+    summary["documents"] = documents
+    return summary

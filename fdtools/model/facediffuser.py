@@ -130,20 +130,30 @@ class FaceDiffuser(nn.Module):
         end to end and are aligned afterwards. Items whose audio covers fewer frames are zero-padded
         at the end.
         """
-        k = self.config.audio_frames_per_frame
-        out = []
+        return self.features_from_front(self.audio_front(audio), n_frames, fps)
+
+    def audio_front(self, audio: torch.Tensor) -> torch.Tensor:
+        """The part of :meth:`encode_audio` that does not depend on the frame rate: encoder frames at 50 Hz.
+
+        The front end of a cacheable encoder (followed by its head when the head is contextual), or
+        the whole trainable encoder. Heads at different frame rates share it.
+        """
         if self.audio_encoder.cacheable:
             with torch.no_grad():
                 front = self.audio_encoder.frontend(audio)
-            if self.audio_encoder.contextual_head:
-                return self._align_and_pad(list(self.audio_encoder.forward_frozen(front)), n_frames, fps)
-            for i, t in enumerate(n_frames):
-                aligned = align_features(front[i], t, fps)
-                aligned = aligned.reshape(aligned.shape[0] * k, -1)
-                out.append(self.encode_frozen(aligned[None])[0])
-        else:
-            feats = self.audio_encoder.forward_audio(audio)
-            out = [align_features(feats[i], t, fps) for i, t in enumerate(n_frames)]
+            return self.audio_encoder.forward_frozen(front) if self.audio_encoder.contextual_head else front
+        return self.audio_encoder.forward_audio(audio)
+
+    def features_from_front(self, front: torch.Tensor, n_frames: list[int], fps: float) -> torch.Tensor:
+        """:meth:`audio_front`'s output ``(B, A, D)`` -> per-frame features ``(B, max(n_frames), k*Da)`` at ``fps``."""
+        if not (self.audio_encoder.cacheable and not self.audio_encoder.contextual_head):
+            return self._align_and_pad(list(front), n_frames, fps)
+        k = self.config.audio_frames_per_frame
+        out = []
+        for i, t in enumerate(n_frames):
+            aligned = align_features(front[i], t, fps)
+            aligned = aligned.reshape(aligned.shape[0] * k, -1)
+            out.append(self.encode_frozen(aligned[None])[0])
         t_max = max(n_frames)
         return torch.stack([F.pad(o, (0, 0, 0, t_max - o.shape[0])) for o in out])
 

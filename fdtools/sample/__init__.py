@@ -11,7 +11,7 @@ _EXPORTS = {
     "Run": "run", "load_run": "run", "run_heads": "run",
     "SamplerSettings": "engine", "sample_clip": "engine", "generate": "engine", "frames_for_audio": "engine",
     "ClipSource": "sources", "find_audio_files": "sources", "load_template": "sources",
-    "SampleReport": "to_store", "sample_to_store": "to_store",
+    "SampleReport": "to_store", "sample_to_store": "to_store", "sample_heads_to_store": "to_store",
     "StreamingSampler": "stream",
 }
 __all__ = sorted(_EXPORTS)

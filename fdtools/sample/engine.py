@@ -185,22 +185,73 @@ def autocast(run: "Run", precision: str) -> Any:
     return torch.autocast(run.device.type, dtype=torch.bfloat16, enabled=precision == "bf16")
 
 
-def encode_window(run: "Run", read_audio: Callable[[int, int], np.ndarray], start: int, stop: int, total: int | None,
-                  context: int, precision: str = "fp32") -> torch.Tensor:
-    """Per-frame audio features ``(1, stop - start, D)`` for frames [start, stop), encoded with ``context``
-    frames of audio either side (fewer at the clip's ends). ``total``: the clip's frame count when known."""
-    fps = run.fps
-    seg_start = max(0, start - context)
-    seg_stop = stop + context if total is None else min(total, stop + context)
-    a0 = int(round(seg_start * SAMPLE_RATE / fps))
-    a1 = int(round(seg_stop * SAMPLE_RATE / fps)) + AUDIO_PAD
+class FrontCache:
+    """The audio encoder's output (:meth:`FaceDiffuser.audio_front`, 50 Hz) of one clip's windows, shared.
+
+    Every head of a joint model (``--all-heads``) and every batch of conditions x samples of one clip
+    asks for the same audio; the encoder then runs once per window of audio, not once per head or
+    batch. Heads at different frame rates ask for audio ending a fraction of a frame apart, so a
+    window that ends the clip is encoded up to ``end`` (the latest end any head needs) and each head
+    takes the encoder frames its own span yields. Front ends act frame by frame, so that crop is
+    exact for log-mel and frozen CNN front ends; a contextual head (HuBERT ``freeze: paper``) sees
+    at most one motion frame more audio at the clip's end. Holds at most ``budget`` bytes.
+    """
+
+    def __init__(self, end: int = 0, budget: int = 64 << 20) -> None:
+        self.end, self.budget = int(end), int(budget)
+        self.entries: dict[int, tuple[int, torch.Tensor]] = {}  # a0 -> (a1 computed, front (1, A, D))
+        self.encoder_calls = 0
+
+    def front(self, run: "Run", read_audio: Callable[[int, int], np.ndarray], a0: int, a1: int, final: bool, precision: str) -> torch.Tensor:
+        from fdtools.audio.align import encoder_frame_count
+
+        hit = self.entries.get(a0)
+        if hit is None or hit[0] < a1:
+            stop = max(a1, self.end) if final else a1
+            hit = (stop, _encode_front(run, read_audio, a0, stop, precision))
+            self.encoder_calls += 1
+            self.entries[a0] = hit
+            while len(self.entries) > 1 and sum(f.numel() * f.element_size() for _, f in self.entries.values()) > self.budget:
+                del self.entries[next(iter(self.entries))]  # oldest first
+        stop, front = hit
+        return front if stop == a1 else front[:, :encoder_frame_count(a1 - a0)]
+
+
+def _encode_front(run: "Run", read_audio: Callable[[int, int], np.ndarray], a0: int, a1: int, precision: str) -> torch.Tensor:
     wave = read_audio(a0, a1)
     if wave.size < a1 - a0:
         wave = np.pad(wave, (0, a1 - a0 - wave.size))
     tensor = torch.from_numpy(np.ascontiguousarray(wave, np.float32)).to(run.device)[None]
     with torch.no_grad(), autocast(run, precision):
-        feats = run.model.encode_audio(tensor, [seg_stop - seg_start], fps)
+        return run.model.audio_front(tensor)
+
+
+def audio_span(run: "Run", start: int, stop: int, total: int | None, context: int) -> tuple[int, int, int, int]:
+    """(first frame, end frame, first sample, end sample) of the audio encoded for frames [start, stop)."""
+    fps = run.fps
+    seg_start = max(0, start - context)
+    seg_stop = stop + context if total is None else min(total, stop + context)
+    return seg_start, seg_stop, int(round(seg_start * SAMPLE_RATE / fps)), int(round(seg_stop * SAMPLE_RATE / fps)) + AUDIO_PAD
+
+
+def encode_window(run: "Run", read_audio: Callable[[int, int], np.ndarray], start: int, stop: int, total: int | None,
+                  context: int, precision: str = "fp32", cache: FrontCache | None = None) -> torch.Tensor:
+    """Per-frame audio features ``(1, stop - start, D)`` for frames [start, stop), encoded with ``context``
+    frames of audio either side (fewer at the clip's ends). ``total``: the clip's frame count when known.
+    ``cache`` shares the encoder's output with other heads and batches sampling the same clip."""
+    seg_start, seg_stop, a0, a1 = audio_span(run, start, stop, total, context)
+    if cache is not None:
+        front = cache.front(run, read_audio, a0, a1, total is not None and seg_stop == total, precision)
+    else:
+        front = _encode_front(run, read_audio, a0, a1, precision)
+    with torch.no_grad(), autocast(run, precision):
+        feats = run.model.features_from_front(front, [seg_stop - seg_start], run.fps)
     return feats[:, start - seg_start:stop - seg_start].float()
+
+
+def clip_audio_end(run: "Run", n_frames: int) -> int:
+    """The end sample of the audio a clip of ``n_frames`` frames encodes at its last window."""
+    return audio_span(run, n_frames, n_frames, n_frames, 0)[3]
 
 
 def window_frames(run: "Run", seconds: float | None) -> int:
@@ -210,6 +261,21 @@ def window_frames(run: "Run", seconds: float | None) -> int:
         raise ConfigError(f"window length must be positive, got {seconds} s")
     n = int(round(seconds * run.fps))
     return max(NOISE_BLOCK, (n + NOISE_BLOCK - 1) // NOISE_BLOCK * NOISE_BLOCK)
+
+
+def common_window_seconds(runs: list["Run"], seconds: float | None) -> float | None:
+    """A window length near ``seconds`` that is a whole number of noise blocks at every run's frame rate
+    (3.2 s steps for 25 and 30 fps), so heads at different rates encode the same spans of audio and
+    share them (:class:`FrontCache`); None when a rate is not a whole number of frames per second."""
+    import math
+
+    if any(abs(r.fps - round(r.fps)) > 1e-9 for r in runs):
+        return None
+    unit = NOISE_BLOCK / math.gcd(*[int(round(r.fps)) for r in runs])
+    seconds = float(seconds if seconds is not None else runs[0].sample_defaults.get("window_seconds", DEFAULT_WINDOW_SECONDS))
+    if seconds <= 0:
+        raise ConfigError(f"window length must be positive, got {seconds} s")
+    return unit * max(1, round(seconds / unit))
 
 
 def context_frames(run: "Run", seconds: float | None) -> int:
@@ -254,8 +320,11 @@ def resolve_precision(run: "Run", precision: str | None) -> str:
 
 def iter_clip(run: "Run", audio: np.ndarray, items: BatchItems, settings: SamplerSettings, *, n_frames: int,
               window_seconds: float | None = None, context_seconds: float | None = None,
-              precision: str | None = None) -> Iterator[tuple[int, np.ndarray]]:
-    """Yield ``(start, frames (B, n, C))`` window by window over a clip of ``n_frames`` frames."""
+              precision: str | None = None, cache: FrontCache | None = None) -> Iterator[tuple[int, np.ndarray]]:
+    """Yield ``(start, frames (B, n, C))`` window by window over a clip of ``n_frames`` frames.
+
+    ``cache`` (one per clip) shares the audio encoder's output with other batches and heads of that clip.
+    """
     precision = resolve_precision(run, precision)
     denoiser = WindowDenoiser(run, items.subjects, items.templates, items.seeds, settings, precision)
     width, context = window_frames(run, window_seconds), context_frames(run, context_seconds)
@@ -265,7 +334,7 @@ def iter_clip(run: "Run", audio: np.ndarray, items: BatchItems, settings: Sample
 
     for start in range(0, n_frames, width):
         stop = min(n_frames, start + width)
-        yield start, denoiser.denoise(encode_window(run, read, start, stop, n_frames, context, precision), start)
+        yield start, denoiser.denoise(encode_window(run, read, start, stop, n_frames, context, precision, cache), start)
 
 
 def sample_clip(run: "Run", audio: np.ndarray, *, subjects: list[str | None], template: np.ndarray | None = None,

@@ -191,7 +191,7 @@ def _check_materialised(model: torch.nn.Module, path: Path) -> None:
 
 def run_heads(run_dir: str | Path, checkpoint: str | None = None) -> list[str]:
     """The heads of a joint run (``[]`` for a single-dataset run)."""
-    ckpt = load_checkpoint(find_checkpoint(run_dir, checkpoint or "best"))
+    ckpt = load_checkpoint(find_checkpoint(run_dir, checkpoint or "best"), mmap=True)  # only the metadata is read
     return list(((ckpt.get("joint") or {}).get("heads") or {}))
 
 

@@ -25,7 +25,8 @@ import numpy as np
 from fdtools._version import __version__
 from fdtools.errors import ConfigError, StoreError
 from fdtools.formats.base import DatasetDescription, RegionSet, SourceSequence
-from fdtools.sample.engine import BatchItems, SamplerSettings, check_audio, frames_for_audio, iter_clip, resolve_precision
+from fdtools.sample.engine import (BatchItems, FrontCache, SamplerSettings, check_audio, clip_audio_end, common_window_seconds,
+                                  frames_for_audio, iter_clip, resolve_precision)
 from fdtools.sample.sources import ClipSource
 
 if TYPE_CHECKING:
@@ -122,35 +123,85 @@ def sample_to_store(run: "Run", sources: Iterable[ClipSource], out: str | Path, 
     ``template`` (with ``template_name``) is the face to animate for clips without one of their own.
     ``on_clip`` is called after each clip (progress bars).
     """
+    return sample_heads_to_store([run], sources, out, conditions=conditions, num_samples=num_samples, sampler=sampler, steps=steps,
+                                 eta=eta, seed=seed, template=template, template_name=template_name, overwrite=overwrite, append=append,
+                                 datasets=[dataset] if dataset else None, window_seconds=window_seconds, context_seconds=context_seconds,
+                                 precision=precision, memory_budget=memory_budget, on_clip=on_clip)[0]
+
+
+@dataclass
+class _Target:
+    """One output dataset: a run (a head of a joint model) and where its sequences go."""
+
+    run: "Run"
+    settings: SamplerSettings
+    precision: str
+    explicit: np.ndarray | None
+    desc: DatasetDescription
+    existing: Any
+    report: SampleReport
+
+
+def sample_heads_to_store(runs: list["Run"], sources: Iterable[ClipSource], out: str | Path, *, datasets: list[str] | None = None,
+                          conditions: str | list[str] | None = None, num_samples: int = 1, sampler: str | None = None,
+                          steps: int | None = None, eta: float | None = None, seed: int | None = None, template: np.ndarray | None = None,
+                          template_name: str = "template", overwrite: bool = False, append: bool = False,
+                          window_seconds: float | None = None, context_seconds: float | None = None, precision: str | None = None,
+                          memory_budget: int = MEMORY_BUDGET_BYTES, on_clip: Callable[[ClipSource], None] | None = None) -> list[SampleReport]:
+    """:func:`sample_to_store` for several runs at once, typically every head of a joint model
+    (``fdtools sample --all-heads``): each run writes its own dataset (``datasets``, default each
+    run's), clip by clip, and the audio encoder runs once per clip window for all of them
+    (:class:`~fdtools.sample.engine.FrontCache`; windows are a whole number of noise blocks at every
+    head's frame rate, :func:`~fdtools.sample.engine.common_window_seconds`). Nothing is committed
+    unless every dataset is.
+    """
+    from contextlib import ExitStack
+
     from fdtools.store.writer import DatasetWriter
 
     out = Path(out)
-    name = dataset or run.dataset
+    names = list(datasets or [r.dataset for r in runs])
+    if len(names) != len(runs) or len(set(names)) != len(names):
+        raise ConfigError(f"each run needs its own output dataset, got {names} for {len(runs)} run(s)")
     if overwrite and append:
         raise ConfigError("choose one of --overwrite and --append")
-    existing = _existing_dataset(out, name)
-    if existing is not None and not (overwrite or append):
-        raise StoreError(f"{out}: already holds dataset {name!r} (use --overwrite to replace it or --append to add to it)")
-    settings = SamplerSettings.resolve(run, sampler, steps, eta, seed)
-    precision = resolve_precision(run, precision)
-    explicit = run.check_template(template, template_name) if template is not None else None
-    desc = describe_predictions(run)
-    report = SampleReport(store=out, dataset=name, settings={**settings.as_dict(run), "precision": precision})
-    provenance = {"predictions_of": _run_info(run), "sampler": report.settings}
-    with DatasetWriter(out, name, desc, provenance=provenance, overwrite=existing is not None) as writer:
-        if append and existing is not None:
-            _copy_existing(writer, existing, desc)
+    targets = []
+    for run, name in zip(runs, names):
+        existing = _existing_dataset(out, name)
+        if existing is not None and not (overwrite or append):
+            raise StoreError(f"{out}: already holds dataset {name!r} (use --overwrite to replace it or --append to add to it)")
+        settings = SamplerSettings.resolve(run, sampler, steps, eta, seed)
+        resolved = resolve_precision(run, precision)
+        explicit = run.check_template(template, template_name) if template is not None else None
+        targets.append(_Target(run, settings, resolved, explicit, describe_predictions(run), existing,
+                               SampleReport(store=out, dataset=name, settings={**settings.as_dict(run), "precision": resolved})))
+    if len(runs) > 1:  # windows that span the same audio at every head's frame rate share its encoding
+        window_seconds = common_window_seconds(runs, window_seconds) or window_seconds
+    with ExitStack() as stack:
+        writers = []
+        for t in targets:
+            provenance = {"predictions_of": _run_info(t.run), "sampler": t.report.settings}
+            writer = stack.enter_context(DatasetWriter(out, t.report.dataset, t.desc, provenance=provenance, overwrite=t.existing is not None))
+            if append and t.existing is not None:
+                _copy_existing(writer, t.existing, t.desc)
+            writers.append(writer)
         for source in sources:
-            started = time.perf_counter()
-            _sample_source(run, writer, desc, source, resolve_conditions(run, conditions, source), num_samples, settings,
-                           explicit, template_name, window_seconds, context_seconds, precision, memory_budget, report)
-            report.compute_seconds += time.perf_counter() - started
-            report.audio_seconds += source.audio.size / 16_000
+            audio = check_audio(source.audio, source.provenance.get("audio_file") or source.name)
+            frames = [source.frames_at(t.run.fps) or frames_for_audio(audio.size, t.run.fps, t.run.sample_defaults.get("frame_count", "duration"))
+                      for t in targets]
+            audio_sha = hashlib.sha256(audio.tobytes()).hexdigest()
+            cache = FrontCache(end=max(clip_audio_end(t.run, n) for t, n in zip(targets, frames)))
+            for t, writer, n_frames in zip(targets, writers, frames):
+                started = time.perf_counter()
+                _sample_source(t, writer, source, audio, audio_sha, n_frames, resolve_conditions(t.run, conditions, source), num_samples,
+                               template_name, window_seconds, context_seconds, memory_budget, cache)
+                t.report.compute_seconds += time.perf_counter() - started
+                t.report.audio_seconds += source.audio.size / 16_000
             if on_clip is not None:
                 on_clip(source)
-        if not report.sequences:
+        if not targets[0].report.sequences:
             raise ConfigError("nothing to sample: no audio clips were given")
-    return report
+    return [t.report for t in targets]
 
 
 def _face(run: "Run", source: ClipSource, condition: str, explicit: np.ndarray | None, template_name: str) -> tuple[str, np.ndarray | None]:
@@ -165,26 +216,24 @@ def _face(run: "Run", source: ClipSource, condition: str, explicit: np.ndarray |
     return source.subject or condition, None
 
 
-def _sample_source(run: "Run", writer: Any, desc: DatasetDescription, source: ClipSource, conds: list[str], num_samples: int,
-                   settings: SamplerSettings, explicit: np.ndarray | None, template_name: str, window_seconds: float | None,
-                   context_seconds: float | None, precision: str, memory_budget: int, report: SampleReport) -> None:
-    audio = check_audio(source.audio, source.provenance.get("audio_file") or source.name)
-    n_frames = source.frames_at(run.fps) or frames_for_audio(audio.size, run.fps, run.sample_defaults.get("frame_count", "duration"))
+def _sample_source(target: _Target, writer: Any, source: ClipSource, audio: np.ndarray, audio_sha: str, n_frames: int, conds: list[str], num_samples: int,
+                   template_name: str, window_seconds: float | None, context_seconds: float | None, memory_budget: int,
+                   cache: FrontCache) -> None:
+    run, settings, precision, desc = target.run, target.settings, target.precision, target.desc
     jobs = []  # (condition, face subject, template, k)
     for cond in conds:
-        face, tmpl = _face(run, source, cond, explicit, template_name)
+        face, tmpl = _face(run, source, cond, target.explicit, template_name)
         if tmpl is not None:
             desc.templates.setdefault(face, tmpl.reshape(-1, 3))
         jobs.extend((cond, face, tmpl, k) for k in range(num_samples))
     per_item = n_frames * run.n_channels * 4
     group = max(1, memory_budget // max(1, per_item))
-    audio_sha = hashlib.sha256(audio.tobytes()).hexdigest()
     for first in range(0, len(jobs), group):
         batch = jobs[first:first + group]
         items = BatchItems(subjects=[c for c, _, _, _ in batch], templates=[t for _, _, t, _ in batch],
                            seeds=[settings.seed + k for _, _, _, k in batch])
         chunks = iter_clip(run, audio, items, settings, n_frames=n_frames, window_seconds=window_seconds, context_seconds=context_seconds,
-                           precision=precision)
+                           precision=precision, cache=cache)
         sequences = [_sequence(run, source, audio, audio_sha, cond, face, k, settings, precision) for cond, face, _, k in batch]
         if len(batch) == 1 and per_item > memory_budget:  # one long clip: frames go to the store window by window
             writer.add_streamed(sequences[0], (frames[0] for _, frames in chunks))
@@ -196,8 +245,8 @@ def _sample_source(run: "Run", writer: Any, desc: DatasetDescription, source: Cl
                 seq.frames = frames
                 writer.add(seq)
         for seq in sequences:
-            report.sequences.append({"name": seq.name, "source": source.name, "condition": seq.labels["condition"],
-                                     "sample": seq.labels["sample"], "subject": seq.subject, "frames": n_frames})
+            target.report.sequences.append({"name": seq.name, "source": source.name, "condition": seq.labels["condition"],
+                                            "sample": seq.labels["sample"], "subject": seq.subject, "frames": n_frames})
 
 
 def _sequence(run: "Run", source: ClipSource, audio: np.ndarray, audio_sha: str, condition: str, face: str, k: int,
