@@ -34,7 +34,8 @@ def prepare_dataset(doc: dict[str, Any], out: Path, store: Path, log: Callable[[
         write, defaults = get_synth(synth["format"])
         summary = write(src, **{**defaults, **synth.get("options", {})})
         (src / ".fdtools-synth-done").write_text("ok\n")
-        log(f"synth {synth['format']}: {summary.get('sequences', summary.get('takes', '?'))} sequences -> {src}")
+        count = summary.get("sequences", summary.get("takes", "?"))
+        log(f"synth {synth['format']}: {len(count) if isinstance(count, list) else count} sequences -> {src}")
     if not (store.exists() and dataset in open_store(store).datasets):
         regions = src / "regions" if (src / "regions").is_dir() else None
         report = ingest(ingest_spec["format"], src, store, name=dataset, options=ingest_spec.get("options", {}), regions=regions, command=f"fdtools demo ({doc['name']})")
