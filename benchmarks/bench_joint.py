@@ -15,7 +15,7 @@ Each model is scored on its dataset's held-out test split with the demo's lip-er
 (:func:`fdtools.evaluate.lip_error.evaluate_lip_error`: LVE for BIWI, LBE for BEAT, DDIM 20 steps,
 seed 0). Target: the joint heads no worse than 10 % above the single-dataset models.
 
-**Part 2, fine-tuning curve** (training seed 0). The new rig's recipe is ``beat-demo``'s model and
+**Part 2, fine-tuning curve** (new-rig training seeds ``--finetune-seeds``, every one from seed 0's joint run). The new rig's recipe is ``beat-demo``'s model and
 training settings with a linear x_t encoder (``--init`` needs an x_t projection). Its single-dataset
 model trains from scratch on the whole training split (S optimizer steps). Then, for growing
 budgets of training data (whole training sequences, the two actors in turn, so every budget from
@@ -25,7 +25,7 @@ one from scratch. All are scored on the same held-out test split (LBE). The curv
 minutes of the new rig's data the joint trunk needs to reach the single-dataset model's lip error.
 
 Usage: ``python benchmarks/bench_joint.py [--work DIR] [--scale 1.0] [--seeds 0,1,2] [--budgets 16,32,64,128]
-[--no-finetune] [--threads 2]`` (``--scale`` multiplies every run's epochs, for a quicker look;
+[--finetune-seeds 0,1,2] [--no-finetune] [--threads 2]`` (``--scale`` multiplies every run's epochs, for a quicker look;
 ``--seeds`` repeats part 1 per training seed on the same data; ``--budgets`` are seconds of new-rig
 training data).
 """
@@ -164,14 +164,15 @@ def subset_split(store: Path, seconds: float | None) -> tuple[str, float, int]:
     return name, total, len(chosen)
 
 
-def finetune_curve(store: Path, work: Path, joint_run: Path, scale: float, budgets: list[float]) -> dict[str, Any]:
-    """Part 2: the new rig from scratch on all its data, then init-from-joint vs scratch per data budget at equal steps."""
+def finetune_curve(store: Path, work: Path, joint_run: Path, scale: float, budgets: list[float], seed: int = 0) -> dict[str, Any]:
+    """Part 2 for one new-rig training seed: the new rig from scratch on all its data, then init-from-joint
+    vs scratch per data budget at equal steps."""
     from fdtools.pipeline import pipeline_from_dict
     from fdtools.train.data import resolve_split
 
     base = new_rig_document()
     base["train"]["epochs"] = max(1, round(base["train"]["epochs"] * scale))
-    base["train"]["seed"] = 0
+    base["train"]["seed"] = seed
 
     def pipeline_for(split: str, epochs: int, max_steps: int | None = None) -> Any:
         doc = copy.deepcopy(base)
@@ -183,11 +184,11 @@ def finetune_curve(store: Path, work: Path, joint_run: Path, scale: float, budge
 
     full_split, full_seconds, full_n = subset_split(store, None)
     pipe = pipeline_for(full_split, base["train"]["epochs"])
-    summary, seconds = trained(pipe, store, work / "newrig-full-scratch")
+    summary, seconds = trained(pipe, store, work / f"newrig-full-scratch-seed{seed}")
     steps = int(summary["global_step"])
     single = {"train_seconds_of_data": round(full_seconds, 1), "sequences": full_n, "steps": steps, "train_seconds": seconds,
-              **score(pipe, store, work / "newrig-full-scratch")}
-    log(json.dumps({"new_rig_single": single}))
+              **score(pipe, store, work / f"newrig-full-scratch-seed{seed}")}
+    log(json.dumps({"seed": seed, "new_rig_single": single}))
     points = []
     from fdtools import open_store
 
@@ -201,11 +202,11 @@ def finetune_curve(store: Path, work: Path, joint_run: Path, scale: float, budge
         epochs = max(1, math.ceil(steps / per_epoch))
         point: dict[str, Any] = {"train_seconds_of_data": round(data_seconds, 1), "sequences": n, "epochs": epochs}
         for label, init in (("init_from_joint", joint_run), ("scratch", None)):
-            run_dir = work / f"newrig-{split}-{label}"
+            run_dir = work / f"newrig-{split}-{label}-seed{seed}"
             sub = pipeline_for(split, epochs, max_steps=per_epoch)
             summary, seconds = trained(sub, store, run_dir, init=init)
             point[label] = {"steps": summary["global_step"], "train_seconds": seconds, **score(sub, store, run_dir)}
-        log(json.dumps({"budget": budget, **point}))
+        log(json.dumps({"seed": seed, "budget": budget, **point}))
         points.append(point)
     return {"single": single, "points": points}
 
@@ -235,22 +236,28 @@ def report_equal_compute(per_seed: dict[int, dict[str, dict[str, Any]]]) -> None
             f"{'meets' if max(values) <= TARGET else 'misses'} the <= {TARGET:.2f} target on {'every seed' if len(values) > 1 else 'this seed'}")
 
 
-def report_curve(curve: dict[str, Any]) -> None:
-    single = curve["single"]
-    target = lip_error(single)
-    log(f"\npart 2: fine-tuning the new rig ({NEW_RIG}, 192 channels) for {single['steps']} steps; single-dataset model on all "
-        f"{single['train_seconds_of_data'] / 60:.2f} min ({single['sequences']} sequences): LBE {target:.4g}")
-    log("| new-rig data | sequences | LBE, trunk from joint | LBE, from scratch | joint-init / single-all |")
+def report_curve(curves: dict[int, dict[str, Any]]) -> None:
+    """Per data budget: each seed's LBE of the joint-trunk and scratch models, and their means over seeds."""
+    seeds = list(curves)
+    first = curves[seeds[0]]
+    targets = [lip_error(c["single"]) for c in curves.values()]
+    target = statistics.fmean(targets)
+    log(f"\npart 2: fine-tuning the new rig ({NEW_RIG}, 192 channels) for {first['single']['steps']} steps, new-rig training seeds "
+        f"{', '.join(map(str, seeds))}; single-dataset model on all {first['single']['train_seconds_of_data'] / 60:.2f} min "
+        f"({first['single']['sequences']} sequences): LBE {' / '.join(f'{t:.3g}' for t in targets)} (mean {target:.3g})")
+    log("| new-rig data | sequences | LBE, trunk from joint (per seed; mean) | LBE, from scratch (per seed; mean) | joint-init mean / single-all mean |")
     log("|---|---|---|---|---|")
     reached = None
-    for p in curve["points"]:
-        init, scratch = lip_error(p["init_from_joint"]), lip_error(p["scratch"])
-        if reached is None and init <= target:
+    for i, p in enumerate(first["points"]):
+        init = [lip_error(c["points"][i]["init_from_joint"]) for c in curves.values()]
+        scratch = [lip_error(c["points"][i]["scratch"]) for c in curves.values()]
+        if reached is None and statistics.fmean(init) <= target:
             reached = p["train_seconds_of_data"]
-        log(f"| {p['train_seconds_of_data'] / 60:.2f} min | {p['sequences']} | {init:.4g} | {scratch:.4g} | {init / target:.3f} |")
-    log(f"| {single['train_seconds_of_data'] / 60:.2f} min (all) | {single['sequences']} | - | {target:.4g} | - |")
-    log(f"the joint trunk reaches the single-dataset model's LBE with {reached / 60:.2f} min of the new rig's data" if reached is not None
-        else "no budget below the full training split reached the single-dataset model's LBE from the joint trunk")
+        log(f"| {p['train_seconds_of_data'] / 60:.2f} min | {p['sequences']} | {' / '.join(f'{v:.3g}' for v in init)}; {statistics.fmean(init):.3g} "
+            f"| {' / '.join(f'{v:.3g}' for v in scratch)}; {statistics.fmean(scratch):.3g} | {statistics.fmean(init) / target:.3f} |")
+    log(f"| {first['single']['train_seconds_of_data'] / 60:.2f} min (all) | {first['single']['sequences']} | - | {target:.3g} | - |")
+    log(f"mean over seeds: the joint trunk reaches the single-dataset model's LBE with {reached / 60:.2f} min of the new rig's data" if reached is not None
+        else "mean over seeds: no budget below the full training split reached the single-dataset model's LBE from the joint trunk")
 
 
 def main() -> None:
@@ -259,6 +266,7 @@ def main() -> None:
     parser.add_argument("--scale", type=float, default=1.0, help="multiply every run's epochs (1.0 = the demo pipelines' own)")
     parser.add_argument("--seeds", default="0", help="training seeds of part 1, comma-separated (part 2 uses seed 0's joint run)")
     parser.add_argument("--budgets", default="16,32,64,128", help="seconds of new-rig training data per fine-tuning point, comma-separated")
+    parser.add_argument("--finetune-seeds", default="0", help="new-rig training seeds of part 2, comma-separated (every one starts from seed 0's joint run)")
     parser.add_argument("--no-finetune", action="store_true", help="skip part 2 (the fine-tuning curve)")
     parser.add_argument("--threads", type=int, default=2, help="torch CPU threads")
     args = parser.parse_args()
@@ -273,15 +281,16 @@ def main() -> None:
     try:
         store = prepare(work)
         per_seed = {seed: equal_compute(store, work, args.scale, seed) for seed in seeds}
-        curve = None if args.no_finetune else finetune_curve(store, work, work / "joint-demo-seed0", args.scale,
-                                                             [float(b) for b in args.budgets.split(",")])
-        (work / "results.json").write_text(json.dumps({"equal_compute": per_seed, "finetune": curve}, indent=2, default=str))
+        budgets = [float(b) for b in args.budgets.split(",")]
+        curves = {} if args.no_finetune else {seed: finetune_curve(store, work, work / "joint-demo-seed0", args.scale, budgets, seed)
+                                              for seed in (int(s) for s in args.finetune_seeds.split(","))}
+        (work / "results.json").write_text(json.dumps({"equal_compute": per_seed, "finetune": curves}, indent=2, default=str))
     finally:
         if args.work is None:
             shutil.rmtree(work, ignore_errors=True)
     report_equal_compute(per_seed)
-    if curve is not None:
-        report_curve(curve)
+    if curves:
+        report_curve(curves)
 
 
 if __name__ == "__main__":
