@@ -15,9 +15,10 @@ import warnings
 from pathlib import Path
 from typing import Any, Callable
 
-from fdtools.errors import FdtoolsDataWarning, ValidationError
+from fdtools.errors import ConfigError, FdtoolsDataWarning, ValidationError
 
 DEMO_PIPELINES = ("biwi-demo", "beat-demo")
+JOINT_PIPELINE = "joint-demo"  # its heads train on the datasets of DEMO_PIPELINES
 
 
 def prepare_dataset(doc: dict[str, Any], out: Path, store: Path, log: Callable[[str], None]) -> str:
@@ -50,6 +51,35 @@ def prepare_dataset(doc: dict[str, Any], out: Path, store: Path, log: Callable[[
     return dataset
 
 
+def _joint_step(store: Path, out: Path, datasets: dict[str, str], runs: dict[str, Any], epochs: int | None,
+                log: Callable[[str], None]) -> dict[str, Any]:
+    """Train and score the joint demo model, then sample every head into ``OUT/predictions-joint.zarr``."""
+    from fdtools.demo_train import train_and_evaluate_joint
+    from fdtools.pipeline import load_pipeline
+    from fdtools.sample import ClipSource, find_audio_files, load_run, sample_heads_to_store
+    from fdtools.synth.face_model import shared_data_dir
+
+    wanted = [head["dataset"] for head in load_pipeline(JOINT_PIPELINE).heads.values()]
+    missing = [d for d in wanted if d not in datasets.values()]
+    if missing:
+        raise ConfigError(f"the joint demo needs the datasets {', '.join(wanted)}; this demo prepared {', '.join(datasets.values())}")
+    singles = {datasets[name]: run for name, run in runs.items()}
+    run_dir = out / "runs" / JOINT_PIPELINE
+    result = train_and_evaluate_joint(JOINT_PIPELINE, store, run_dir, singles=singles, epochs=epochs, log=log)
+    shared = shared_data_dir()
+    speech = shared / "audio" if shared is not None else None
+    if speech is not None and speech.is_dir():
+        first = load_run(run_dir, head=wanted[0])
+        runs_by_head = [first.with_head(name) for name in load_pipeline(JOINT_PIPELINE).heads]
+        target = out / "predictions-joint.zarr"
+        reports = sample_heads_to_store(runs_by_head, [ClipSource.from_file(f, name=f"speech_{f.stem}") for f in find_audio_files(speech)],
+                                        target, overwrite=True)
+        result["predictions"] = {"store": str(target), **{r.dataset: r.as_dict()["n_sequences"] for r in reports}}
+        log(f"sample {JOINT_PIPELINE} (every head, the audio encoded once per clip): "
+            + ", ".join(f"{r.dataset} {len(r.sequences)} sequences" for r in reports) + f" -> {target}")
+    return result
+
+
 def _retarget_and_export_step(store: Path, datasets: list[dict[str, Any]], out: Path, log: Callable[[str], None],
                               predictions: Path | None) -> dict[str, Any] | None:
     """Retarget the rig predictions (ground truth without a trained run) to the demo's custom rig; export to every format."""
@@ -69,8 +99,12 @@ def _retarget_and_export_step(store: Path, datasets: list[dict[str, Any]], out: 
 
 
 def run_demo(out: str | Path, *, pipelines: tuple[str, ...] = DEMO_PIPELINES, train: bool = True, epochs: int | None = None,
-             log: Callable[[str], None] = print) -> dict[str, Any]:
-    """Run the demo into folder ``out``; returns a JSON-able summary."""
+             joint: bool = False, log: Callable[[str], None] = print) -> dict[str, Any]:
+    """Run the demo into folder ``out``; returns a JSON-able summary.
+
+    ``joint``: also train :data:`JOINT_PIPELINE` (one trunk with a head per demo dataset) on the same
+    store, score each head next to its single-dataset run and sample the real speech with every head.
+    """
     from fdtools.pipeline import load_pipeline_document
     from fdtools.store.info import store_summary
     from fdtools.store.validate import validate_store
@@ -105,6 +139,8 @@ def run_demo(out: str | Path, *, pipelines: tuple[str, ...] = DEMO_PIPELINES, tr
         for name in pipelines:
             summary["predictions"][datasets[name]] = sample_demo_run(out / "runs" / name, store, datasets[name], predictions, log=log)
         log(f"animation store: {predictions} (try: fdtools info {predictions})")
+        if joint:
+            summary["joint"] = _joint_step(store, out, datasets, summary["runs"], epochs, log)
     summary["export"] = _retarget_and_export_step(store, summary["datasets"], out / "export", log,
                                                   predictions=out / "predictions.zarr")
     return summary

@@ -39,3 +39,38 @@ def train_and_evaluate(pipeline_name: str, store: Path, run_dir: Path, *, datase
 def _table_only(markdown: str) -> str:
     """The metrics table of a metrics.md report (its lines starting with '|')."""
     return "\n".join(line for line in markdown.splitlines() if line.startswith("|"))
+
+
+def train_and_evaluate_joint(pipeline_name: str, store: Path, run_dir: Path, *, singles: dict[str, dict[str, Any]] | None = None,
+                             epochs: int | None = None, log: Callable[[str], None] = print) -> dict[str, Any]:
+    """Train (or resume) the joint pipeline ``pipeline_name`` and score each head on its own test split,
+    next to the single-dataset demo run of that dataset when ``singles`` (dataset -> its summary) has one."""
+    from fdtools.evaluate.lip_error import evaluate_lip_error
+    from fdtools.pipeline import load_pipeline
+    from fdtools.train.checkpoint import LAST
+    from fdtools.train.loop import train
+
+    pipe = load_pipeline(pipeline_name, [f"train.epochs={epochs}"] if epochs else [])
+
+    def report(event: str, data: dict[str, Any]) -> None:
+        if event == "epoch_end" and (data["epoch"] % 10 == 0 or data["epoch"] == pipe.train.epochs):
+            heads = ", ".join(f"{k[len('val_loss_'):]} {v:.4f}" for k, v in data.items() if k.startswith("val_loss_") and v is not None)
+            log(f"train {pipeline_name}: epoch {data['epoch']}/{pipe.train.epochs} train_loss {data['train_loss']:.4f}" + (f", val_loss {heads}" if heads else ""))
+
+    summary = train(pipe, store, run_dir, resume=(run_dir / LAST).is_file(), reporter=report)
+    heads: dict[str, Any] = {}
+    for head in pipe.heads:
+        head_pipe = pipe.head_pipeline(head)
+        result = evaluate_lip_error(store, run_dir, head_pipe, out=run_dir / "evaluation", head=head)
+        metric = result["metric"]
+        label = next(k[len("table_"):] for k in result if k.startswith("table_"))
+        value = result[f"{metric}_{label}"]
+        single = (singles or {}).get(head_pipe.dataset)
+        versus = ""
+        if single and single.get(f"{metric}_{label}"):
+            ratio = value / single[f"{metric}_{label}"]
+            result["joint_over_single"] = ratio
+            versus = f" (single-dataset run: {single[f'{metric}_{label}']:.4g}; joint/single {ratio:.2f})"
+        log(f"evaluate {pipeline_name} head {head}: {metric} {value:.4g}{versus}; report {result[f'report_{label}']}")
+        heads[head] = {k: v for k, v in result.items() if not k.startswith("table_")}
+    return {"run": str(run_dir), "best": summary["best"], "heads": heads}

@@ -70,3 +70,29 @@ def test_demo_rerun_resumes_training(trained_demo, tmp_path):
     last = load_checkpoint(run_dir / LAST)
     assert last["epoch"] == epochs and last["global_step"] == first["global_step"] * (epochs + 1) // epochs
     assert not any(m.startswith(("synth", "ingest", "split")) for m in messages)
+
+
+def test_demo_joint_trains_scores_and_samples_every_head(trained_demo, tmp_path):
+    """`fdtools demo --joint` on a copy of the trained demo: the joint model's heads are scored next to the single runs."""
+    import shutil
+
+    from typer.testing import CliRunner
+
+    from fdtools.cli import app
+    from fdtools.demo import run_demo
+    from fdtools.store import open_store
+    from fdtools.synth.face_model import shared_data_dir
+
+    out = tmp_path / "demo"
+    shutil.copytree(trained_demo[0], out)
+    messages: list[str] = []
+    summary = run_demo(out, epochs=2, joint=True, log=messages.append)
+    heads = summary["joint"]["heads"]
+    assert sorted(heads) == ["beat", "biwi"] and (heads["biwi"]["metric"], heads["beat"]["metric"]) == ("LVE", "LBE")
+    assert all(h["joint_over_single"] > 0 for h in heads.values())
+    assert any(m.startswith("evaluate joint-demo head biwi: LVE") and "single-dataset run" in m for m in messages)
+    shared = shared_data_dir()
+    if shared is not None and (shared / "audio").is_dir():
+        assert sorted(open_store(out / "predictions-joint.zarr").datasets) == ["beat", "biwi"]
+    refused = CliRunner().invoke(app, ["demo", "--out", str(tmp_path / "none"), "--joint", "--no-train"])
+    assert refused.exit_code != 0 and "--no-train" in refused.output and not (tmp_path / "none").exists()
