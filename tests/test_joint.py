@@ -265,6 +265,9 @@ def test_all_heads_encode_each_clip_once_and_match_each_head_alone(joint_run, st
         alone, together = open_store(tmp_path / f"long-{run.head}.zarr")[run.head], open_store(tmp_path / "long.zarr")[run.head]
         for name in alone.sequences:
             np.testing.assert_allclose(together.sequence(name).frames, alone.sequence(name).frames, rtol=0, atol=1e-5)
+    calls.clear()  # runs loaded apart have encoders of their own: nothing is shared between them
+    sample_heads_to_store([first, load_run(joint_run, head="beat")], clips, tmp_path / "apart.zarr", steps=3)
+    assert len(calls) == 2 * len(clips)
     with pytest.raises(ConfigError, match="its own output dataset"):
         sample_heads_to_store(runs, clips, tmp_path / "same.zarr", datasets=["x", "x"], steps=3)
 

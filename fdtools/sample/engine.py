@@ -194,23 +194,23 @@ class FrontCache:
     window that ends the clip is encoded up to ``end`` (the latest end any head needs) and each head
     takes the encoder frames its own span yields. Front ends act frame by frame, so that crop is
     exact for log-mel and frozen CNN front ends; a contextual head (HuBERT ``freeze: paper``) sees
-    at most one motion frame more audio at the clip's end. Holds at most ``budget`` bytes.
+    at most one motion frame more audio at the clip's end. Runs with different encoders never share
+    an entry. Holds at most ``budget`` bytes.
     """
 
     def __init__(self, end: int = 0, budget: int = 64 << 20) -> None:
         self.end, self.budget = int(end), int(budget)
-        self.entries: dict[int, tuple[int, torch.Tensor]] = {}  # a0 -> (a1 computed, front (1, A, D))
-        self.encoder_calls = 0
+        # (encoder, precision, first sample) -> (end sample computed, front (1, A, D)); a joint model's heads share one encoder
+        self.entries: dict[tuple[int, str, int], tuple[int, torch.Tensor]] = {}
 
     def front(self, run: "Run", read_audio: Callable[[int, int], np.ndarray], a0: int, a1: int, final: bool, precision: str) -> torch.Tensor:
         from fdtools.audio.align import encoder_frame_count
 
-        hit = self.entries.get(a0)
+        key = (id(run.model.audio_encoder), precision, a0)
+        hit = self.entries.get(key)
         if hit is None or hit[0] < a1:
             stop = max(a1, self.end) if final else a1
-            hit = (stop, _encode_front(run, read_audio, a0, stop, precision))
-            self.encoder_calls += 1
-            self.entries[a0] = hit
+            hit = self.entries[key] = (stop, _encode_front(run, read_audio, a0, stop, precision))
             while len(self.entries) > 1 and sum(f.numel() * f.element_size() for _, f in self.entries.values()) > self.budget:
                 del self.entries[next(iter(self.entries))]  # oldest first
         stop, front = hit
