@@ -152,8 +152,8 @@ def sample_heads_to_store(runs: list["Run"], sources: Iterable[ClipSource], out:
     (``fdtools sample --all-heads``): each run writes its own dataset (``datasets``, default each
     run's), clip by clip, and the audio encoder runs once per clip window for all of them
     (:class:`~fdtools.sample.engine.FrontCache`; windows are a whole number of noise blocks at every
-    head's frame rate, :func:`~fdtools.sample.engine.common_window_seconds`). Nothing is committed
-    unless every dataset is.
+    head's frame rate, :func:`~fdtools.sample.engine.common_window_seconds`). When sampling fails,
+    no dataset is committed.
     """
     from contextlib import ExitStack
 
