@@ -167,6 +167,7 @@ def subset_split(store: Path, seconds: float | None) -> tuple[str, float, int]:
 def finetune_curve(store: Path, work: Path, joint_run: Path, scale: float, budgets: list[float], seed: int = 0) -> dict[str, Any]:
     """Part 2 for one new-rig training seed: the new rig from scratch on all its data, then init-from-joint
     vs scratch per data budget at equal steps."""
+    from fdtools import open_store
     from fdtools.pipeline import pipeline_from_dict
     from fdtools.train.data import resolve_split
 
@@ -190,8 +191,6 @@ def finetune_curve(store: Path, work: Path, joint_run: Path, scale: float, budge
               **score(pipe, store, work / f"newrig-full-scratch-seed{seed}")}
     log(json.dumps({"seed": seed, "new_rig_single": single}))
     points = []
-    from fdtools import open_store
-
     for budget in budgets:
         split, data_seconds, n = subset_split(store, budget)
         if data_seconds >= full_seconds - 1e-6:

@@ -54,29 +54,21 @@ def prepare_dataset(doc: dict[str, Any], out: Path, store: Path, log: Callable[[
 def _joint_step(store: Path, out: Path, datasets: dict[str, str], runs: dict[str, Any], epochs: int | None,
                 log: Callable[[str], None]) -> dict[str, Any]:
     """Train and score the joint demo model, then sample every head into ``OUT/predictions-joint.zarr``."""
+    from fdtools.demo_sample import sample_demo_heads
     from fdtools.demo_train import train_and_evaluate_joint
     from fdtools.pipeline import load_pipeline
-    from fdtools.sample import ClipSource, find_audio_files, load_run, sample_heads_to_store
-    from fdtools.synth.face_model import shared_data_dir
 
-    wanted = [head["dataset"] for head in load_pipeline(JOINT_PIPELINE).heads.values()]
+    pipe = load_pipeline(JOINT_PIPELINE, [f"train.epochs={epochs}"] if epochs else [])
+    wanted = [head["dataset"] for head in pipe.heads.values()]
     missing = [d for d in wanted if d not in datasets.values()]
     if missing:
         raise ConfigError(f"the joint demo needs the datasets {', '.join(wanted)}; this demo prepared {', '.join(datasets.values())}")
     singles = {datasets[name]: run for name, run in runs.items()}
     run_dir = out / "runs" / JOINT_PIPELINE
-    result = train_and_evaluate_joint(JOINT_PIPELINE, store, run_dir, singles=singles, epochs=epochs, log=log)
-    shared = shared_data_dir()
-    speech = shared / "audio" if shared is not None else None
-    if speech is not None and speech.is_dir():
-        first = load_run(run_dir, head=wanted[0])
-        runs_by_head = [first.with_head(name) for name in load_pipeline(JOINT_PIPELINE).heads]
-        target = out / "predictions-joint.zarr"
-        reports = sample_heads_to_store(runs_by_head, [ClipSource.from_file(f, name=f"speech_{f.stem}") for f in find_audio_files(speech)],
-                                        target, overwrite=True)
-        result["predictions"] = {"store": str(target), **{r.dataset: r.as_dict()["n_sequences"] for r in reports}}
-        log(f"sample {JOINT_PIPELINE} (every head, the audio encoded once per clip): "
-            + ", ".join(f"{r.dataset} {len(r.sequences)} sequences" for r in reports) + f" -> {target}")
+    result = train_and_evaluate_joint(pipe, store, run_dir, singles=singles, log=log)
+    predictions = sample_demo_heads(run_dir, list(pipe.heads), out / "predictions-joint.zarr", log=log)
+    if predictions is not None:
+        result["predictions"] = predictions
     return result
 
 

@@ -2,6 +2,7 @@
 
 :mod:`fdtools.metrics.vertex`: MVE, LVE (max squared L2 over lip vertices, mean over frames), FDD.
 :mod:`fdtools.metrics.rig`: MBE, LBE (mean per-frame L2 over mouth channels, mean over sequences), FDD.
+:mod:`fdtools.metrics.fdd`: FDD's per-sequence value and reduction, shared by both kinds.
 :mod:`fdtools.metrics.diversity`: the paper's Diversity across conditions, sample diversity across seeds.
 :func:`mean_over_replicates`: Test-B's average of metrics over conditions (and samples).
 """

@@ -20,6 +20,8 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
+from fdtools.metrics.fdd import reduce_fdd, sequence_fdd
+
 
 def _pair(pred: np.ndarray, gt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     p, g = np.asarray(pred, np.float64), np.asarray(gt, np.float64)
@@ -67,8 +69,7 @@ def sequence_terms(pred: np.ndarray, gt: np.ndarray, *, mouth_channels: np.ndarr
 
 def sequence_values(terms: dict[str, float]) -> dict[str, float]:
     out = {k: terms[k] for k in ("MBE", "LBE") if k in terms}
-    if "s_gt" in terms:
-        out["FDD"] = terms["s_gt"] - terms["s_pred"]
+    out.update(sequence_fdd(terms))
     return out
 
 
@@ -78,9 +79,7 @@ def reduce_terms(terms: Iterable[dict[str, float]]) -> dict[str, float]:
     if not rows:
         raise ValueError("no sequence to reduce")
     out = {k: float(np.mean([r[k] for r in rows])) for k in ("MBE", "LBE") if all(k in r for r in rows)}
-    if all("s_gt" in r for r in rows):
-        fdd_seq = np.array([r["s_gt"] - r["s_pred"] for r in rows])
-        out["FDD"], out["ABS_FDD"] = float(fdd_seq.mean()), float(np.abs(fdd_seq).mean())
+    out.update(reduce_fdd(rows))
     return out
 
 

@@ -23,6 +23,8 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
+from fdtools.metrics.fdd import reduce_fdd, sequence_fdd
+
 
 def _as_vertices(array: np.ndarray) -> np.ndarray:
     array = np.asarray(array, dtype=np.float64)
@@ -96,8 +98,7 @@ def sequence_values(terms: dict[str, float]) -> dict[str, float]:
     out = {"MVE": terms["error_sum"] / (terms["frames"] * terms["vertices"])}
     if "lip_max_sq_sum" in terms:
         out["LVE"] = terms["lip_max_sq_sum"] / terms["frames"]
-    if "s_gt" in terms:
-        out["FDD"] = terms["s_gt"] - terms["s_pred"]
+    out.update(sequence_fdd(terms))
     return out
 
 
@@ -110,9 +111,7 @@ def reduce_terms(terms: Iterable[dict[str, float]]) -> dict[str, float]:
     out = {"MVE": sum(r["error_sum"] for r in rows) / sum(r["frames"] * r["vertices"] for r in rows)}
     if all("lip_max_sq_sum" in r for r in rows):
         out["LVE"] = sum(r["lip_max_sq_sum"] for r in rows) / frames
-    if all("s_gt" in r for r in rows):
-        fdd_seq = np.array([r["s_gt"] - r["s_pred"] for r in rows])
-        out["FDD"], out["ABS_FDD"] = float(fdd_seq.mean()), float(np.abs(fdd_seq).mean())
+    out.update(reduce_fdd(rows))
     return out
 
 
