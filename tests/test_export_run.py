@@ -61,9 +61,19 @@ def test_exported_folder_loads_as_the_same_run(vertex_run, tmp_path):
     from fdtools.store import open_store
 
     seq = open_store(store)["biwi"].sequence(open_store(store)["biwi"].sequences[0])
+    # The weights are bit-identical (checked above); the outputs go through float kernels whose
+    # summation order depends on memory layout (mmap'd .pt vs safetensors), so they agree to float32
+    # rounding. The tolerance is far below what one wrong weight does (checked below).
     a = generate(load_run(run_dir), seq.audio, scheduler="ddim", steps=3, seed=4)
     b = generate(load_run(out), seq.audio, scheduler="ddim", steps=3, seed=4)
-    np.testing.assert_array_equal(a, b)
+    tolerance = 8 * float(np.spacing(np.abs(a).max()))  # 8 float32 ulps of the largest coordinate
+    np.testing.assert_allclose(b, a, rtol=0, atol=tolerance)
+    wrong = load_run(out)
+    with torch.no_grad():
+        output_bias = [p for name, p in wrong.model.named_parameters() if name.endswith("bias")][-1]
+        output_bias[0] += 0.1  # a tenth of a standard deviation of one channel
+    c = generate(wrong, seq.audio, scheduler="ddim", steps=3, seed=4)
+    assert np.abs(c - a).max() > 10 * tolerance  # one weight off by that much is caught
 
     clip = sorted((store.parent / "src").rglob("*.wav"))[0]
     result = runner.invoke(app, ["sample", str(out), "--audio", str(clip), "--out", str(tmp_path / "anim.zarr"), "--steps", "2", "--json"])
