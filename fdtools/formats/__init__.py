@@ -15,6 +15,7 @@ _READERS = {
     "beat": "fdtools.formats.beat:BeatReader",
     "maya": "fdtools.formats.maya:MayaRigReader",
     "livelink": "fdtools.formats.livelink:LiveLinkReader",
+    "facegood": "fdtools.formats.facegood:FacegoodReader",
 }
 
 

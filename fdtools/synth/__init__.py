@@ -21,6 +21,7 @@ _WRITERS = {
     "beat": "fdtools.synth.beat:write",
     "maya": "fdtools.synth.maya:write",
     "livelink": "fdtools.synth.livelink:write",
+    "facegood": "fdtools.synth.facegood:write",
 }
 
 
