@@ -502,3 +502,35 @@ def test_beat_take_filters_and_no_match():
     assert all(n.startswith("4_spk4_1_") for v in result.splits.values() for n in v)
     with pytest.raises(SplitError, match="no take matches speakers=\\[9\\]"):
         make_split(table, "beat-take", params={"speakers": "9"})
+
+
+# ------------------------------------------------------------------------------------- take-holdout
+
+
+def facegood_like_table(seconds=(110.0, 112.0, 111.9, 112.6, 112.8)) -> pd.DataFrame:
+    return _table([{"name": f"1114_2_{i:02d}", "subject": "shirley", "frame_count": int(s * 30), "fps": 30.0}
+                   for i, s in enumerate(seconds, start=1)])
+
+
+def test_take_holdout_keeps_the_last_take_whole_and_validates_on_the_tails():
+    result = make_split(facegood_like_table(), "take-holdout")
+    assert result.splits["test"] == ["1114_2_05"]
+    assert result.splits["train"] == ["1114_2_01@:100", "1114_2_02@:102", "1114_2_03@:101.9", "1114_2_04@:102.6"]
+    assert result.splits["val"] == ["1114_2_01@100:", "1114_2_02@102:", "1114_2_03@101.9:", "1114_2_04@102.6:"]
+    for train, val in zip(result.splits["train"], result.splits["val"]):  # train and val of a take meet without overlap
+        assert member_frame_range(train, 30.0, 3360)[1] == member_frame_range(val, 30.0, 3360)[0]
+
+
+def test_take_holdout_named_none_excluded_and_short_takes():
+    table = facegood_like_table()
+    named = make_split(table, "take-holdout", params={"test_takes": "1114_2_02", "exclude": "1114_2_05"})
+    assert named.splits["test"] == ["1114_2_02"] and not any(m.startswith("1114_2_05") for s in named.splits.values() for m in s)
+    everything = make_split(table, "take-holdout", params={"test_takes": "none", "val_seconds": 0})
+    assert everything.splits == {"train": [f"1114_2_{i:02d}" for i in range(1, 6)]}
+    with pytest.warns(FdtoolsDataWarning, match="1114_2_01: 15.0 s is too short to give 10 s to validation"):
+        short = make_split(facegood_like_table((15.0, 60.0)), "take-holdout", params={"test_takes": "none"})
+    assert short.splits["train"] == ["1114_2_01", "1114_2_02@:50"]
+    with pytest.raises(SplitError, match="both held out for test and excluded"):
+        make_split(table, "take-holdout", params={"test_takes": "1114_2_02", "exclude": "1114_2_02"})
+    with pytest.raises(SplitError, match=r"no test take \['9999'\] in the dataset"):
+        make_split(table, "take-holdout", params={"test_takes": "9999"})

@@ -11,7 +11,7 @@ from fdtools.cli._common import fail, out_console, print_json, progress
 
 
 def evaluate_command(
-    run: Path = typer.Argument(..., exists=True, file_okay=False, help="Training run directory (best.pt / last.pt)."),
+    run: Path = typer.Argument(..., help="Training run directory (best.pt / last.pt), or a bundled model's name (`fdtools models`; a local folder of that name wins)."),
     store: Path = typer.Option(..., "--store", "-s", exists=True, help="Ground-truth store the run was trained on."),
     out: Path = typer.Option(..., "--out", "-o", help="Report folder: metrics.json, metrics.md, per_sequence.csv, PNG plots, prediction stores."),
     split: Optional[str] = typer.Option(None, "--split", help="Split name in the run's scheme (default: test_a / test_b when the scheme has them, else the run's test split)."),

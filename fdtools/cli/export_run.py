@@ -10,7 +10,7 @@ from fdtools.cli._common import out_console, print_json
 
 
 def export_run_command(
-    run: Path = typer.Argument(..., exists=True, file_okay=False, help="Training run directory (holds best.pt / last.pt)."),
+    run: Path = typer.Argument(..., help="Training run directory (holds best.pt / last.pt), or a bundled model's name (`fdtools models`; a local folder of that name wins)."),
     out: Path = typer.Option(..., "--out", "-o", help="New folder for the export (model.safetensors, config.json, README.md)."),
     checkpoint: str = typer.Option("best", "--checkpoint", "-c", help="best, last, or a checkpoint file."),
     json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),

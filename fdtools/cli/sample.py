@@ -11,7 +11,7 @@ from fdtools.cli._common import out_console, print_json, progress
 
 
 def sample_command(
-    run_dir: Path = typer.Argument(..., help="Training run folder (holds best.pt / last.pt)."),
+    run_dir: Path = typer.Argument(..., help="Training run folder (holds best.pt / last.pt), or a bundled model's name such as facegood-starter (`fdtools models`; a local folder of that name wins)."),
     audio: Path = typer.Option(..., "--audio", "-a", help="An audio file (wav/flac/ogg/mp3, any rate and channels) or a folder of them."),
     out: Path = typer.Option(..., "--out", "-o", help="Animation store to write (an fdtools store: info, validate, export read it)."),
     subject: Optional[list[str]] = typer.Option(None, "--subject", "-s", help="Training subject to condition on (repeatable; default: the run's)."),

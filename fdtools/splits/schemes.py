@@ -38,6 +38,7 @@ import pandas as pd
 
 from fdtools.errors import SplitError
 from fdtools.splits import protocols as P
+from fdtools.splits.holdout import _scheme_take_holdout
 from fdtools.splits.members import AUDIO_RATE, Member, format_member, member_frame_range, member_sample_range, parse_member
 from fdtools.splits.published import (
     BeatTake,
@@ -154,6 +155,16 @@ register_scheme(SplitScheme(
     _scheme_random,
     (_RATIOS, SchemeParameter("by", "choice", "subject", "unit kept whole in one split", ("subject", "sequence", "take"))),
     seeded=True,
+))  # fmt: skip
+register_scheme(SplitScheme(
+    "take-holdout",
+    "Whole takes held out for test (default: the last take by name), the last --val-seconds of every other take for validation",
+    _scheme_take_holdout,
+    (
+        SchemeParameter("test_takes", "str_list", ["last"], "takes kept whole for test: names, 'last' (the last take by name) or 'none'"),
+        SchemeParameter("val_seconds", "int", 10, "seconds at the end of each training take used for validation (0: none)"),
+        SchemeParameter("exclude", "str_list", [], "takes left out of every split"),
+    ),
 ))  # fmt: skip
 register_scheme(SplitScheme(
     "file",

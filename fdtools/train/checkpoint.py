@@ -111,15 +111,17 @@ def relocate_encoder(ckpt: dict[str, Any], where: Path, encoder_dirs: list[str |
 
 
 def find_checkpoint(run_dir: str | Path, which: str = "best") -> Path:
-    """``RUN/best.pt`` or ``RUN/last.pt`` (``which`` may also be a file path); an exported run folder
+    """``RUN/best.pt`` or ``RUN/last.pt`` (``which`` may also be a file path; RUN may name a bundled model,
+    :func:`fdtools.models.resolve_run`); an exported run folder
     (``fdtools export-run``) is its own single checkpoint: its ``model.safetensors`` (whose hash is the
     run's identity in provenance records), which load_checkpoint reads with the folder's config.json."""
+    from fdtools.models import resolve_run
     from fdtools.train.export import WEIGHTS, is_export
 
     candidate = Path(which)
     if candidate.suffix == ".pt" and candidate.is_file():
         return candidate
-    run_dir = Path(run_dir)
+    run_dir = resolve_run(run_dir)  # a bundled model's name (an existing path always wins)
     if is_export(run_dir):
         return run_dir / WEIGHTS if run_dir.is_dir() else run_dir
     if which not in ("best", "last"):

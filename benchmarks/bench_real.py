@@ -1,0 +1,184 @@
+"""FaceDiffuser on real speech: FACEGOOD-Audio2Face, train on all takes but one, score the held-out take.
+
+Steps, each the library call the CLI makes: ``ingest facegood`` -> ``split --scheme take-holdout``
+(test: ``--test-take``, default the last take by name; validation: the last 10 s of each training
+take; ``--exclude`` keeps takes out of every split) -> ``train`` with ``pipelines/facegood.yaml``
+(plus overrides) -> ``evaluate`` of the test take with the pipeline's sampler (DDIM 20) and full
+ancestral DDPM. Reported for each sampler, on the held-out take:
+
+* per-frame L2 over all 116 controls (``fdtools evaluate``'s MBE) and the Pearson correlation of the
+  jaw control ``mouth_stretch_c`` with the ground truth;
+* controls: the audio loudness envelope (log RMS per frame; its correlation with the jaw, at the
+  best lag within +-3 frames, favouring the control), the training mean pose (L2), and the same
+  model driven by another take's audio (the first training take's, cut to length; L2 and jaw r).
+  Targets: jaw r >= 0.80, L2 <= 0.6x both the mean pose and the mismatched audio.
+* English speech (``../shared/data/audio``): the jaw opening during speech vs during silence
+  (frames whose log RMS is within 30 dB of the clip's loudest frame count as speech).
+
+Settings of ``pipelines/facegood.yaml`` were chosen with ``--test-take 1114_2_04 --exclude 1114_2_05``
+(choose on take 04, never look at 05); the figures reported are the default run (test take 05).
+Training time is measured as wall and process CPU seconds with the 1-minute load average.
+Usage: ``python benchmarks/bench_real.py [--root DIR] [--work DIR] [--test-take T] [--exclude T]
+[--threads 2] [--reuse] [section.key=value ...]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fdtools.rigs.facegood import JAW_CONTROL
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = Path(os.environ.get("FDTOOLS_SHARED_DATA", REPO.parent / "shared" / "data"))
+SAMPLERS = (("ddim", 20), ("ddpm", None))
+SPEECH_DB = 30.0  # frames within this many dB of the loudest frame are speech
+HOP = 16_000 // 30
+
+
+def frame_loudness(audio: np.ndarray, n_frames: int) -> np.ndarray:
+    """log RMS of the audio under each 30 fps frame (frame i covers samples [i * hop, (i + 1) * hop))."""
+    audio = np.asarray(audio, dtype=np.float64)
+    padded = np.zeros(n_frames * HOP)
+    padded[: min(len(audio), len(padded))] = audio[: len(padded)]
+    return np.log(np.sqrt((padded.reshape(n_frames, HOP) ** 2).mean(axis=1)) + 1e-4)
+
+
+def correlation(a: np.ndarray, b: np.ndarray) -> float:
+    n = min(len(a), len(b))
+    a, b = np.asarray(a[:n], np.float64), np.asarray(b[:n], np.float64)
+    if a.std() == 0 or b.std() == 0:
+        return 0.0
+    return float(np.corrcoef(a, b)[0, 1])
+
+
+def best_lag_correlation(signal: np.ndarray, target: np.ndarray, max_lag: int = 3) -> tuple[float, int]:
+    best = (-2.0, 0)
+    for lag in range(-max_lag, max_lag + 1):
+        a, b = (signal[: len(signal) - lag], target[lag:]) if lag >= 0 else (signal[-lag:], target[: len(target) + lag])
+        best = max(best, (correlation(a, b), lag))
+    return best
+
+
+def frame_l2(pred: np.ndarray, gt: np.ndarray) -> float:
+    n = min(len(pred), len(gt))
+    return float(np.linalg.norm(pred[:n].astype(np.float64) - gt[:n], axis=1).mean())
+
+
+def prepare(root: Path, work: Path, test_take: str, exclude: list[str]) -> Path:
+    from fdtools.ingest import ingest
+    from fdtools.splits import split_dataset
+    from fdtools.store import open_store
+
+    store = work / "facegood.zarr"
+    if not store.exists():
+        ingest("facegood", root, store)
+    params = {"test_takes": [test_take], "val_seconds": 10, "exclude": exclude}
+    split_dataset(open_store(store, mode="r+")["facegood"], "take-holdout", params=params)
+    return store
+
+
+def english_speech(run, sampler: str, steps: int | None) -> list[dict]:
+    from fdtools.audio.io import load_audio_16k
+    from fdtools.sample.engine import generate
+
+    jaw = run.meta["channel_names"].index(JAW_CONTROL)
+    rows = []
+    for wav in sorted((SHARED / "audio").glob("*.wav")):
+        audio, _ = load_audio_16k(wav)
+        pred = generate(run, audio, scheduler=sampler, steps=steps, seed=0)
+        loud = frame_loudness(audio, len(pred))
+        speech = loud > loud.max() - SPEECH_DB / 20 * np.log(10)
+        rows.append({"file": wav.name, "seconds": round(len(audio) / 16_000, 2), "speech_frames": int(speech.sum()),
+                     "silence_frames": int((~speech).sum()),
+                     "jaw_mean_speech": round(float(pred[speech, jaw].mean()), 4) if speech.any() else None,
+                     "jaw_mean_silence": round(float(pred[~speech, jaw].mean()), 4) if (~speech).any() else None,
+                     "jaw_r_loudness": round(correlation(loud, pred[:, jaw]), 3)})
+    return rows
+
+
+def score(run_dir: Path, store: Path, work: Path, samplers=SAMPLERS) -> dict:
+    from fdtools.evaluate.run import evaluate_run
+    from fdtools.sample import load_run
+    from fdtools.sample.engine import generate
+    from fdtools.store import open_store
+
+    ds = open_store(store)["facegood"]
+    run = load_run(run_dir)
+    jaw = ds.channel_names.index(JAW_CONTROL)
+    split = ds.splits["take-holdout"]
+    test = split["test"][0]
+    donor = split["train"][0].split("@")[0]
+    gt_seq = ds.sequence(test)
+    gt = gt_seq.frames
+    envelope_r, envelope_lag = best_lag_correlation(frame_loudness(gt_seq.audio, len(gt)), gt[:, jaw])
+    results: dict = {"test_take": test, "mismatched_audio_from": donor,
+                     "controls": {"loudness_envelope_jaw_r": round(envelope_r, 3), "loudness_envelope_lag_frames": envelope_lag}}
+    for sampler, steps in samplers:
+        label = f"{sampler}{steps or ''}"
+        document = evaluate_run(run_dir, store, out=work / f"evaluation-{label}", sampler=sampler, steps=steps)
+        pred = open_store(work / f"evaluation-{label}" / "predictions.zarr")["facegood"]
+        prediction = pred.sequence(pred.sequences[0]).frames
+        donor_audio = ds.sequence(donor).audio
+        audio = np.resize(donor_audio, len(gt_seq.audio)) if len(donor_audio) < len(gt_seq.audio) else donor_audio[: len(gt_seq.audio)]
+        mismatched = generate(run, audio, n_frames=len(gt), scheduler=sampler, steps=steps, seed=0)
+        l2 = frame_l2(prediction, gt)
+        mean_pose = document["baselines"]["training_mean_pose"]["metrics"]["MBE"]["value"]
+        mismatched_l2 = frame_l2(mismatched, gt)
+        results[label] = {
+            "l2": round(l2, 4), "evaluate_mbe": round(document["metrics"]["MBE"]["value"], 4),
+            "jaw_r": round(correlation(prediction[:, jaw], gt[:, jaw]), 3),
+            "mean_pose_l2": round(mean_pose, 4), "zeros_l2": round(document["baselines"]["zeros"]["metrics"]["MBE"]["value"], 4),
+            "mismatched_l2": round(mismatched_l2, 4), "mismatched_jaw_r": round(correlation(mismatched[:, jaw], gt[:, jaw]), 3),
+            "l2_over_mean_pose": round(l2 / mean_pose, 3), "l2_over_mismatched": round(l2 / mismatched_l2, 3),
+            "english_speech": english_speech(run, sampler, steps),
+        }
+    return results
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--root", type=Path, default=SHARED / "facegood", help="FACEGOOD tree (default: the shared one)")
+    parser.add_argument("--work", type=Path, default=None, help="working folder (default: a temporary one)")
+    parser.add_argument("--test-take", default="last", help="take held out for scoring (default: the last by name)")
+    parser.add_argument("--exclude", default="", help="comma list of takes left out of every split")
+    parser.add_argument("--pipeline", default="facegood")
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--reuse", action="store_true", help="score an existing run in WORK/run instead of training")
+    parser.add_argument("--ddim-only", action="store_true", help="score with the pipeline's DDIM sampler only (quicker, for choosing settings)")
+    parser.add_argument("overrides", nargs="*", help="pipeline overrides, e.g. train.epochs=10")
+    args = parser.parse_args()
+    if not args.root.is_dir():
+        raise SystemExit(f"bench_real: {args.root} not found (the FACEGOOD tree; give --root)")
+    import torch
+
+    from fdtools.pipeline import load_pipeline
+    from fdtools.train.loop import train
+
+    torch.set_num_threads(args.threads)
+    work = args.work or Path(tempfile.mkdtemp(prefix="bench-real-"))
+    work.mkdir(parents=True, exist_ok=True)
+    exclude = [t for t in args.exclude.split(",") if t]
+    store = prepare(args.root, work, args.test_take, exclude)
+    pipe = load_pipeline(args.pipeline, args.overrides)
+    run_dir = work / "run"
+    result: dict = {"pipeline": pipe.name, "overrides": args.overrides, "threads": args.threads, "exclude": exclude}
+    if not args.reuse:
+        load_before, wall, cpu = os.getloadavg()[0], time.perf_counter(), time.process_time()
+        summary = train(pipe, store, run_dir)
+        result["train"] = {"wall_s": round(time.perf_counter() - wall, 1), "cpu_s": round(time.process_time() - cpu, 1),
+                           "load_1min_before": round(load_before, 2), "load_1min_after": round(os.getloadavg()[0], 2),
+                           "epochs": pipe.train.epochs, "steps": summary["global_step"]}
+    result.update(score(run_dir, store, work, SAMPLERS[:1] if args.ddim_only else SAMPLERS))
+    (work / "bench_real.json").write_text(json.dumps(result, indent=2))
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()
