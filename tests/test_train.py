@@ -78,6 +78,27 @@ def test_windows_are_seeded_padded_and_masked(rig_store):
     assert any(torch.equal(full[s:s + 25], items[0]["frames"]) for s in range(len(full) - 24))
 
 
+def test_a_window_that_stops_before_the_end_keeps_its_own_cached_audio(rig_store):
+    """At 30 fps the cached 50 Hz features are stretched onto the member's frames: only the member's own."""
+    from types import SimpleNamespace
+
+    from fdtools.store import open_store
+    from fdtools.train.data import DataSpec, WindowDataset
+
+    ds = open_store(rig_store)["beat"]
+    name = ds.sequences[0]
+    n_50hz = int(ds.sequence(name).n_samples / 320)
+    clock = np.repeat(np.arange(n_50hz, dtype=np.float32)[:, None], 4, axis=1)  # feature value = its 50 Hz frame index
+    spec = DataSpec(store_path=str(rig_store), dataset="beat", members=[f"{name}@0:1", f"{name}@1:", name], subject_index={"1": 0, "2": 1},
+                    fallback_subject=0, stride=2, window_frames=None, feature_key="clock")
+    data = WindowDataset(spec)
+    data._ds, data._features = ds, SimpleNamespace(get=lambda _: clock)
+    first, second, whole = (data[i]["audio_features"][:, 0].numpy() for i in range(3))
+    assert len(first) == 60 and abs(first[-1] - 50) <= 1  # 1 s = 50 encoder frames, not the whole take squeezed in
+    assert abs(second[0] - 50) <= 1 and abs(second[-1] - (n_50hz - 1)) <= 1
+    assert abs(whole[-1] - (n_50hz - 1)) <= 1  # a whole take keeps all of its audio (the reference)
+
+
 def test_training_writes_a_self_contained_run(rig_store, tmp_path):
     from fdtools.train.loop import train
 

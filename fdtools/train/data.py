@@ -100,7 +100,11 @@ class WindowDataset(torch.utils.data.Dataset):
         if self._features is not None:
             whole_take = torch.from_numpy(np.asarray(self._features.get(name), dtype=np.float32))
             c0 = int(round(m_start * 50.0 / seq.fps))  # member ranges start at the matching 50 Hz frame
-            cached = whole_take[c0:]
+            # a member that stops before the end of its take keeps only its own audio: the 30 fps
+            # alignment stretches whatever it is given onto the member's frames (the reference
+            # stretches a whole clip's audio, so whole takes keep all of theirs)
+            c1 = None if m_stop >= seq.n_frames else int(round(m_stop * 50.0 / seq.fps))
+            cached = whole_take[c0:c1]
             n_avail = aligned_frame_count(n_motion, cached.shape[0], fps)
         else:
             n_avail = aligned_frame_count(n_motion, encoder_frame_count(seq.n_samples - a_start + ENCODER_RECEPTIVE_FIELD - ENCODER_HOP), fps)
