@@ -4,11 +4,11 @@ description: B-FaceDiffuser on FACEGOOD-Audio2Face (116 rig controls, 30 fps, re
 dataset: facegood
 ingest: {format: facegood, options: {}}
 split: {scheme: take-holdout, train: train, val: val, test: test, params: {test_takes: [last], val_seconds: 10}}
-audio: {encoder: logmel, options: {n_mels: 80, dim: 128, kernel_size: 9, layers: 3}, cache: true}
+audio: {encoder: logmel, options: {n_mels: 80, dim: 64, kernel_size: 9, layers: 3}, cache: true}
 model:
-  feature_dim: 128
+  feature_dim: 64
   audio_path: project
-  gru_dim: 256
+  gru_dim: 128
   gru_layers: 2
   dropout: 0.1
   noise_encoder: linear
