@@ -101,7 +101,7 @@ def test_matching_prefers_exact_then_canonical_and_never_crosses_sides():
 
 def test_bundled_maps_are_valid_and_cover_the_requested_pairs():
     maps = {name: load_map(name) for name in bundled_maps()}
-    assert set(maps) == {"arkit52-to-vrm1", "beat51-to-arkit52", "arkit52-to-livelink", "livelink-to-arkit52"}
+    assert set(maps) == {"arkit52-to-vrm1", "beat51-to-arkit52", "arkit52-to-livelink", "livelink-to-arkit52", "facegood116-to-arkit52"}
     assert maps["arkit52-to-vrm1"].target_channels == list(NAME_SETS["vrm1"].names)
     assert maps["beat51-to-arkit52"].mapping_for("tongueOut").sources == []
     there, back = maps["arkit52-to-livelink"], maps["livelink-to-arkit52"]

@@ -1,9 +1,9 @@
-"""The retarget map file (format ``fdtools-retarget-map`` v1, YAML or JSON): model, loading, checking.
+"""The retarget map file (format ``fdtools-retarget-map`` v1 and v2, YAML or JSON): model, loading, checking.
 
 A map turns frames of a *source* channel list into frames of a *target* channel list::
 
     format: fdtools-retarget-map
-    version: 1
+    version: 2                             # 1 is read too: a v1 map is a v2 map without combine
     name: arkit52-to-vrm1
     source: {name_set: arkit52}            # a built-in name set, or channels: [explicit list]
     target: {name: vrm1, channels: [happy, aa, blink, ...]}
@@ -16,11 +16,17 @@ A map turns frames of a *source* channel list into frames of a *target* channel 
         gain: 1.2
         clamp: [0, 1]                      # null: no clamp
         curve: [[0, 0], [0.3, 0.1], [1, 1]]
+      - target: mouthFunnel
+        sources: [mouth_funnel_dl, mouth_funnel_dr]
+        combine: max                       # version 2: sum (default) | max | min
 
-Each target channel is evaluated as ``y = offset + gain * sum(weight_i * x_i)``, then passed through
+Each target channel is evaluated as ``y = offset + gain * combine(weight_i * x_i)``, where ``combine``
+is ``sum`` (the weighted sum, version 1's only rule), ``max`` or ``min``, then passed through
 the optional piecewise-linear ``curve`` (points ``[x, y]`` with increasing ``x``; constant beyond the
 ends), then clamped to ``clamp = [lo, hi]``. A mapping with no sources is the constant ``offset``
-(passed through curve and clamp). The JSON Schema is ``schemas/retarget-map-v1.schema.json``.
+(passed through curve and clamp). The JSON Schemas are ``schemas/retarget-map-v1.schema.json`` and
+``schemas/retarget-map-v2.schema.json``; a map is written as version 1 when no mapping needs
+``combine`` (so v1 maps, and their digests, stay as they were), else as version 2.
 
 :func:`check_map_document` reports *every* problem at once (schema violations, unknown name sets,
 unknown or repeated source names, targets without a mapping, mappings of unknown targets, repeated
@@ -46,8 +52,8 @@ from fdtools.retarget.matching import suggest
 from fdtools.retarget.namesets import get_name_set, is_name_set
 
 FORMAT_NAME = "fdtools-retarget-map"
-FORMAT_VERSION = 1
-SCHEMA = "retarget-map-v1"
+FORMAT_VERSIONS = (1, 2)
+COMBINE_RULES = ("sum", "max", "min")
 BUNDLED_DIR = Path(__file__).resolve().parent / "maps"
 
 
@@ -63,10 +69,11 @@ class RetargetMapError(ConfigError):
 
 @dataclass
 class ChannelMapping:
-    """One target channel: a weighted sum of source channels, then gain, offset, curve and clamp."""
+    """One target channel: weighted source channels combined (sum, max or min), then gain, offset, curve and clamp."""
 
     target: str
     sources: list[tuple[str, float]]
+    combine: str = "sum"
     gain: float = 1.0
     offset: float = 0.0
     clamp: tuple[float, float] | None = None
@@ -76,6 +83,8 @@ class ChannelMapping:
     def as_document(self) -> dict[str, Any]:
         doc: dict[str, Any] = {"target": self.target,
                                "sources": [name if weight == 1.0 else {"channel": name, "weight": weight} for name, weight in self.sources]}
+        if self.combine != "sum":
+            doc["combine"] = self.combine
         if self.gain != 1.0:
             doc["gain"] = self.gain
         if self.offset != 0.0:
@@ -98,6 +107,7 @@ class RetargetMap:
     mappings: list[ChannelMapping]
     source_name_set: str | None = None
     target_name: str | None = None
+    source_name: str | None = None
     description: str = ""
     path: str | None = None
     warnings: list[str] = field(default_factory=list)
@@ -113,14 +123,21 @@ class RetargetMap:
 
     def as_document(self) -> dict[str, Any]:
         source: dict[str, Any] = {"name_set": self.source_name_set} if self.source_name_set else {"channels": list(self.source_channels)}
+        if self.source_name and not self.source_name_set:
+            source = {"name": self.source_name, **source}
         target: dict[str, Any] = {"channels": list(self.target_channels)}
         if self.target_name:
             target = {"name": self.target_name, **target}
-        doc: dict[str, Any] = {"format": FORMAT_NAME, "version": FORMAT_VERSION, "name": self.name}
+        doc: dict[str, Any] = {"format": FORMAT_NAME, "version": self.version, "name": self.name}
         if self.description:
             doc["description"] = self.description
         doc.update(source=source, target=target, mappings=[m.as_document() for m in self.mappings])
         return doc
+
+    @property
+    def version(self) -> int:
+        """The lowest format version that holds the map: 2 when a mapping combines by max or min."""
+        return 2 if any(m.combine != "sum" for m in self.mappings) else 1
 
     @property
     def digest(self) -> str:
@@ -145,11 +162,20 @@ class CompiledMap:
         self.lo = np.full(self.n_targets, -np.inf)
         self.hi = np.full(self.n_targets, np.inf)
         self.curves: list[tuple[int, np.ndarray, np.ndarray]] = []
+        # max/min targets: (target column, combine rule, source columns, weights); a missing source reads as 0
+        self.extrema: list[tuple[int, str, np.ndarray, np.ndarray]] = []
         for j, target in enumerate(rmap.target_channels):
             m = rmap.mapping_for(target)
             self.gain[j], self.offset[j] = m.gain, m.offset
             if m.clamp is not None:
                 self.lo[j], self.hi[j] = m.clamp
+            if m.combine != "sum" and m.sources:
+                present = [(index[name], weight) for name, weight in m.sources if name in index]
+                absent = len(present) < len(m.sources)
+                cols = np.array([c for c, _ in present] + ([-1] if absent else []), np.int64)
+                ws = np.array([w for _, w in present] + ([0.0] if absent else []), np.float64)
+                self.extrema.append((j, m.combine, cols, ws))
+                continue
             for name, weight in m.sources:
                 if name in index:
                     self.weights[index[name], j] += weight
@@ -162,6 +188,9 @@ class CompiledMap:
         # float64 throughout: a weight-1 single-source target reproduces its float32 source bit-exactly
         x = np.asarray(frames, np.float64)
         y = x @ self.weights
+        for j, rule, cols, ws in self.extrema:
+            terms = np.where(cols[None, :] >= 0, x[:, np.maximum(cols, 0)], 0.0) * ws
+            y[:, j] = terms.max(axis=1) if rule == "max" else terms.min(axis=1)
         y = y * self.gain + self.offset
         for j, xs, ys in self.curves:
             y[:, j] = np.interp(y[:, j], xs, ys)
@@ -243,9 +272,12 @@ def _number(value: Any) -> bool:
 
 def check_map_document(doc: Any, where: str = "<map>") -> tuple[RetargetMap | None, list[str]]:
     """Check a parsed map document; return (the map when there is no problem, every problem found)."""
-    problems = validate_against(SCHEMA, doc)
     if not isinstance(doc, dict):
-        return None, problems or ["the map is not a mapping (object)"]
+        return None, ["the map is not a mapping (object)"]
+    version = doc.get("version")
+    if isinstance(version, int) and not isinstance(version, bool) and version > max(FORMAT_VERSIONS):
+        return None, [f"map format version {version} is newer than this fdtools reads ({', '.join(map(str, FORMAT_VERSIONS))})"]
+    problems = validate_against(f"retarget-map-v{2 if version == 2 else 1}", doc)
     sources, source_set = _channel_list(doc.get("source"), "source", problems)
     targets, _ = _channel_list(doc.get("target"), "target", problems)
     defaults = doc.get("defaults") if isinstance(doc.get("defaults"), dict) else {}
@@ -282,6 +314,9 @@ def check_map_document(doc: Any, where: str = "<map>") -> tuple[RetargetMap | No
                 problems.append(f"{label}: weight of {name!r} is not a finite number")
                 weight = 0.0
             terms.append((name, float(weight)))
+        combine = entry.get("combine", "sum")
+        if combine not in COMBINE_RULES:
+            combine = "sum"  # the schema already reported it (or a v1 map used it)
         values = {k: entry.get(k, defaults.get(k)) for k in ("gain", "offset", "clamp", "curve")}
         for key in ("gain", "offset"):
             if values[key] is not None and not _number(values[key]):
@@ -307,7 +342,7 @@ def check_map_document(doc: Any, where: str = "<map>") -> tuple[RetargetMap | No
                 curve = None
         if isinstance(target, str):
             mappings.append(ChannelMapping(
-                target=target, sources=terms,
+                target=target, sources=terms, combine=combine,
                 gain=float(values["gain"]) if values["gain"] is not None else 1.0,
                 offset=float(values["offset"]) if values["offset"] is not None else 0.0,
                 clamp=(float(clamp[0]), float(clamp[1])) if clamp is not None else None,
@@ -324,7 +359,7 @@ def check_map_document(doc: Any, where: str = "<map>") -> tuple[RetargetMap | No
     rmap = RetargetMap(
         name=str(doc["name"]), source_channels=sources, target_channels=targets,
         mappings=sorted(mappings, key=lambda m: order[m.target]), source_name_set=source_set,
-        target_name=doc["target"].get("name"), description=str(doc.get("description", "")),
+        target_name=doc["target"].get("name"), source_name=doc["source"].get("name"), description=str(doc.get("description", "")),
     )
     rmap.warnings = [f"target {m.target!r} has no source: constant {m.offset:g}" for m in rmap.mappings if not m.sources]
     return rmap, []
