@@ -31,6 +31,7 @@ def sample_command(
     window: Optional[float] = typer.Option(None, "--window-seconds", help="Audio per denoising window for long clips (results do not depend on it)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace the dataset if OUT already holds it."),
     append: bool = typer.Option(False, "--append", help="Add the new sequences to the dataset OUT already holds."),
+    blinks: bool = typer.Option(False, "--blinks/--no-blinks", help="Rig runs with ARKit names: add seeded blinks and eye darts where the model leaves the eyes still."),
     json_out: bool = typer.Option(False, "--json", help="Print what was written as JSON."),
 ) -> None:
     """Turn speech into animation with a trained run; writes one sequence per (audio, condition, sample)."""
@@ -58,6 +59,14 @@ def sample_command(
             raise ConfigError("--subject names one head's subject; use --head NAME with it, or --all-subjects")
     first = load_run(run_dir, checkpoint, device=device, head=heads[0] if all_heads else head)
     runs = [first.with_head(name) for name in heads] if all_heads else [first]
+    upper_faces = None
+    if blinks:
+        from fdtools.rigs.blinks import UpperFace
+        from fdtools.sample.engine import SamplerSettings
+
+        upper_faces = [UpperFace.for_channels(r.channel_names if r.kind == "rig" else None, r.fps,
+                                              SamplerSettings.resolve(r, sampler, steps, eta, seed).seed, f"{r.run_dir} ({r.kind} run)")
+                       for r in runs]
     conditions = "all" if all_subjects else (list(subject) if subject else None)
     with progress(transient=True) as bar:
         label = f" ({', '.join(r.head for r in runs)})" if first.head else ""
@@ -66,8 +75,10 @@ def sample_command(
             runs, (ClipSource.from_file(f) for f in files), out, conditions=conditions, num_samples=num_samples, sampler=sampler,
             steps=steps, eta=eta, seed=seed, template=tmpl, template_name=template.stem if template else "template",
             overwrite=overwrite, append=append, datasets=[dataset] if dataset else None, window_seconds=window, precision=precision,
-            on_clip=lambda _: bar.advance(task))
+            on_clip=lambda _: bar.advance(task), upper_faces=upper_faces)
     summaries = [report.as_dict() for report in reports]
+    for summary, face in zip(summaries, upper_faces or []):
+        summary["upper_face"] = face.report  # per sequence: blinks and darts written, eye channels left to the model
     if json_out:
         print_json({"heads": {r.head: s for r, s in zip(runs, summaries)}} if all_heads else summaries[0])
         return

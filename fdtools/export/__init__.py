@@ -108,9 +108,15 @@ def plan_export(ds: Any, fmt: str, *, sequences: list[str] | None = None, option
     return plan
 
 
-def run_export(plan: ExportPlan, out_dir: str | Path, *, on_sequence: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """Write every sequence of ``plan`` into ``out_dir`` and update its manifest; returns a report."""
+def run_export(plan: ExportPlan, out_dir: str | Path, *, on_sequence: Callable[[str], None] | None = None,
+               final_dir: str | Path | None = None) -> dict[str, Any]:
+    """Write every sequence of ``plan`` into ``out_dir`` and update its manifest; returns a report.
+
+    ``final_dir``: where ``out_dir``, a staging folder, is moved once complete (``fdtools animate``);
+    the report and manifest name that folder, and a store inside the staging folder by its final path.
+    """
     out_dir = Path(out_dir)
+    shown = Path(final_dir) if final_dir is not None else out_dir
     out_dir.mkdir(parents=True, exist_ok=True)
     entries = []
     for name in plan.names:
@@ -122,7 +128,10 @@ def run_export(plan: ExportPlan, out_dir: str | Path, *, on_sequence: Callable[[
         if on_sequence is not None:
             on_sequence(name)
     info = plan.info
-    report = {"format": plan.fmt, "store": info.store, "dataset": info.dataset, "kind": info.kind, "out": str(out_dir),
+    store = info.store
+    if final_dir is not None and Path(store).is_relative_to(out_dir):
+        store = str(shown / Path(store).relative_to(out_dir))
+    report = {"format": plan.fmt, "store": store, "dataset": info.dataset, "kind": info.kind, "out": str(shown),
               "channels": list(info.channel_names) if info.channel_names else None, "sequences": entries, "notes": plan.notes}
     _update_manifest(out_dir, report)
     return report

@@ -13,7 +13,7 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 from fdtools.errors import ConfigError
 from fdtools.formats.base import DatasetDescription, SourceSequence
@@ -22,6 +22,9 @@ from fdtools.retarget.mapfile import CompiledMap, RetargetMap
 from fdtools.retarget.matching import canonical_key
 from fdtools.rigs.arkit import arkit_channel_groups, canonicalize_names
 from fdtools.rigs.ray import ray_channel_groups
+
+if TYPE_CHECKING:
+    from fdtools.rigs.blinks import UpperFace
 
 MISSING_POLICIES = ("error", "zero")
 
@@ -117,15 +120,21 @@ def plan_apply(store: str | Path, rmap: RetargetMap, *, dataset: str | None = No
 
 
 def run_apply(plan: ApplyPlan, out: str | Path, *, name: str | None = None, overwrite: bool = False,
-              on_sequence: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """Write the retargeted dataset ``name`` (default: the source dataset's) into store ``out``."""
+              on_sequence: Callable[[str], None] | None = None, upper_face: "UpperFace | None" = None) -> dict[str, Any]:
+    """Write the retargeted dataset ``name`` (default: the source dataset's) into store ``out``.
+
+    ``upper_face`` (a map to ARKit names) adds blinks and eye darts to the retargeted frames where
+    they hold the eyes still (:mod:`fdtools.rigs.blinks`), as ``fdtools animate`` does."""
     from fdtools.store.writer import DatasetWriter
 
     ds, rmap, compiled = plan.ds, plan.rmap, plan.compiled
     out_name = name or ds.name
     desc = retarget_description(ds, rmap, compiled.missing)
     resume_key = hashlib.sha256(f"{ds.fingerprint}:{rmap.digest}:{plan.missing_policy}".encode()).hexdigest()
-    provenance = {"source_root": str(plan.store), "source_dataset": ds.name, "retarget_map": rmap.name, "retarget_map_sha256": rmap.digest}
+    provenance = {"source_root": str(plan.store), "source_dataset": ds.name, "retarget_map": rmap.name, "retarget_map_sha256": rmap.digest,
+                  **({"blinks": upper_face.settings()} if upper_face is not None else {})}
+    if upper_face is not None:
+        resume_key = hashlib.sha256(f"{resume_key}:{upper_face.settings()}".encode()).hexdigest()
     frames_written = 0
     with DatasetWriter(out, out_name, desc, provenance=provenance, resume_key=resume_key, overwrite=overwrite) as writer:
         done = writer.done_names
@@ -133,7 +142,7 @@ def run_apply(plan: ApplyPlan, out: str | Path, *, name: str | None = None, over
             if seq.name not in done:
                 row = seq.row
                 writer.add(SourceSequence(
-                    name=seq.name, subject=seq.subject, frames=compiled.apply(seq.frames), fps=seq.fps,
+                    name=seq.name, subject=seq.subject, frames=_retargeted(compiled, seq, upper_face), fps=seq.fps,
                     source_file=row["source_file"], source_sha256=row["source_sha256"], sentence=seq.sentence,
                     audio=seq.audio if seq.n_samples else None, audio_source_rate=int(row["audio_source_rate"]) or None,
                     audio_file=row["audio_file"] or None, labels=dict(seq.labels), timestamps=seq.timestamps,
@@ -147,6 +156,11 @@ def run_apply(plan: ApplyPlan, out: str | Path, *, name: str | None = None, over
     return {"store": str(out), "dataset": out_name, "source": f"{plan.store}/{ds.name}", "map": rmap.name, "sequences": len(ds),
             "frames": frames_written, "channels": len(rmap.target_channels), "missing_sources_zeroed": compiled.missing,
             "splits_copied": copied, "warnings": list(rmap.warnings)}
+
+
+def _retargeted(compiled: CompiledMap, seq: Any, upper_face: "UpperFace | None") -> Any:
+    frames = compiled.apply(seq.frames)
+    return upper_face.apply(seq.name, frames) if upper_face is not None else frames
 
 
 def apply_map(store: str | Path, rmap: RetargetMap, out: str | Path, *, dataset: str | None = None, name: str | None = None,

@@ -30,6 +30,7 @@ from fdtools.sample.engine import (BatchItems, FrontCache, SamplerSettings, chec
 from fdtools.sample.sources import ClipSource
 
 if TYPE_CHECKING:
+    from fdtools.rigs.blinks import UpperFace
     from fdtools.sample.run import Run
 
 MEMORY_BUDGET_BYTES = 64 << 20  # results held per batch; longer clips are written window by window
@@ -117,16 +118,18 @@ def sample_to_store(run: "Run", sources: Iterable[ClipSource], out: str | Path, 
                     seed: int | None = None, template: np.ndarray | None = None, template_name: str = "template",
                     overwrite: bool = False, append: bool = False, dataset: str | None = None,
                     window_seconds: float | None = None, context_seconds: float | None = None, precision: str | None = None,
-                    memory_budget: int = MEMORY_BUDGET_BYTES, on_clip: Callable[[ClipSource], None] | None = None) -> SampleReport:
+                    memory_budget: int = MEMORY_BUDGET_BYTES, on_clip: Callable[[ClipSource], None] | None = None,
+                    upper_face: "UpperFace | None" = None) -> SampleReport:
     """Sample every clip of ``sources`` under ``conditions`` (see :func:`resolve_conditions`) into store ``out``.
 
     ``template`` (with ``template_name``) is the face to animate for clips without one of their own.
-    ``on_clip`` is called after each clip (progress bars).
+    ``on_clip`` is called after each clip (progress bars). ``upper_face`` (rig runs with ARKit names)
+    adds blinks and eye darts where the model leaves the eyes still (:mod:`fdtools.rigs.blinks`).
     """
     return sample_heads_to_store([run], sources, out, conditions=conditions, num_samples=num_samples, sampler=sampler, steps=steps,
                                  eta=eta, seed=seed, template=template, template_name=template_name, overwrite=overwrite, append=append,
                                  datasets=[dataset] if dataset else None, window_seconds=window_seconds, context_seconds=context_seconds,
-                                 precision=precision, memory_budget=memory_budget, on_clip=on_clip)[0]
+                                 precision=precision, memory_budget=memory_budget, on_clip=on_clip, upper_faces=[upper_face])[0]
 
 
 @dataclass
@@ -140,6 +143,7 @@ class _Target:
     desc: DatasetDescription
     existing: Any
     report: SampleReport
+    upper_face: "UpperFace | None" = None
 
 
 def sample_heads_to_store(runs: list["Run"], sources: Iterable[ClipSource], out: str | Path, *, datasets: list[str] | None = None,
@@ -147,13 +151,15 @@ def sample_heads_to_store(runs: list["Run"], sources: Iterable[ClipSource], out:
                           steps: int | None = None, eta: float | None = None, seed: int | None = None, template: np.ndarray | None = None,
                           template_name: str = "template", overwrite: bool = False, append: bool = False,
                           window_seconds: float | None = None, context_seconds: float | None = None, precision: str | None = None,
-                          memory_budget: int = MEMORY_BUDGET_BYTES, on_clip: Callable[[ClipSource], None] | None = None) -> list[SampleReport]:
+                          memory_budget: int = MEMORY_BUDGET_BYTES, on_clip: Callable[[ClipSource], None] | None = None,
+                          upper_faces: "list[UpperFace | None] | None" = None) -> list[SampleReport]:
     """:func:`sample_to_store` for several runs at once, typically every head of a joint model
     (``fdtools sample --all-heads``): each run writes its own dataset (``datasets``, default each
     run's), clip by clip, and the audio encoder runs once per clip window for all of them
     (:class:`~fdtools.sample.engine.FrontCache`; windows are a whole number of noise blocks at every
-    head's frame rate, :func:`~fdtools.sample.engine.common_window_seconds`). When sampling fails,
-    no dataset is committed.
+    head's frame rate, :func:`~fdtools.sample.engine.common_window_seconds`). ``upper_faces`` gives
+    each run its :class:`~fdtools.rigs.blinks.UpperFace` (or None). When sampling fails, no dataset is
+    committed.
     """
     from contextlib import ExitStack
 
@@ -165,16 +171,20 @@ def sample_heads_to_store(runs: list["Run"], sources: Iterable[ClipSource], out:
         raise ConfigError(f"each run needs its own output dataset, got {names} for {len(runs)} run(s)")
     if overwrite and append:
         raise ConfigError("choose one of --overwrite and --append")
+    faces = list(upper_faces) if upper_faces is not None else [None] * len(runs)
+    if len(faces) != len(runs):
+        raise ConfigError(f"{len(faces)} upper-face settings for {len(runs)} run(s)")
     targets = []
-    for run, name in zip(runs, names):
+    for run, name, face in zip(runs, names, faces):
         existing = _existing_dataset(out, name)
         if existing is not None and not (overwrite or append):
             raise StoreError(f"{out}: already holds dataset {name!r} (use --overwrite to replace it or --append to add to it)")
         settings = SamplerSettings.resolve(run, sampler, steps, eta, seed)
         resolved = resolve_precision(run, precision)
         explicit = run.check_template(template, template_name) if template is not None else None
+        report_settings = {**settings.as_dict(run), "precision": resolved, **({"blinks": face.settings()} if face is not None else {})}
         targets.append(_Target(run, settings, resolved, explicit, describe_predictions(run), existing,
-                               SampleReport(store=out, dataset=name, settings={**settings.as_dict(run), "precision": resolved})))
+                               SampleReport(store=out, dataset=name, settings=report_settings), face))
     if len(runs) > 1:  # windows that span the same audio at every head's frame rate share its encoding
         window_seconds = common_window_seconds(runs, window_seconds) or window_seconds
     with ExitStack() as stack:
@@ -235,14 +245,17 @@ def _sample_source(target: _Target, writer: Any, source: ClipSource, audio: np.n
         chunks = iter_clip(run, audio, items, settings, n_frames=n_frames, window_seconds=window_seconds, context_seconds=context_seconds,
                            precision=precision, cache=cache)
         sequences = [_sequence(run, source, audio, audio_sha, cond, face, k, settings, precision) for cond, face, _, k in batch]
+        face = target.upper_face
         if len(batch) == 1 and per_item > memory_budget:  # one long clip: frames go to the store window by window
-            writer.add_streamed(sequences[0], (frames[0] for _, frames in chunks))
+            name = sequences[0].name
+            writer.add_streamed(sequences[0], (face.apply(name, frames[0], start, n_frames) if face is not None else frames[0]
+                                               for start, frames in chunks))
         else:
             held = np.empty((len(batch), n_frames, run.n_channels), np.float32)
             for start, frames in chunks:
                 held[:, start:start + frames.shape[1]] = frames
             for seq, frames in zip(sequences, held):
-                seq.frames = frames
+                seq.frames = face.apply(seq.name, frames) if face is not None else frames
                 writer.add(seq)
         for seq in sequences:
             target.report.sequences.append({"name": seq.name, "source": source.name, "condition": seq.labels["condition"],
