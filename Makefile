@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.fdtools-installed
 DEMO   ?= demo
 
-.PHONY: install demo test smoke-wheel bench clean system-deps
+.PHONY: install demo test smoke-wheel bench clean system-deps node-deps
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -34,12 +34,21 @@ bench: $(STAMP)
 
 # System packages for `fdtools render` (Mesa EGL for offscreen OpenGL) and the viewer's browser test
 # (Debian's chromium). Idempotent and never fatal: without them those tests skip.
-system-deps:
+system-deps: node-deps
 	@if command -v chromium >/dev/null 2>&1 && ldconfig -p 2>/dev/null | grep -q 'libEGL.so.1'; then exit 0; fi; \
 	if command -v apt-get >/dev/null 2>&1; then \
 	  { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
 	      chromium libegl1 libgl1-mesa-dri >/dev/null; } || echo "system-deps: apt-get failed; the render/browser tests will skip"; \
 	else echo "system-deps: no apt-get; install chromium and Mesa EGL yourself (the render/browser tests skip)"; fi
+
+# The Khronos glTF validator (npm gltf-validator) for the animate end-to-end test, into .node/.
+# Never fatal: without node or npm that check skips.
+node-deps:
+	@if [ -d .node/node_modules/gltf-validator ]; then exit 0; fi; \
+	if command -v npm >/dev/null 2>&1; then \
+	  npm install --prefix .node --no-audit --no-fund --silent gltf-validator@2.0.0-dev.3.10 >/dev/null \
+	    || echo "node-deps: npm install failed; the glTF validator check will skip"; \
+	else echo "node-deps: no npm; the glTF validator check skips"; fi
 
 clean:
 	rm -rf $(DEMO) .pytest_cache

@@ -98,7 +98,7 @@ class RigPlan:
         return None
 
 
-def _with_premap(channels: list[str], rig: str) -> tuple[list[RetargetMap], list[str]]:
+def _with_premap(channels: list[str]) -> tuple[list[RetargetMap], list[str]]:
     """([the bundled map to ARKit-52] or [], the channels after it) for channels that are not ARKit names."""
     if is_arkit(channels):
         return [], list(channels)
@@ -121,7 +121,7 @@ def plan_rig(channels: list[str], rig: str = DEFAULT_RIG) -> RigPlan:
         rmap = load_map(resolve_map_path(rig))
         if reads_all(rmap, channels):
             return RigPlan(rig, [rmap], _stages(channels, [rmap]))
-        premaps, arkit = _with_premap(channels, rig)
+        premaps, arkit = _with_premap(channels)
         if premaps and reads_all(rmap, arkit):
             return RigPlan(rig, premaps + [rmap], _stages(channels, premaps + [rmap]))
         raise ConfigError(f"{rig}: map {rmap.name!r} reads channels the model does not have ({len(channels)} channels: {shown})")
@@ -134,7 +134,7 @@ def plan_rig(channels: list[str], rig: str = DEFAULT_RIG) -> RigPlan:
             return RigPlan(rig, [direct], _stages(channels, [direct]))
         if names == list(ARKIT_52) and is_arkit(channels):
             return RigPlan(rig, [], _stages(channels, []))  # ARKit names already: exporters match them by name
-        premaps, arkit = _with_premap(channels, rig)
+        premaps, arkit = _with_premap(channels)
         onward = map_to(arkit, names) if premaps or is_arkit(channels) else None
         if onward is not None:
             return RigPlan(rig, premaps + [onward], _stages(channels, premaps + [onward]))
@@ -146,15 +146,15 @@ def plan_rig(channels: list[str], rig: str = DEFAULT_RIG) -> RigPlan:
 
     target = read_rig_channels(path)  # FormatError naming the file: no morph targets, unreadable ...
     candidates = [([], list(channels), "model")]
-    premaps, arkit = _with_premap(channels, rig)
+    premaps, arkit = _with_premap(channels)
     if premaps:
         candidates.append((premaps, arkit, "arkit52"))
     best = None
-    for before, source, label in candidates:  # the model's own names, or their ARKit-52 names: whichever matches more targets
+    for before, source, label in candidates:  # the model's own names, or their ARKit-52 names: the better match wins
         rmap, matches = init_map(SourceChannels(source, None, label), target, name=f"{label}-to-{path.stem}")
-        matched = sum(m.source is not None for m in matches)
-        if best is None or matched > best[0]:
-            best = (matched, before, rmap, matches)
+        quality = (sum(m.method in ("exact", "canonical") for m in matches), sum(m.method == "fuzzy" for m in matches))
+        if best is None or quality >= best[0]:  # ties go to the ARKit names, the later candidate
+            best = (quality, before, rmap, matches)
     _, before, rmap, matches = best
     summary = summarize_matches(matches)
     maps = before + [rmap]
