@@ -154,6 +154,15 @@ def test_sample_blinks_touch_only_the_eye_channels_the_model_leaves_still(runs, 
         else:
             assert np.ptp(a[:, i]) < 0.05
     assert "eyeBlinkLeft" in written
+    # a clip streamed into the store window by window gets the same blinks as one held whole
+    from fdtools.rigs.blinks import UpperFace
+    from fdtools.sample import ClipSource, load_run, sample_to_store
+
+    run = load_run(runs["arkit"])
+    streamed = sample_to_store(run, [ClipSource.from_file(clip)], tmp_path / "s.zarr", seed=2, memory_budget=1, window_seconds=0.4,
+                               upper_face=UpperFace(list(ARKIT_52), run.fps, 2))
+    assert streamed.settings["blinks"]["seed"] == 2
+    np.testing.assert_allclose(open_store(tmp_path / "s.zarr")["arkit"].sequence("hello@S0#0").frames, b, atol=1e-5)
     refused = CliRunner().invoke(app, ["sample", str(runs["facegood"]), "--audio", clip, "--out", str(tmp_path / "c.zarr"), "--blinks"])
     assert refused.exit_code != 0 and "ARKit channel names" in str(refused.exception) and not (tmp_path / "c.zarr").exists()
 
@@ -181,7 +190,7 @@ def _bad_cases(runs, tmp_path):
     }
 
 
-def test_bad_input_is_one_line_and_writes_nothing(runs, tmp_path):
+def test_bad_input_is_one_line_and_writes_nothing(runs, tmp_path, monkeypatch):
     import sys
 
     for label, (args, expect) in _bad_cases(runs, tmp_path).items():
@@ -195,6 +204,17 @@ def test_bad_input_is_one_line_and_writes_nothing(runs, tmp_path):
         assert not out.exists(), label
         assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")], label  # no staging debris
     assert [p.name for p in (tmp_path / "full").iterdir()] == ["keep.txt"]
+    # a failure after sampling (here: the export) leaves no OUT and no staging folder either
+    import fdtools.export
+
+    def broken_export(*_args, **_kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(fdtools.export, "run_export", broken_export)
+    failed = _animate(str(runs["clips"]), "--model", str(runs["facegood"]), "--out", str(tmp_path / "out"))
+    assert isinstance(failed.exception, OSError) and not (tmp_path / "out").exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+    monkeypatch.undo()
     # through the real entry point: exit 1 and one "error: ..." line on stderr
     result = subprocess.run([sys.executable, "-c", "from fdtools.cli import main; main()", "animate", str(runs["clips"]),
                              "--model", str(tmp_path / "no-such-run"), "--out", str(tmp_path / "out")],
