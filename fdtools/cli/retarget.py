@@ -25,7 +25,7 @@ def list_command(json_out: bool = typer.Option(False, "--json", help="Print the 
     if json_out:
         print_json({
             "name_sets": {n: {"title": s.title, "count": len(s), "description": s.description, "names": list(s.names)} for n, s in NAME_SETS.items()},
-            "bundled_maps": {n: {"source": m.source_name_set, "target": m.target_name, "targets": len(m.target_channels),
+            "bundled_maps": {n: {"source": m.source_name_set or m.source_name, "target": m.target_name, "targets": len(m.target_channels),
                                  "description": m.description, "path": m.path} for n, m in maps.items()},
         })
         return
@@ -39,7 +39,7 @@ def list_command(json_out: bool = typer.Option(False, "--json", help="Print the 
     for column in ("name", "source -> target", "description"):
         table.add_column(column)
     for name, m in maps.items():
-        table.add_row(name, f"{m.source_name_set} ({len(m.source_channels)}) -> {m.target_name} ({len(m.target_channels)})", m.description)
+        table.add_row(name, f"{m.source_name_set or m.source_name} ({len(m.source_channels)}) -> {m.target_name} ({len(m.target_channels)})", m.description)
     out_console.print(table)
 
 

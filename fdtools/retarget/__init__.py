@@ -2,7 +2,8 @@
 
 * :mod:`.namesets` - ARKit-52, ARKit-52 + rotations, Live Link Face 61, BEAT-51, MediaPipe-52, VRM 1.0.
 * :mod:`.matching` - spelling-independent canonical keys and exact / canonical / fuzzy matching.
-* :mod:`.mapfile` - the map format (``schemas/retarget-map-v1.schema.json``), checking, bundled maps.
+* :mod:`.mapfile` - the map format (``schemas/retarget-map-v2.schema.json``; v1 maps read as they are), checking, bundled maps.
+* :mod:`.facegood_table` - the bundled ``facegood116-to-arkit52`` map, generated from FACEGOOD's xlsx table.
 * :mod:`.rigfiles` - target channel names from glTF/GLB, USD, text lists and Maya control lists.
 * :mod:`.init` - a starter map by name matching.
 * :mod:`.apply` - write a new store dataset of the target rig's channels.
