@@ -15,17 +15,21 @@ settings, named as such):
   while reading; conversation *raises* the rate). Inter-blink intervals are a refractory minimum
   plus a gamma variate (shape 2, a setting), so the mean is the cited rate and blinks are irregular
   but rarely back to back.
-* duration: 100-400 ms per blink (Schiffman, *Sensation and Perception*, 2001, as collected in the
-  BioNumbers database, BNID 100706): log-normal around 200 ms, limited to that range.
-* closing faster than opening: the lid falls faster than it rises (Evinger, Manning & Sibony,
-  "Eyelid movements: mechanisms and normal data", Invest. Ophthalmol. Vis. Sci. 32(2):387-400,
-  1991); here closing takes 35 % of the blink (a setting).
+* duration: 100-400 ms per blink, the range in the BioNumbers database (Harvard's database of
+  useful biological numbers; Milo et al., Nucleic Acids Research 38:D750-D753, 2010): log-normal
+  around 200 ms (a setting), limited to that range.
+* closing faster than opening: "in all subjects, closing was performed 40-47 % faster than opening"
+  (Sforza et al., "Spontaneous blinking in healthy persons: an optoelectronic study of eyelid
+  motion", Ophthalmic and Physiological Optics 28(4):345-353, 2008). The same lid travel at 1.435
+  times the speed takes 1 / 1.435 of the time, so closing is 41 % of a blink.
 * double blinks: 8 % of blinks are followed by a second one 50-200 ms after it ends (a setting).
 * eye darts: small saccades between fixations while talking, as in the statistical eye model of Lee,
-  Badler & Badler, "Eyes Alive", ACM Transactions on Graphics 21(3):637-644, 2002; the move lasts
-  the saccadic main sequence, 25 ms + 2.4 ms per degree, with 1.0 of an ``eyeLook`` weight taken as
-  30 degrees; fixations last 0.3 s plus an exponential variate of mean 1.2 s and land around the
-  centre (standard deviation 0.08 weight per axis) (settings).
+  Badler & Badler, "Eyes Alive", ACM Transactions on Graphics 21(3):637-644, 2002. A dart lasts as
+  the saccadic main sequence has it, growing linearly with amplitude (Bahill, Clark & Stark, "The
+  main sequence, a tool for studying human eye movements", Mathematical Biosciences 24:191-204,
+  1975): 25 ms + 2.4 ms per degree here, with 1.0 of an ``eyeLook`` weight taken as 30 degrees;
+  fixations last 0.3 s plus an exponential variate of mean 1.2 s and land around the centre
+  (standard deviation 0.08 weight per axis). These numbers are settings.
 
 Everything is seeded: the same seed and sequence name give the same blinks, whatever else runs.
 """
@@ -56,7 +60,7 @@ class UpperFaceStatistics:
     duration_median_s: float = 0.2
     duration_sigma: float = 0.3
     duration_range_s: tuple[float, float] = (0.1, 0.4)
-    closing_fraction: float = 0.35
+    closing_fraction: float = 1 / (1 + 1.435)  # Sforza et al. 2008: closing 40-47 % faster than opening
     double_blink_probability: float = 0.08
     double_gap_s: tuple[float, float] = (0.05, 0.2)
     fixation_min_s: float = 0.3
