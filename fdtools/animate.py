@@ -69,9 +69,20 @@ def _bundled(predicate: Callable[[RetargetMap], bool]) -> RetargetMap | None:
     return None
 
 
+def holds_back(rmap: RetargetMap, channels: list[str]) -> list[str]:
+    """Targets ``rmap`` holds constant although ``channels`` have one of that name the map does not know
+    (BEAT's map holds tongueOut at 0 for want of it; FACEGOOD's holds rows it knows and calls Invalid)."""
+    from fdtools.retarget.apply import bind_columns
+    from fdtools.retarget.matching import canonical_key
+
+    known = set(rmap.source_channels)
+    have = {canonical_key(c) for c, bound in zip(channels, bind_columns(list(channels), rmap.source_channels)) if bound not in known}
+    return [m.target for m in rmap.mappings if not m.sources and canonical_key(m.target) in have]
+
+
 def map_to(channels: list[str], targets: list[str]) -> RetargetMap | None:
-    """A bundled map that reads only ``channels`` and writes exactly ``targets``."""
-    return _bundled(lambda m: m.target_channels == list(targets) and reads_all(m, channels))
+    """A bundled map that reads only ``channels``, drops none of them and writes exactly ``targets``."""
+    return _bundled(lambda m: m.target_channels == list(targets) and reads_all(m, channels) and not holds_back(m, channels))
 
 
 @dataclass

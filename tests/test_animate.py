@@ -137,6 +137,24 @@ def test_name_sets_are_reached_through_bundled_maps(runs, tmp_path):
     assert report["rig"]["maps"] == [] and report["blinks"]["stage"] == 0
 
 
+@pytest.mark.parametrize("source, rig, maps, blink_stage", [
+    ("facegood", "arkit52", ["facegood116-to-arkit52"], 1),
+    ("facegood", "vrm1", ["facegood116-to-arkit52", "arkit52-to-vrm1"], 1),
+    ("beat51", "arkit52", ["beat51-to-arkit52"], 1),
+    ("arkit61", "arkit52", [], 0),  # not beat51-to-arkit52: that map would hold the model's tongueOut at 0
+    ("arkit52", "vrm1", ["arkit52-to-vrm1"], 0),
+    ("livelink", "arkit52", [], 0),
+])
+def test_rig_plans_from_name_sets(source, rig, maps, blink_stage):
+    from fdtools.animate import plan_rig
+    from fdtools.retarget import get_name_set, load_map
+
+    channels = load_map("facegood116-to-arkit52").source_channels if source == "facegood" else list(get_name_set(source).names)
+    plan = plan_rig(channels, rig)
+    assert [m.name for m in plan.maps] == maps and plan.blink_stage() == blink_stage
+    assert plan.channels == (list(get_name_set(rig).names) if maps else channels)
+
+
 def test_sample_blinks_touch_only_the_eye_channels_the_model_leaves_still(runs, tmp_path):
     from fdtools.store import open_store
 
