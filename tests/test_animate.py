@@ -263,7 +263,6 @@ def _node_path() -> list[str]:
 
 
 def test_real_speech_to_live_link_csv_that_ingest_reads_back_and_a_valid_glb(runs, tmp_path, shared_data):
-    from fdtools.ingest import ingest
     from fdtools.store import open_store
 
     speech = shared_data / "audio" / "test_sentence.wav"
@@ -271,7 +270,8 @@ def test_real_speech_to_live_link_csv_that_ingest_reads_back_and_a_valid_glb(run
     report = _report(_animate(str(speech), "--model", str(runs["facegood"]), "--out", str(out), "--keep-store", "--json"))
     csv = out / "test_sentence@S0_0.csv"
     assert report["files"] == [csv.name, "test_sentence@S0_0.wav"]
-    ingest("livelink", out, tmp_path / "back.zarr", name="llf")
+    ingested = CliRunner().invoke(app, ["ingest", "livelink", str(out), "--out", str(tmp_path / "back.zarr"), "--name", "llf"])
+    assert ingested.exit_code == 0, ingested.output
     back = open_store(tmp_path / "back.zarr")["llf"].sequence("test_sentence@S0_0")
     written = open_store(out / "stores" / "1-facegood116-to-arkit52.zarr")["facegood"].sequence("test_sentence@S0#0")
     assert back.n_frames == written.n_frames and back.fps == written.fps == 30.0
