@@ -126,6 +126,22 @@ def test_rig_file_by_name_matching_reports_misses_and_animates_the_rig_itself(ru
     assert text.exit_code == 0 and "held at 0: Tongue_Curl" in text.output
 
 
+def test_usd_rig_to_a_usd_skel_animation_of_its_blend_shapes(runs, tmp_path):
+    pytest.importorskip("pxr")
+    from pxr import Usd, UsdSkel
+
+    from tests.test_retarget import write_usd_rig
+
+    names = ["Jaw_Open", "EyeBlink_L", "EyeBlink_R", "MouthSmile_L"]
+    rig = write_usd_rig(tmp_path / "rig.usda", names)
+    report = _report(_animate(str(runs["clips"] / "world.wav"), "--model", str(runs["facegood"]), "--rig", str(rig), "--format", "usd",
+                              "--out", str(tmp_path / "out"), "--json"))
+    assert report["rig"]["unmatched_targets"] == [] and report["rig"]["matching"]["counts"] == {"canonical": 4}
+    stage = Usd.Stage.Open(str(tmp_path / "out" / "world@S0_0.usda"))
+    animation = next(UsdSkel.Animation(p) for p in stage.Traverse() if p.IsA(UsdSkel.Animation))
+    assert list(animation.GetBlendShapesAttr().Get()) == names
+
+
 def test_name_sets_are_reached_through_bundled_maps(runs, tmp_path):
     report = _report(_animate(str(runs["clips"] / "world.wav"), "--model", str(runs["facegood"]), "--rig", "vrm1", "--format", "npy",
                               "--out", str(tmp_path / "vrm"), "--json"))
