@@ -238,6 +238,9 @@ def test_bad_input_is_one_line_and_writes_nothing(runs, tmp_path, monkeypatch):
         assert not out.exists(), label
         assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")], label  # no staging debris
     assert [p.name for p in (tmp_path / "full").iterdir()] == ["keep.txt"]
+    replaced = _animate(str(runs["clips"] / "world.wav"), "--model", str(runs["facegood"]), "--out", str(tmp_path / "full"), "--overwrite")
+    assert replaced.exit_code == 0 and sorted(p.name for p in (tmp_path / "full").iterdir()) == [
+        "fdtools-export.json", "world@S0_0.csv", "world@S0_0.wav"]
     # a failure after sampling (here: the export) leaves no OUT and no staging folder either
     import fdtools.export
 
