@@ -20,6 +20,7 @@ import yaml
 
 from fdtools._resources import PIPELINE_DIR, validate_against
 from fdtools.errors import ConfigError, SourceNotFoundError
+from fdtools.metrics.rig import DEFAULT_RIG_FDD, RIG_FDD_FORMULAS
 from fdtools.model.config import ModelConfig
 from fdtools.train.config import TrainConfig
 
@@ -28,6 +29,7 @@ _FLOAT_RE = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
 SAMPLERS = ("ddpm", "ddim", "dpmpp")
 SAMPLE_CHECKPOINTS = ("best", "last")
 FRAME_COUNTS = ("duration", "reference")
+CONDITION_NOISE = ("shared", "per_condition")
 
 
 @dataclass
@@ -70,6 +72,10 @@ class SampleConfig:
     precision: str = "fp32"  # or "bf16": autocast of the model's matrix products while sampling
     window_seconds: float = 30.0  # audio per denoising window of long clips (results do not depend on it)
     context_seconds: float = 2.0  # audio context encoded either side of a window
+    # noise of sample k when a clip is sampled under several conditions: "shared" = seed + k for every
+    # condition, so conditions differ only by their conditioning (fdtools default); "per_condition" =
+    # fresh noise for every condition, as the reference's test loop (Test-B Diversity then includes noise)
+    condition_noise: str = "shared"
 
     def __post_init__(self) -> None:
         if self.precision not in ("fp32", "bf16"):
@@ -82,6 +88,21 @@ class SampleConfig:
             raise ConfigError(f"sample.scheduler must be one of {', '.join(SAMPLERS)}, got {self.scheduler!r}")
         if self.steps is not None and self.steps < 1:
             raise ConfigError(f"sample.steps must be >= 1 or null, got {self.steps}")
+        if self.condition_noise not in CONDITION_NOISE:
+            raise ConfigError(f"sample.condition_noise must be one of {', '.join(CONDITION_NOISE)}, got {self.condition_noise!r}")
+
+
+@dataclass
+class EvaluateConfig:
+    """Evaluation choices that change a metric's value."""
+
+    # rig FDD's upper-face activity (fdtools.metrics.rig): "channel_mean" (fdtools default) or "summed"
+    # (the reference's compute_objective_metrics_blendshape.py)
+    rig_fdd: str = DEFAULT_RIG_FDD
+
+    def __post_init__(self) -> None:
+        if self.rig_fdd not in RIG_FDD_FORMULAS:
+            raise ConfigError(f"evaluate.rig_fdd must be one of {', '.join(RIG_FDD_FORMULAS)}, got {self.rig_fdd!r}")
 
 
 @dataclass
@@ -102,6 +123,7 @@ class Pipeline:
     source: str | None = None  # the file it was loaded from
     # joint training: head name -> {dataset, weight, split, synth, ingest, model, train, sample}
     heads: dict[str, dict[str, Any]] | None = None
+    evaluate: EvaluateConfig = field(default_factory=EvaluateConfig)
 
     def to_dict(self) -> dict[str, Any]:
         doc = asdict(self)
@@ -138,6 +160,7 @@ class Pipeline:
                 diffusion=_diffusion_config(doc.get("diffusion") or {}),
                 train=TrainConfig.from_dict(dict(doc.get("train") or {})),
                 sample=SampleConfig(**(doc.get("sample") or {})),
+                evaluate=EvaluateConfig(**(doc.get("evaluate") or {})),
                 source=doc.get("source"),
                 heads={str(k): dict(v or {}) for k, v in doc["heads"].items()} if doc.get("heads") else None,
             )
@@ -248,4 +271,4 @@ def bundled_pipelines() -> list[str]:
     return sorted(p.stem for p in PIPELINE_DIR.glob("*.yaml"))
 
 
-__all__ = ["AudioSpec", "Pipeline", "SampleConfig", "SplitSpec", "apply_overrides", "bundled_pipelines", "load_pipeline", "parse_override", "pipeline_from_dict"]
+__all__ = ["AudioSpec", "EvaluateConfig", "Pipeline", "SampleConfig", "SplitSpec", "apply_overrides", "bundled_pipelines", "load_pipeline", "parse_override", "pipeline_from_dict"]

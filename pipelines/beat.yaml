@@ -38,3 +38,4 @@ train:
   amp: "off"  # reference: fp32
   seed: 0
 sample: {scheduler: ddpm, steps: null, seed: 0, checkpoint: last, frame_count: reference}  # reference: last epoch, int(N/16000*fps) - 1 frames
+evaluate: {rig_fdd: summed}  # reference blendshape script: std over time of the sum over upper channels of x^2

@@ -50,3 +50,4 @@ sample:
   seed: 0
   checkpoint: last  # reference: the last epoch; fdtools: best
   frame_count: reference  # reference predict.py: int(N / 16000 * fps) - 1; fdtools: duration
+  condition_noise: per_condition  # reference: fresh noise for every Test-B condition; fdtools: shared

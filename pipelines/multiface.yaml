@@ -35,4 +35,4 @@ train:
   subject_order: listed  # reference: one-hot over ids 2 3 6 7 9 10 11 12 13 in that order; fdtools: sorted names
   val_unseen_conditions: all
   seed: 0
-sample: {scheduler: ddpm, steps: null, seed: 0, checkpoint: last, frame_count: reference}  # reference: last epoch, int(N/16000*fps) - 1 frames
+sample: {scheduler: ddpm, steps: null, seed: 0, checkpoint: last, frame_count: reference, condition_noise: per_condition}  # reference: last epoch, int(N/16000*fps) - 1 frames, fresh noise per condition

@@ -36,4 +36,4 @@ train:
   unseen_subject: null  # with val_unseen_conditions: one, unseen subjects would use the first training subject
   val_unseen_conditions: all  # reference: val subjects are unseen and scored under every condition
   seed: 0
-sample: {scheduler: ddpm, steps: null, seed: 0, checkpoint: last, frame_count: reference}  # reference: last epoch, int(N/16000*fps) - 1 frames
+sample: {scheduler: ddpm, steps: null, seed: 0, checkpoint: last, frame_count: reference, condition_noise: per_condition}  # reference: last epoch, int(N/16000*fps) - 1 frames, fresh noise per condition

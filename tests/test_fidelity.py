@@ -144,7 +144,7 @@ def test_every_reference_setting_of_a_paper_pipeline_is_in_the_table():
     covered = {(literal(r["option"]), n.strip()) for r in rows if r["option"] != "—" for n in r["paper pipelines"].split(",")}
     for name in PAPER_PIPELINES:
         doc = yaml.safe_load(resolve_pipeline_path(name).read_text())
-        options = [f"{section}.{key}" for section in ("model", "diffusion", "train", "sample") for key in doc.get(section) or {}]
+        options = [f"{section}.{key}" for section in ("model", "diffusion", "train", "sample", "evaluate") for key in doc.get(section) or {}]
         options += [f"ingest.options.{key}" for key in (doc.get("ingest") or {}).get("options") or {}]
         options += [f"split.params.{key}" for key in (doc.get("split") or {}).get("params") or {}]
         for option in options:

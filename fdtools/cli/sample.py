@@ -21,7 +21,7 @@ def sample_command(
     sampler: Optional[str] = typer.Option(None, "--sampler", help="ddpm (ancestral; all steps = the reference), ddim or dpmpp (DPM-Solver++; default: the pipeline's)."),
     steps: Optional[int] = typer.Option(None, "--steps", min=1, help="Denoising steps (default: the pipeline's; ddpm with fewer steps is respaced)."),
     eta: Optional[float] = typer.Option(None, "--eta", min=0.0, help="DDIM noise (0 = deterministic)."),
-    seed: Optional[int] = typer.Option(None, "--seed", help="Base seed; sample k uses seed + k."),
+    seed: Optional[int] = typer.Option(None, "--seed", help="Base seed; sample k uses seed + k (seed + c*K + k under the c-th condition with sample.condition_noise: per_condition)."),
     head: Optional[str] = typer.Option(None, "--head", "--dataset", help="Joint runs: the head (dataset) to animate; its output goes to that dataset in OUT."),
     all_heads: bool = typer.Option(False, "--all-heads", help="Joint runs: animate every head; each head's output goes to its own dataset in OUT."),
     checkpoint: Optional[str] = typer.Option(None, "--checkpoint", help="best, last or a .pt file (default: the pipeline's sample.checkpoint)."),

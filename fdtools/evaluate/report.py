@@ -29,12 +29,18 @@ DEFINITIONS = {
         "MBE": "mean over sequences of the mean over frames of ||gt_t - pred_t||_2 over all channels; sequence-weighted "
                "(FaceDiffuser evaluation/compute_objective_metrics_blendshape.py, printed there as MVE)",
         "LBE": "MBE restricted to the mouth channels: a mean per-frame L2 norm, not a max of squares (printed there as LVE)",
-        "FDD": "mean over sequences of s_gt - s_pred, s = mean over upper-face channels of the std over time of the squared "
-               "raw channel value (the vertex formula without a template)",
+        "FDD": "mean over sequences of s_gt - s_pred, s the upper-face activity of the formula named in rig_fdd",
         "ABS_FDD": "mean over sequences of |s_gt - s_pred| (s as for FDD)",
         "Diversity": "mean over test sequences of the mean over pairs of conditions i < j of the mean over frames of "
                      "||P_i - P_j||_2 over the channels",
     },
+}
+# rig FDD's two upper-face activities (fdtools.metrics.rig.RIG_FDD_FORMULAS)
+RIG_FDD_DEFINITIONS = {
+    "summed": "s = std over time of the sum over upper-face channels of the squared raw channel value (the reference's "
+              "compute_objective_metrics_blendshape.py; the vertex formula with the channels as one point's coordinates)",
+    "channel_mean": "s = mean over upper-face channels of the std over time of the squared raw channel value (fdtools; "
+                    "each channel taken as its own point)",
 }
 SAMPLE_DIVERSITY = {
     "pairwise": "mean over (sequence, condition) of the mean over sample pairs i < j of the mean over frames (and vertices) "

@@ -27,6 +27,7 @@ from fdtools.evaluate.protocol import (GroundTruth, ProtocolSelection, iter_grou
 from fdtools.evaluate.regions import resolve_regions
 from fdtools.evaluate.sampling import make_source, sample_predictions
 from fdtools.evaluate.score import LIP_METRIC, PredictionStore, ScoreResult, Scorer, score_all
+from fdtools.metrics.rig import DEFAULT_RIG_FDD, RIG_FDD_FORMULAS
 from fdtools.train.checkpoint import atomic_write_text
 from fdtools.train.data import resolve_split
 
@@ -70,8 +71,11 @@ def evaluate_run(run_dir: str | Path, store: str | Path, *, out: str | Path, spl
                  pred: str | Path | None = None, num_samples: int = 1, sampler: str | None = None, steps: int | None = None,
                  seed: int | None = None, checkpoint: str | None = None, compare: Sequence[str | Path] = (),
                  regions: str = "default", controls: bool = True, dataset: str | None = None, head: str | None = None,
-                 progress: ProgressFactory = _no_progress) -> dict[str, Any]:
+                 rig_fdd: str | None = None, progress: ProgressFactory = _no_progress) -> dict[str, Any]:
     """Evaluate ``run_dir`` on ``store`` and write the report into ``out``; returns the metrics.json document.
+
+    ``rig_fdd``: rig FDD's formula (``summed``, the reference's, or ``channel_mean``); default the run
+    pipeline's ``evaluate.rig_fdd``.
 
     ``head``: for a jointly trained run, the head (dataset) to score; it is sampled and scored as a
     single-dataset run.
@@ -93,7 +97,10 @@ def evaluate_run(run_dir: str | Path, store: str | Path, *, out: str | Path, spl
                           f"({meta['kind']}, {meta['n_channels']} channels)")
     selection = select_members(ds, meta["split"]["scheme"], split, protocol, run.train_subjects, meta["split"]["test"])
     choice = resolve_regions(ds.kind, regions, regions=ds.regions, channel_names=ds.channel_names, channel_groups=ds.channel_groups)
-    scorer = Scorer(ds.kind, choice)
+    rig_fdd = rig_fdd or (run.pipeline.get("evaluate") or {}).get("rig_fdd", DEFAULT_RIG_FDD)
+    if rig_fdd not in RIG_FDD_FORMULAS:
+        raise ConfigError(f"rig FDD formula must be one of {', '.join(RIG_FDD_FORMULAS)}, got {rig_fdd!r}")
+    scorer = Scorer(ds.kind, choice, rig_fdd)
     stride = int(meta["frame_stride"])
     needs_sampling = pred is None or (controls and len(selection.members) >= 2) or bool(compare)
     settings = SamplerSettings.resolve(run, sampler, steps, None, seed) if needs_sampling else None
@@ -146,6 +153,7 @@ def evaluate_run(run_dir: str | Path, store: str | Path, *, out: str | Path, spl
                   "skipped": selection.skipped, "conditions": sorted({c for cs in selection.conditions.values() for c in cs})},
         "regions": choice.describe(), "units": base_units, "normalization": ds.normalization,
         "definitions": report.definitions(ds.kind, base_units),
+        **({"rig_fdd": {"formula": rig_fdd, "definition": report.RIG_FDD_DEFINITIONS[rig_fdd]}} if ds.kind == "rig" else {}),
         "sampling": {**sampling, "prediction_store": str(stores[RUN_LABEL].path)},
         "dataset_matches_run": ds.fingerprint == meta.get("dataset_fingerprint"),
         **report.result_document(results[RUN_LABEL], ds.kind, base_units),

@@ -30,15 +30,16 @@ LIP_METRIC = {"vertex": "LVE", "rig": "LBE"}
 class Scorer:
     """Per-sequence terms and their reduction for one data kind and region choice."""
 
-    def __init__(self, kind: str, regions: RegionChoice) -> None:
-        self.kind, self.regions = kind, regions
+    def __init__(self, kind: str, regions: RegionChoice, rig_fdd: str = rig.DEFAULT_RIG_FDD) -> None:
+        self.kind, self.regions, self.rig_fdd = kind, regions, rig.check_formula(rig_fdd)
         self.module = vertex if kind == "vertex" else rig
 
     def terms(self, pred: np.ndarray, gt: GroundTruth) -> dict[str, float]:
         if self.kind == "vertex":
             return vertex.sequence_terms(pred, gt.frames, lip_vertices=self.regions.lips, upper_vertices=self.regions.upper,
                                          template=gt.template)
-        return rig.sequence_terms(pred, gt.frames, mouth_channels=self.regions.lips, upper_channels=self.regions.upper)
+        return rig.sequence_terms(pred, gt.frames, mouth_channels=self.regions.lips, upper_channels=self.regions.upper,
+                                  fdd_formula=self.rig_fdd)
 
     def values(self, terms: dict[str, float]) -> dict[str, float]:
         return self.module.sequence_values(terms)

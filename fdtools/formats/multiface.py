@@ -50,7 +50,7 @@ SAMPLES_PER_FRAME = 1600  # at 48 kHz (facebookresearch/multiface#31)
 NEUTRAL_SEGMENT = "E001_Neutral_Eyes_Open"
 # FaceDiffuser data/multiface/preprocess.py: per-axis global bounds (mm, raw capture frame) scaled to [-1, 1]
 FACEDIFFUSER_MINMAX: dict[str, Any] = {
-    "recipe": "facediffuser_multiface", "min": [-117.798, -213.735, -177.091], "max": [125.922, 185.796, 75.365], "range": [-1.0, 1.0],
+    "recipe": "facediffuser_multiface", "min": [-117.798, -213.735, -177.091], "max": [125.922, 185.79601, 75.365097], "range": [-1.0, 1.0],
     "formula": "x' = 2 (x - min) / (max - min) - 1 per axis", "reference": "uuembodiedsocialai/FaceDiffuser data/multiface/preprocess.py",
 }
 

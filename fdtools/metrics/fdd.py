@@ -1,7 +1,7 @@
 """FDD's per-sequence value and reduction, the same for vertex and rig data.
 
 Each kind measures its own upper-face activity ``s`` (:func:`fdtools.metrics.vertex.motion_std`,
-the rig's per-channel std) and stores ``s_gt`` / ``s_pred`` in a sequence's terms; FDD is then the
+:func:`fdtools.metrics.rig.upper_activity`) and stores ``s_gt`` / ``s_pred`` in a sequence's terms; FDD is then the
 mean over sequences of ``s_gt - s_pred`` and ABS_FDD the mean of its absolute value.
 """
 

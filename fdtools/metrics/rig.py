@@ -7,8 +7,17 @@ cut to the shorter length). Reductions, as the reference implements them:
   (sequence-weighted, unlike the frame-weighted vertex MVE)
 * **LBE** = the same over the mouth channels only: a mean per-frame L2 norm (not the vertex LVE's
   max of squares)
-* **FDD** = mean over sequences of (s_gt - s_pred), s = mean over upper-face channels of the std over
-  time of the squared raw value (the vertex formula with no template); ``abs_fdd`` uses |.|
+* **FDD** = mean over sequences of (s_gt - s_pred); ``abs_fdd`` uses |.|. Two activities ``s`` are
+  offered (:data:`RIG_FDD_FORMULAS`):
+
+  - ``summed`` (the reference's ``compute_objective_metrics_blendshape.py``): the std over time of
+    the *sum* over upper-face channels of the squared raw value, i.e. the vertex formula with the
+    upper-face channels taken as the coordinates of one point;
+  - ``channel_mean`` (fdtools): the mean over upper-face channels of each channel's std over time
+    of its squared value, i.e. each channel taken as its own point. It does not grow with the
+    channel count and ignores co-activation between channels.
+
+  The two coincide for one channel only.
 
 :func:`sequence_terms` / :func:`reduce_terms` compute the same one sequence at a time.
 Values are in the stored channel units (e.g. ARKit weights in [0, 1]).
@@ -21,6 +30,9 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 
 from fdtools.metrics.fdd import reduce_fdd, sequence_fdd
+
+RIG_FDD_FORMULAS = ("summed", "channel_mean")
+DEFAULT_RIG_FDD = "channel_mean"
 
 
 def _pair(pred: np.ndarray, gt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -50,20 +62,30 @@ def _mean_frame_l2(p: np.ndarray, g: np.ndarray, idx: np.ndarray) -> float:
     return float(np.linalg.norm(p[:, idx] - g[:, idx], axis=1).mean())
 
 
-def _activity_std(frames: np.ndarray, idx: np.ndarray) -> float:
-    return float(np.std(frames[:, idx] ** 2, axis=0).mean())
+def check_formula(formula: str) -> str:
+    if formula not in RIG_FDD_FORMULAS:
+        raise ValueError(f"rig FDD formula must be one of {', '.join(RIG_FDD_FORMULAS)}, got {formula!r}")
+    return formula
+
+
+def upper_activity(frames: np.ndarray, idx: np.ndarray, formula: str = DEFAULT_RIG_FDD) -> float:
+    """FDD's ``s`` of one sequence ``(T, C)`` over channels ``idx`` (see the module docstring)."""
+    squared = np.asarray(frames, np.float64)[:, idx] ** 2
+    if check_formula(formula) == "summed":
+        return float(np.std(squared.sum(axis=1)))
+    return float(np.std(squared, axis=0).mean())
 
 
 def sequence_terms(pred: np.ndarray, gt: np.ndarray, *, mouth_channels: np.ndarray | None = None,
-                   upper_channels: np.ndarray | None = None) -> dict[str, float]:
-    """Per-sequence values: ``frames``, ``MBE``, ``LBE`` (with mouth channels), ``s_gt``/``s_pred`` (FDD)."""
+                   upper_channels: np.ndarray | None = None, fdd_formula: str = DEFAULT_RIG_FDD) -> dict[str, float]:
+    """Per-sequence values: ``frames``, ``MBE``, ``LBE`` (with mouth channels), ``s_gt``/``s_pred`` (FDD by ``fdd_formula``)."""
     p, g = _pair(pred, gt)
     terms = {"frames": float(len(p)), "MBE": _mean_frame_l2(p, g, _channels(None, p.shape[1]))}
     if mouth_channels is not None:
         terms["LBE"] = _mean_frame_l2(p, g, _channels(mouth_channels, 0))
     if upper_channels is not None:
         upper = _channels(upper_channels, 0)
-        terms["s_gt"], terms["s_pred"] = _activity_std(g, upper), _activity_std(p, upper)
+        terms["s_gt"], terms["s_pred"] = upper_activity(g, upper, fdd_formula), upper_activity(p, upper, fdd_formula)
     return terms
 
 
@@ -95,15 +117,16 @@ def lbe(preds: Sequence[np.ndarray], gts: Sequence[np.ndarray], mouth_channels: 
     return reduce_terms(sequence_terms(p, g, mouth_channels=mouth_channels) for p, g in _pairs(preds, gts))["LBE"]
 
 
-def fdd_per_sequence(preds: Sequence[np.ndarray], gts: Sequence[np.ndarray], upper_channels: np.ndarray) -> np.ndarray:
+def fdd_per_sequence(preds: Sequence[np.ndarray], gts: Sequence[np.ndarray], upper_channels: np.ndarray,
+                     formula: str = DEFAULT_RIG_FDD) -> np.ndarray:
     idx = _channels(upper_channels, 0)
-    return np.array([_activity_std(g, idx) - _activity_std(p, idx) for p, g in _pairs(preds, gts)])
+    return np.array([upper_activity(g, idx, formula) - upper_activity(p, idx, formula) for p, g in _pairs(preds, gts)])
 
 
-def fdd(preds: Sequence[np.ndarray], gts: Sequence[np.ndarray], upper_channels: np.ndarray) -> float:
+def fdd(preds: Sequence[np.ndarray], gts: Sequence[np.ndarray], upper_channels: np.ndarray, formula: str = DEFAULT_RIG_FDD) -> float:
     """Upper-face dynamics deviation on raw channel values: mean over sequences of s_gt - s_pred."""
-    return float(fdd_per_sequence(preds, gts, upper_channels).mean())
+    return float(fdd_per_sequence(preds, gts, upper_channels, formula).mean())
 
 
-def abs_fdd(preds: Sequence[np.ndarray], gts: Sequence[np.ndarray], upper_channels: np.ndarray) -> float:
-    return float(np.abs(fdd_per_sequence(preds, gts, upper_channels)).mean())
+def abs_fdd(preds: Sequence[np.ndarray], gts: Sequence[np.ndarray], upper_channels: np.ndarray, formula: str = DEFAULT_RIG_FDD) -> float:
+    return float(np.abs(fdd_per_sequence(preds, gts, upper_channels, formula)).mean())

@@ -11,7 +11,9 @@ How a clip is generated:
   block), so a result does not depend on the window size, the batch layout or the device.
 * Every item of a batch (conditions x samples of one clip) goes through the denoiser together; the
   audio features are shared. Sample k of every condition uses seed ``seed + k``, so conditions differ
-  only by their conditioning.
+  only by their conditioning; with ``sample.condition_noise: per_condition`` (the reference's test
+  loop, which draws fresh noise for every condition) sample k of the c-th condition uses
+  ``seed + c * K + k`` instead (:meth:`SamplerSettings.item_seed`).
 
 Samplers: ``ddpm`` (ancestral; all training steps = the reference, fewer = respaced), ``ddim``
 (any step count, ``eta`` 0 = deterministic) and ``dpmpp`` (DPM-Solver++ 2M from diffusers), all on
@@ -52,6 +54,7 @@ class SamplerSettings:
     steps: int | None
     eta: float
     seed: int
+    condition_noise: str = "shared"
 
     @classmethod
     def resolve(cls, run: "Run", sampler: str | None = None, steps: int | None = None, eta: float | None = None,
@@ -71,14 +74,20 @@ class SamplerSettings:
             steps = DEFAULT_STEPS
         eta = float(eta if eta is not None else defaults.get("eta", 0.0))
         return cls(sampler=name, steps=None if steps is None or int(steps) == n_train else int(steps), eta=eta,
-                   seed=int(seed if seed is not None else defaults.get("seed", 0)))
+                   seed=int(seed if seed is not None else defaults.get("seed", 0)), condition_noise=defaults.get("condition_noise", "shared"))
+
+    def item_seed(self, condition_index: int, k: int, num_samples: int) -> int:
+        """The seed of sample ``k`` (of ``num_samples``) under the ``condition_index``-th condition of a clip."""
+        if self.condition_noise == "per_condition":
+            return self.seed + condition_index * num_samples + k
+        return self.seed + k
 
     def label(self, run: "Run") -> str:
         return f"{self.sampler}{self.steps or run.checkpoint['scheduler']['num_train_timesteps']}"
 
     def as_dict(self, run: "Run") -> dict[str, Any]:
         return {"sampler": self.sampler, "steps": self.steps or int(run.checkpoint["scheduler"]["num_train_timesteps"]),
-                "eta": self.eta if self.sampler == "ddim" else None, "seed": self.seed}
+                "eta": self.eta if self.sampler == "ddim" else None, "seed": self.seed, "condition_noise": self.condition_noise}
 
 
 def check_audio(audio: np.ndarray, where: str = "audio") -> np.ndarray:
@@ -302,7 +311,7 @@ def make_items(run: "Run", subjects: list[str | None], template: np.ndarray | No
     conds = [run.check_subject(s) if s is not None else run.default_subject for s in subjects]
     explicit = run.check_template(template, where) if template is not None else None
     out = BatchItems([], [], [])
-    for subject in conds:
+    for c, subject in enumerate(conds):
         tmpl = explicit
         if tmpl is None and run.kind == "vertex":
             stored = run.templates.get(subject)
@@ -310,7 +319,7 @@ def make_items(run: "Run", subjects: list[str | None], template: np.ndarray | No
         for k in range(num_samples):
             out.subjects.append(subject)
             out.templates.append(tmpl)
-            out.seeds.append(settings.seed + k)
+            out.seeds.append(settings.item_seed(c, k, num_samples))
     return out
 
 

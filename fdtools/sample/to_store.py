@@ -220,21 +220,20 @@ def _sample_source(target: _Target, writer: Any, source: ClipSource, audio: np.n
                    template_name: str, window_seconds: float | None, context_seconds: float | None, memory_budget: int,
                    cache: FrontCache) -> None:
     run, settings, precision, desc = target.run, target.settings, target.precision, target.desc
-    jobs = []  # (condition, face subject, template, k)
-    for cond in conds:
+    jobs = []  # (condition, face subject, template, k, seed)
+    for c, cond in enumerate(conds):
         face, tmpl = _face(run, source, cond, target.explicit, template_name)
         if tmpl is not None:
             desc.templates.setdefault(face, tmpl.reshape(-1, 3))
-        jobs.extend((cond, face, tmpl, k) for k in range(num_samples))
+        jobs.extend((cond, face, tmpl, k, settings.item_seed(c, k, num_samples)) for k in range(num_samples))
     per_item = n_frames * run.n_channels * 4
     group = max(1, memory_budget // max(1, per_item))
     for first in range(0, len(jobs), group):
         batch = jobs[first:first + group]
-        items = BatchItems(subjects=[c for c, _, _, _ in batch], templates=[t for _, _, t, _ in batch],
-                           seeds=[settings.seed + k for _, _, _, k in batch])
+        items = BatchItems(subjects=[job[0] for job in batch], templates=[job[2] for job in batch], seeds=[job[4] for job in batch])
         chunks = iter_clip(run, audio, items, settings, n_frames=n_frames, window_seconds=window_seconds, context_seconds=context_seconds,
                            precision=precision, cache=cache)
-        sequences = [_sequence(run, source, audio, audio_sha, cond, face, k, settings, precision) for cond, face, _, k in batch]
+        sequences = [_sequence(run, source, audio, audio_sha, cond, face, k, seed, settings, precision) for cond, face, _, k, seed in batch]
         if len(batch) == 1 and per_item > memory_budget:  # one long clip: frames go to the store window by window
             writer.add_streamed(sequences[0], (frames[0] for _, frames in chunks))
         else:
@@ -249,9 +248,9 @@ def _sample_source(target: _Target, writer: Any, source: ClipSource, audio: np.n
                                             "sample": seq.labels["sample"], "subject": seq.subject, "frames": n_frames})
 
 
-def _sequence(run: "Run", source: ClipSource, audio: np.ndarray, audio_sha: str, condition: str, face: str, k: int,
+def _sequence(run: "Run", source: ClipSource, audio: np.ndarray, audio_sha: str, condition: str, face: str, k: int, seed: int,
               settings: SamplerSettings, precision: str) -> SourceSequence:
-    sampling = {**_run_info(run), **settings.as_dict(run), "precision": precision, "seed": settings.seed + k, "base_seed": settings.seed,
+    sampling = {**_run_info(run), **settings.as_dict(run), "precision": precision, "seed": seed, "base_seed": settings.seed,
                 "condition": condition, "sample_index": k, "fdtools_version": __version__, "source": dict(source.provenance) or {"name": source.name}}
     return SourceSequence(
         name=f"{source.name}@{condition}#{k}", subject=face, frames=np.zeros((0, run.n_channels), np.float32), fps=run.fps,
