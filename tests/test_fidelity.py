@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import json
+import math
 import re
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 import yaml
 
@@ -168,3 +170,79 @@ def test_fast_variants_carry_fdtools_choices():
         assert fast.train.amp == "auto" and fast.train.batch_size == 8 and fast.sample.checkpoint == "best"
         assert fast.sample.frame_count == "duration" and fast.model.audio_path == "project"
         assert fast.model.normalize == "standardize" and fast.model.timestep_embedding == "sinusoidal"
+
+
+# --- reference constants, written here as the reference's code has them (never the package's constant) ---
+
+def test_multiface_minmax_bounds_are_the_reference_digits():
+    from fdtools.formats.multiface import FACEDIFFUSER_MINMAX, facediffuser_minmax
+
+    # FaceDiffuser data/multiface/preprocess.py: maxs = [125.922, 185.79601, 75.365097], mins = [-117.798, -213.735, -177.091]
+    assert FACEDIFFUSER_MINMAX["max"] == [125.922, 185.79601, 75.365097]
+    assert FACEDIFFUSER_MINMAX["min"] == [-117.798, -213.735, -177.091]
+    coords = np.array([[0.0, 0.0, 0.0], [10.5, -20.25, 30.125]])
+    maxs, mins = [125.922, 185.79601, 75.365097], [-117.798, -213.735, -177.091]
+    expected = [[(c[i] - mins[i]) / (maxs[i] - mins[i]) * 2 - 1 for i in range(3)] for c in coords]  # the reference's arithmetic
+    np.testing.assert_array_equal(facediffuser_minmax(coords), np.asarray(expected, np.float32))
+
+
+def test_region_thresholds_and_rig_masks_are_the_reference_literals():
+    from fdtools.evaluate.regions import reference_rig_masks
+    from fdtools.formats.regions import SOFT_MASK_FILES
+    from fdtools.rigs import F51_ORDER
+
+    # compute_objective_metrics.py: weighted_mouth_mask > 0.1, forehead_mask > 0.4
+    assert ("lips_soft", 0.1) in SOFT_MASK_FILES["weighted_mouth_mask.txt"]
+    assert ("upper_face_soft", 0.4) in SOFT_MASK_FILES["forehead_mask.txt"]
+    # compute_objective_metrics_blendshape.py main_beat
+    mouth, upper, _ = reference_rig_masks(list(F51_ORDER))
+    assert mouth.tolist() == [23, 25, 27, 28, 31, 37, 39, 40, 41, 42, 47, 48]
+    assert upper.tolist() == [8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 49, 50]
+    # ... and main (UUDaMM): mouth = range(94, 114) + range(146, 178) + range(183, 192), upper = the rest of 192
+    mouth, upper, _ = reference_rig_masks([f"c{i}" for i in range(192)])
+    assert mouth.tolist() == list(range(94, 114)) + list(range(146, 178)) + list(range(183, 192)) and len(mouth) == 61
+    assert upper.tolist() == [c for c in range(192) if c not in mouth.tolist()] and len(upper) == 131
+
+
+def test_region_sizes_are_the_reference_counts(shared_data):
+    from fdtools.formats.regions import load_regions
+
+    biwi = load_regions(shared_data / "regions" / "biwi", 23370)
+    assert (len(biwi["lips"].indices), len(biwi["upper_face"].indices)) == (4996, 7784)
+    masks = load_regions(shared_data / "masks", 6172)
+    assert (len(masks["lips_soft"].indices), len(masks["upper_face_soft"].indices)) == (1438, 656)
+
+
+def test_step_counts_seeds_and_schedule_are_the_reference_literals(paper):
+    from fdtools.diffusion.schedules import make_betas
+    from fdtools.splits.seeded import BEAT_CLIP_SEED
+
+    # README / pretrained BIWI: --diff_steps 500; main.py's --diff_steps default 1000 for the others
+    assert {n: p.diffusion["num_train_timesteps"] for n, p in paper.items()} == {"biwi": 500, "vocaset": 1000, "multiface": 1000,
+                                                                                "beat": 1000, "uudamm": 1000}
+    assert {n: p.train.epochs for n, p in paper.items() if n in ("biwi", "vocaset", "multiface")} == {"biwi": 51, "vocaset": 51, "multiface": 51}
+    assert all(p.train.batch_size == 1 and p.train.lr == 0.0001 and p.model.dropout == 0.3 for p in paper.values())
+    assert {n: p.model.gru_layers for n, p in paper.items()} == {"biwi": 2, "vocaset": 2, "multiface": 2, "beat": 2, "uudamm": 4}
+    assert BEAT_CLIP_SEED == 42  # train_test_split(..., random_state=42)
+    params = get_scheme("beat-clip").resolve_params(paper["beat"].split.params)
+    assert params["clip_seconds"] == 10 and list(params["speakers"]) == [2, 4, 6, 8]
+    # guided-diffusion's cosine schedule: s = 0.008, betas clipped at 0.999
+    T = 500
+    alpha_bar = [math.cos((t / T + 0.008) / 1.008 * math.pi / 2) ** 2 for t in range(T + 1)]
+    expected = [min(1 - alpha_bar[i + 1] / alpha_bar[i], 0.999) for i in range(T)]
+    np.testing.assert_array_equal(make_betas("cosine", T), expected)
+
+
+def test_rig_fdd_of_the_paper_pipelines_is_the_reference_sum(paper):
+    from fdtools.metrics import rig
+
+    assert {n: p.evaluate.rig_fdd for n, p in paper.items() if n in ("beat", "uudamm")} == {"beat": "summed", "uudamm": "summed"}
+    frames = np.array([[0.0, 1.0], [1.0, 0.0], [1.0, 1.0], [0.0, 0.0]])
+    # x^2 summed over channels per frame: 1, 1, 2, 0 -> population std 0.70710...; per channel: std of (0,1,1,0) = 0.5 each
+    assert rig.upper_activity(frames, np.array([0, 1]), "summed") == pytest.approx(math.sqrt(0.5))
+    assert rig.upper_activity(frames, np.array([0, 1]), "channel_mean") == pytest.approx(0.5)
+
+
+def test_condition_noise_of_the_vertex_paper_pipelines_is_fresh_per_condition(paper):
+    assert {n: p.sample.condition_noise for n, p in paper.items()} == {"biwi": "per_condition", "vocaset": "per_condition",
+                                                                       "multiface": "per_condition", "beat": "shared", "uudamm": "shared"}
