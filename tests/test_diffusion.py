@@ -88,3 +88,83 @@ def test_config_round_trip_and_ddim_from_a_ddpm_config():
         make_scheduler("euler", ddpm.config)
     with pytest.raises(ValueError):
         DDPMScheduler(prediction_type="noise")
+
+
+# --- steps against hand-computed values and against diffusers' own schedulers, on one fixed schedule ---
+
+FIXED_T = 50
+
+
+def _alpha_bars(T: int) -> np.ndarray:
+    """alpha_bar_t of the cosine schedule, written out here (s = 0.008, betas clipped at 0.999)."""
+    f = [math.cos((t / T + 0.008) / 1.008 * math.pi / 2) ** 2 for t in range(T + 1)]
+    return np.cumprod([1 - min(1 - f[i + 1] / f[i], 0.999) for i in range(T)])
+
+
+def test_respaced_ddim_visits_the_expected_indices_and_steps_to_the_previous_one():
+    sched = DDIMScheduler(num_train_timesteps=FIXED_T, eta=0.0)
+    sched.set_timesteps(10)
+    # round(linspace(0, 49, 10)) = 0 5 11 16 22 27 33 38 44 49, walked downwards
+    assert sched.timesteps.tolist() == [49, 44, 38, 33, 27, 22, 16, 11, 5, 0]
+    abar = _alpha_bars(FIXED_T)
+    g = torch.Generator().manual_seed(0)
+    x_t, x0 = torch.randn(1, 4, 3, generator=g, dtype=torch.float64), torch.randn(1, 4, 3, generator=g, dtype=torch.float64)
+    for t, t_prev in [(49, 44), (27, 22), (11, 5), (5, 0)]:
+        eps = (x_t - math.sqrt(abar[t]) * x0) / math.sqrt(1 - abar[t])
+        expected = math.sqrt(abar[t_prev]) * x0 + math.sqrt(1 - abar[t_prev]) * eps
+        torch.testing.assert_close(sched.step(x0, t, x_t).prev_sample, expected, rtol=0, atol=1e-12)
+    # the last step lands on the predicted x0
+    torch.testing.assert_close(sched.step(x0, 0, x_t).prev_sample, x0, rtol=0, atol=0)
+
+
+def test_respaced_ddpm_step_is_the_posterior_between_kept_indices():
+    sched = DDPMScheduler(num_train_timesteps=FIXED_T)
+    sched.set_timesteps(10)
+    abar = _alpha_bars(FIXED_T)
+    g = torch.Generator().manual_seed(1)
+    x_t, x0, z = (torch.randn(1, 4, 3, generator=g, dtype=torch.float64) for _ in range(3))
+    for t, t_prev in [(44, 38), (16, 11)]:
+        beta = 1 - abar[t] / abar[t_prev]  # the respaced chain's beta (improved-diffusion SpacedDiffusion)
+        mean = (math.sqrt(abar[t_prev]) * beta / (1 - abar[t])) * x0 + (math.sqrt(1 - beta) * (1 - abar[t_prev]) / (1 - abar[t])) * x_t
+        std = math.sqrt(beta * (1 - abar[t_prev]) / (1 - abar[t]))
+        torch.testing.assert_close(sched.step(x0, t, x_t, noise=z).prev_sample, mean + std * z, rtol=0, atol=1e-12)
+
+
+def _diffusers_config() -> dict:
+    return dict(num_train_timesteps=FIXED_T, trained_betas=DDPMScheduler(num_train_timesteps=FIXED_T).betas.numpy(),
+                prediction_type="sample", clip_sample=False)
+
+
+def _in_float64(scheduler):
+    """diffusers keeps trained betas in float32; the same schedule in float64, so only the step formulas are compared."""
+    scheduler.betas = torch.from_numpy(cosine_betas(FIXED_T))
+    scheduler.alphas = 1.0 - scheduler.betas
+    scheduler.alphas_cumprod = torch.cumprod(scheduler.alphas, dim=0)
+    scheduler.final_alpha_cumprod = torch.tensor(1.0, dtype=torch.float64)
+    scheduler.one = torch.tensor(1.0, dtype=torch.float64)
+    return scheduler
+
+
+@pytest.mark.parametrize("t", [49, 30, 7, 1, 0])
+def test_ddim_step_equals_diffusers_ddim(t):
+    diffusers = pytest.importorskip("diffusers")
+    theirs = _in_float64(diffusers.DDIMScheduler(**_diffusers_config(), set_alpha_to_one=True, steps_offset=0, timestep_spacing="leading"))
+    theirs.set_timesteps(FIXED_T)
+    ours = DDIMScheduler(num_train_timesteps=FIXED_T, eta=0.0)
+    g = torch.Generator().manual_seed(t)
+    x_t, x0 = torch.randn(1, 5, 3, generator=g, dtype=torch.float64), torch.randn(1, 5, 3, generator=g, dtype=torch.float64)
+    expected = theirs.step(x0, t, x_t, eta=0.0).prev_sample
+    torch.testing.assert_close(ours.step(x0, t, x_t).prev_sample, expected, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("t", [49, 30, 7, 1, 0])
+def test_ddpm_step_equals_diffusers_ddpm(t):
+    diffusers = pytest.importorskip("diffusers")
+    theirs = _in_float64(diffusers.DDPMScheduler(**_diffusers_config(), variance_type="fixed_small"))
+    theirs.set_timesteps(FIXED_T)
+    ours = DDPMScheduler(num_train_timesteps=FIXED_T)
+    g = torch.Generator().manual_seed(100 + t)
+    x_t, x0 = torch.randn(1, 5, 3, generator=g, dtype=torch.float64), torch.randn(1, 5, 3, generator=g, dtype=torch.float64)
+    expected = theirs.step(x0, t, x_t, generator=torch.Generator().manual_seed(7)).prev_sample
+    z = torch.randn(x_t.shape, generator=torch.Generator().manual_seed(7), dtype=torch.float64)  # diffusers' draw
+    torch.testing.assert_close(ours.step(x0, t, x_t, noise=z).prev_sample, expected, rtol=0, atol=1e-12)
