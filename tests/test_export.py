@@ -238,6 +238,46 @@ def test_livelink_export_of_51_channels_fills_the_rest_with_zero(tmp_path):
     assert not again.frames[:, columns.index("tongueOut")].any()
 
 
+# The header line of a real Live Link Face capture (shared data livelinkface/S07-001.csv), written out
+# here so that a reordered fdtools header cannot agree with itself
+LIVE_LINK_FACE_HEADER = (
+    "Timecode,BlendShapeCount,EyeBlinkLeft,EyeLookDownLeft,EyeLookInLeft,EyeLookOutLeft,EyeLookUpLeft,EyeSquintLeft,EyeWideLeft,"
+    "EyeBlinkRight,EyeLookDownRight,EyeLookInRight,EyeLookOutRight,EyeLookUpRight,EyeSquintRight,EyeWideRight,JawForward,JawRight,"
+    "JawLeft,JawOpen,MouthClose,MouthFunnel,MouthPucker,MouthRight,MouthLeft,MouthSmileLeft,MouthSmileRight,MouthFrownLeft,"
+    "MouthFrownRight,MouthDimpleLeft,MouthDimpleRight,MouthStretchLeft,MouthStretchRight,MouthRollLower,MouthRollUpper,"
+    "MouthShrugLower,MouthShrugUpper,MouthPressLeft,MouthPressRight,MouthLowerDownLeft,MouthLowerDownRight,MouthUpperUpLeft,"
+    "MouthUpperUpRight,BrowDownLeft,BrowDownRight,BrowInnerUp,BrowOuterUpLeft,BrowOuterUpRight,CheekPuff,CheekSquintLeft,"
+    "CheekSquintRight,NoseSneerLeft,NoseSneerRight,TongueOut,HeadYaw,HeadPitch,HeadRoll,LeftEyeYaw,LeftEyePitch,LeftEyeRoll,"
+    "RightEyeYaw,RightEyePitch,RightEyeRoll"
+)
+
+
+def test_livelink_header_is_the_apps_and_each_column_holds_its_own_channel(tmp_path):
+    from fdtools.store import DatasetWriter
+    from fdtools.formats.base import SourceSequence
+
+    desc = rig_description(names=ARKIT_51)
+    n = 5
+    # channel j holds (j + 1) / 100 plus a small per-frame ramp: every column is identifiable by its value
+    frames = ((np.arange(len(ARKIT_51))[None, :] + 1) / 100 + np.arange(n)[:, None] * 1e-4).astype(np.float32)
+    with DatasetWriter(tmp_path / "s.zarr", "beat", desc, provenance={"command": "test"}) as writer:
+        writer.add(SourceSequence(name="take", subject="s", frames=frames, fps=desc.fps, source_file="", source_sha256=""))
+    ds, seq = first(tmp_path / "s.zarr")
+    export_dataset(ds, "livelink", tmp_path / "out")
+    lines = (tmp_path / "out" / "take.csv").read_text().splitlines()
+    assert lines[0] == LIVE_LINK_FACE_HEADER
+    header = LIVE_LINK_FACE_HEADER.split(",")
+    rows = np.array([[float(v) for v in line.split(",")[2:]] for line in lines[1:]])
+    for j, name in enumerate(ARKIT_51):
+        column = header.index(name[0].upper() + name[1:]) - 2
+        np.testing.assert_allclose(rows[:, column], frames[:, j], atol=1e-9, err_msg=name)
+    assert not rows[:, [header.index(c) - 2 for c in header[header.index("TongueOut"):]]].any()  # absent channels are 0
+
+
+def test_the_written_header_is_the_real_capture_header(shared_data):
+    assert (shared_data / "livelinkface" / "S07-001.csv").read_text().splitlines()[0] == LIVE_LINK_FACE_HEADER == ",".join(HEADER)
+
+
 def test_timecodes_carry_and_parse_back():
     assert format_timecode(3600 * 12 + 27 * 60 + 47 + 47.169 / 60, 60) == "12:27:47:47.169"
     assert format_timecode(59.9999999, 60) == "00:01:00:00.000"  # no "59:60.000"
