@@ -70,6 +70,25 @@ def test_damaged_chunk_is_found_and_its_sequences_named(store, damage, array, ki
     assert bool(quick) == (damage in ("delete", "truncate"))  # quick mode reads no data
 
 
+def _last_chunk(store, array) -> int:
+    return max(int(p.name) for p in (store / "r" / array / "c").iterdir())
+
+
+@pytest.mark.parametrize("where", ["first", "last"])
+@pytest.mark.parametrize("array,kind,rows", [(L.FRAMES, "frame", 16), (L.AUDIO, "audio", 8000)])
+def test_a_bit_flip_in_the_first_or_last_chunk_is_found(store, where, array, kind, rows):
+    last = _last_chunk(store, array)
+    assert last > 3  # the store has chunks on either side of the middle one the test above damages
+    index = 0 if where == "first" else last
+    chunk = _chunk_file(store, array, index)
+    data = bytearray(chunk.read_bytes())
+    data[2] ^= 0x10  # in the chunk's first value: the last chunk is partial, its tail is padding, not data
+    chunk.write_bytes(bytes(data))
+    problems = validate_store(store)
+    assert any(f"{array}: chunk {index} " in p and "checksum mismatch" in p for p in problems), problems
+    assert _damaged_line(problems, array) == _owners(store, kind, index, rows)
+
+
 @pytest.mark.parametrize("array", [L.TIMESTAMPS, L.VALID])
 def test_frame_side_arrays_are_checked_too(store, array):
     _chunk_file(store, array, 0).unlink()
