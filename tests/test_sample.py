@@ -79,6 +79,40 @@ def test_seeds_samples_and_conditions(runs):
     np.testing.assert_allclose(both[1], own, rtol=1e-5, atol=1e-6)
 
 
+def test_each_item_is_conditioned_on_its_own_subject(runs, tmp_path):
+    """Under shared noise only the conditioning separates conditions: they must differ, in a batch, alone
+    and in a Test-B store; with per-condition noise, condition c's sample k has seed + c * K + k."""
+    from fdtools.sample import ClipSource, load_run, sample_to_store
+    from fdtools.store import open_store
+
+    run = load_run(runs["vertex"])
+    subjects = run.train_subjects
+    assert len(subjects) >= 2
+    audio = _audio(1.5, seed=4)
+    options = dict(sampler="ddim", steps=3, eta=0.0, seed=11)
+    batch = run.sample_conditions(audio, subjects=subjects, num_samples=1, **options)
+    alone = [run.sample(audio, subject=s, num_samples=1, **options)[0] for s in subjects]
+    scale = float(np.abs(batch).max())
+    for i, s in enumerate(subjects):
+        np.testing.assert_allclose(batch[i, 0], alone[i], rtol=1e-5, atol=1e-6 * scale, err_msg=s)
+    assert np.abs(alone[0] - alone[1]).max() > 1e-4 * scale  # the condition changes the output
+    sample_to_store(run, [ClipSource("clip", audio)], tmp_path / "b.zarr", conditions="all", **options)
+    stored = open_store(tmp_path / "b.zarr")["biwi"]
+    for i, s in enumerate(subjects):
+        np.testing.assert_allclose(stored.sequence(f"clip@{s}#0").frames, alone[i], rtol=1e-5, atol=1e-6 * scale, err_msg=s)
+    # the reference's fresh noise per condition (sample.condition_noise: per_condition)
+    run.checkpoint["pipeline"]["sample"]["condition_noise"] = "per_condition"
+    fresh = run.sample_conditions(audio, subjects=subjects, num_samples=2, **options)
+    for c, s in enumerate(subjects):
+        for k in range(2):
+            own = run.sample(audio, subject=s, num_samples=1, **{**options, "seed": options["seed"] + 2 * c + k})[0]
+            np.testing.assert_allclose(fresh[c, k], own, rtol=1e-5, atol=1e-6 * scale, err_msg=f"{s}#{k}")
+    report = sample_to_store(run, [ClipSource("clip", audio)], tmp_path / "f.zarr", conditions="all", num_samples=2, **options)
+    assert [r["name"] for r in report.sequences] == [f"clip@{s}#{k}" for s in subjects for k in range(2)]
+    seeds = {n: open_store(tmp_path / "f.zarr")["biwi"].row(n)["notes"]["sampling"]["seed"] for n in open_store(tmp_path / "f.zarr")["biwi"].sequences}
+    assert seeds == {f"clip@{s}#{k}": options["seed"] + 2 * c + k for c, s in enumerate(subjects) for k in range(2)}
+
+
 def test_audio_is_encoded_once_per_window_not_per_step(runs):
     from fdtools.sample import load_run
 
