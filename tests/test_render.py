@@ -127,6 +127,38 @@ def test_rig_render_cli_with_curves_and_face_proxy(stores, tmp_path):
     assert col_first.size and col_last.size and col_last.min() > col_first.max() + 100  # the cursor moved right
 
 
+def _decoded_audio(path) -> np.ndarray:
+    """The mp4's audio as 16 kHz mono float32, placed on its timestamps (a late stream starts with silence)."""
+    from fdtools.render.video import ffmpeg_exe
+
+    raw = subprocess.run([ffmpeg_exe(), "-v", "error", "-i", str(path), "-vn", "-af", "aresample=async=1:first_pts=0", "-ac", "1",
+                          "-ar", "16000", "-f", "f32le", "-"], capture_output=True, check=True).stdout
+    return np.frombuffer(raw, np.float32)
+
+
+def test_rendered_audio_is_in_sync_with_the_frames(tmp_path):
+    """A tone burst at 1.30 s of the sequence, rendered from 1.0 s, must sound at 0.30 s of the video."""
+    from fdtools.formats.base import SourceSequence
+    from fdtools.rigs.arkit import ARKIT_51
+    from fdtools.store import DatasetWriter
+    from tests.store_factory import rig_description
+
+    desc = rig_description(names=ARKIT_51)
+    rate, seconds = 16000, 2.0
+    t = np.arange(int(seconds * rate)) / rate
+    audio = np.where((t >= 1.3) & (t < 1.35), 0.5 * np.sin(2 * np.pi * 1000 * t), 0.0).astype(np.float32)
+    n = int(seconds * desc.fps)
+    with DatasetWriter(tmp_path / "s.zarr", "beat", desc, provenance={"command": "test"}) as writer:
+        writer.add(SourceSequence(name="take", subject="s", frames=np.full((n, len(ARKIT_51)), 0.2, np.float32), fps=desc.fps,
+                                  source_file="", source_sha256="", audio=audio, audio_source_rate=rate))
+    out = tmp_path / "sync.mp4"
+    render_sequence(tmp_path / "s.zarr", "take", out, start=1.0, seconds=0.8, size=128)
+    sound = _decoded_audio(out)
+    onset = np.flatnonzero(np.abs(sound) > 0.1)[0] / rate
+    assert onset == pytest.approx(0.30, abs=0.01)  # within a third of a frame at 30 fps
+    assert len(sound) / rate == pytest.approx(0.8, abs=0.05)
+
+
 def test_face_proxy_opens_the_mouth():
     names = ["jawOpen", "eyeBlinkLeft", "eyeBlinkRight", "mouthClose"]
     proxy = FaceProxy(names, size=100)
