@@ -116,6 +116,53 @@ def test_test_a_scores_a_prediction_store_exactly(vertex_run, tmp_path):
     assert json.loads((report / "metrics.json").read_text())["metrics"]["MVE"]["value"] == doc["metrics"]["MVE"]["value"]
 
 
+def _activity_by_hand(frames: np.ndarray, template: np.ndarray, upper) -> float:
+    """FDD's s written out: for each upper vertex the population std over frames of its squared distance to the template."""
+    per_vertex = []
+    for v in upper:
+        squared = [float(np.sum((frames[t, v] - template[v]) ** 2)) for t in range(len(frames))]
+        mean = sum(squared) / len(squared)
+        per_vertex.append((sum((x - mean) ** 2 for x in squared) / len(squared)) ** 0.5)
+    return sum(per_vertex) / len(per_vertex)
+
+
+def test_test_a_metrics_by_hand_on_non_uniform_motion_and_uneven_lengths(vertex_run, tmp_path):
+    """Every vertex and frame moves differently and one prediction is shorter than its truth, so frame-
+    and sequence-weighting, max and mean, and each FDD term give different numbers."""
+    from fdtools.evaluate import evaluate_run
+
+    store, run = vertex_run
+    gt = open_store(store)["biwi"]
+    members = ["F1_e02", "F2_e02"]
+    lips, upper = gt.regions["lips"], gt.regions["upper_face"]
+    truths, preds, templates = [], [], []
+    for i, m in enumerate(members):
+        seq = gt.sequence(m)
+        g = np.asarray(seq.frames, np.float64).reshape(seq.n_frames, -1, 3)
+        n = seq.n_frames if i else seq.n_frames // 2  # the first prediction covers half its truth
+        t, v = np.arange(n)[:, None], np.arange(g.shape[1])[None, :]
+        d = np.stack([0.01 * (t + 1) * (v % 7 + 1), 0.004 * (i + 1) * np.sin(t + v), 0.002 * (v % 3) * np.ones_like(t)], axis=-1)
+        truths.append(g[:n])
+        preds.append((g[:n] + d).astype(np.float32).astype(np.float64))
+        templates.append(np.asarray(seq.template, np.float64).reshape(-1, 3))
+    entries = [(m, gt.sequence(m).subject, 0, p.reshape(len(p), -1).astype(np.float32)) for m, p in zip(members, preds)]
+    doc = evaluate_run(run, store, out=tmp_path / "report", pred=write_predictions(tmp_path / "pred.zarr", store, "biwi", entries, gt.fps),
+                       controls=False)
+    errors = [np.sqrt(((p - g) ** 2).sum(axis=-1)) for p, g in zip(preds, truths)]  # (T, V) per sequence
+    frames = sum(len(e) for e in errors)
+    mve = sum(e.sum() for e in errors) / (frames * errors[0].shape[1])
+    lve = sum((e[:, lips] ** 2).max(axis=1).sum() for e in errors) / frames
+    fdd_terms = [_activity_by_hand(g, tm, upper) - _activity_by_hand(p, tm, upper) for p, g, tm in zip(preds, truths, templates)]
+    assert doc["metrics"]["MVE"]["value"] == pytest.approx(mve, rel=1e-6)
+    assert doc["metrics"]["LVE"]["value"] == pytest.approx(lve, rel=1e-6)
+    assert doc["metrics"]["FDD"]["value"] == pytest.approx(sum(fdd_terms) / 2, rel=1e-6)
+    assert doc["metrics"]["ABS_FDD"]["value"] == pytest.approx(sum(abs(x) for x in fdd_terms) / 2, rel=1e-6)
+    # the case discriminates: another weighting or reduction would be a different number
+    assert abs(np.mean([e.mean() for e in errors]) - mve) > 1e-3 * mve
+    assert abs(sum((e[:, lips] ** 2).mean(axis=1).sum() for e in errors) / frames - lve) > 1e-2 * lve
+    assert abs(fdd_terms[0] - fdd_terms[1]) > 1e-3 * abs(fdd_terms[1])
+
+
 def test_test_b_samples_every_condition_and_averages_over_them(vertex_run, tmp_path):
     from fdtools.evaluate import evaluate_run
 
@@ -161,6 +208,42 @@ def test_rig_predictions_at_the_training_fps_are_scored_against_strided_ground_t
     # sample diversity: the two samples are 0.1 apart on every channel
     assert doc["sample_diversity"]["all:pairwise"]["value"] == pytest.approx(0.1 * np.sqrt(gt.n_channels), rel=1e-4)
     assert doc["sample_diversity"]["mouth:spread"]["value"] == pytest.approx(0.05, rel=1e-4)
+
+
+def test_rig_fdd_formulas_by_hand(rig_run, tmp_path):
+    """Rig FDD: the reference's ``summed`` (std over time of the summed x^2 of the upper channels) and
+    fdtools' ``channel_mean`` (mean over channels of each channel's std of x^2), each by hand."""
+    from fdtools.evaluate import evaluate_run
+
+    store, run = rig_run
+    gt = open_store(store)["beat"]
+    members = list(gt.splits["tiny"]["test"])
+    upper = [gt.channel_names.index(n) for n in gt.channel_groups["upper_face"]]
+    assert len(upper) > 1  # with one channel the two formulas coincide
+    truths = [np.asarray(gt.sequence(m).frames[::2], np.float64) for m in members]
+    preds = [(0.5 * g + 0.01 * np.arange(len(g))[:, None] * (np.arange(g.shape[1]) % 5)).astype(np.float32) for g in truths]
+    pred = write_predictions(tmp_path / "pred.zarr", store, "beat", [(m, gt.sequence(m).subject, 0, p) for m, p in zip(members, preds)], 30.0)
+
+    def population_std(values):
+        mean = sum(values) / len(values)
+        return (sum((x - mean) ** 2 for x in values) / len(values)) ** 0.5
+
+    def summed(frames):
+        return population_std([sum(float(frames[t, c]) ** 2 for c in upper) for t in range(len(frames))])
+
+    def channel_mean(frames):
+        return sum(population_std([float(frames[t, c]) ** 2 for t in range(len(frames))]) for c in upper) / len(upper)
+
+    values = {}
+    # None: the run pipeline's evaluate.rig_fdd, fdtools' default in beat-demo
+    for option, formula, activity in ((None, "channel_mean", channel_mean), ("summed", "summed", summed)):
+        doc = evaluate_run(run, store, out=tmp_path / formula, pred=pred, controls=False, rig_fdd=option)
+        expected = [activity(g) - activity(np.asarray(p, np.float64)) for p, g in zip(preds, truths)]
+        assert doc["rig_fdd"]["formula"] == formula
+        assert doc["metrics"]["FDD"]["value"] == pytest.approx(sum(expected) / len(expected), rel=1e-5)
+        assert doc["metrics"]["ABS_FDD"]["value"] == pytest.approx(sum(abs(x) for x in expected) / len(expected), rel=1e-5)
+        values[formula] = doc["metrics"]["FDD"]["value"]
+    assert abs(values["summed"] - values["channel_mean"]) > 0.1 * abs(values["channel_mean"])
 
 
 def test_reference_region_sets_have_the_reference_sizes(shared_data):
