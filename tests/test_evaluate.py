@@ -313,12 +313,14 @@ def test_evaluate_samples_compares_and_plots(vertex_run, tmp_path):
 def test_rig_evaluation_with_reference_masks_and_bad_options(rig_run, tmp_path):
     store, run = rig_run
     result = CliRunner().invoke(app, ["evaluate", str(run), "--store", str(store), "--out", str(tmp_path / "r"), "--steps", "1",
-                                      "--regions", "reference", "--json"])
+                                      "--regions", "reference", "--rig-fdd", "summed", "--json"])
     assert result.exit_code == 0, result.output
     doc = json.loads(result.stdout[result.stdout.index("{"):])
     assert doc["regions"]["lips"]["count"] == 12 and doc["regions"]["upper_face"]["count"] == 16
+    assert doc["rig_fdd"]["formula"] == "summed" and "reference" in doc["rig_fdd"]["definition"]
     assert set(doc["baselines"]) == {"training_mean_pose", "zeros"} and "channel_activity" in doc["plots"]
     assert "sequence-weighted" in doc["metrics"]["MBE"]["definition"]
-    for args, message in ((["--protocol", "test-c"], "test-a"), (["--protocol", "test-b"], "unseen"), (["--regions", "paper"], "reference")):
+    for args, message in ((["--protocol", "test-c"], "test-a"), (["--protocol", "test-b"], "unseen"), (["--regions", "paper"], "reference"),
+                          (["--rig-fdd", "sum"], "channel_mean")):
         bad = CliRunner().invoke(app, ["evaluate", str(run), "--store", str(store), "--out", str(tmp_path / "bad"), *args])
         assert bad.exit_code != 0 and message in bad.output, bad.output
