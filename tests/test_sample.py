@@ -80,22 +80,25 @@ def test_seeds_samples_and_conditions(runs):
 
 
 def test_each_item_is_conditioned_on_its_own_subject(runs, tmp_path):
-    """Under shared noise only the conditioning separates conditions: they must differ, in a batch, alone
-    and in a Test-B store; with per-condition noise, condition c's sample k has seed + c * K + k."""
+    """One face and shared noise: only the subject conditioning separates conditions, so they must differ,
+    in a batch, alone and in a Test-B store; with per-condition noise, condition c's sample k has seed
+    seed + c * K + k."""
     from fdtools.sample import ClipSource, load_run, sample_to_store
     from fdtools.store import open_store
 
     run = load_run(runs["vertex"])
     subjects = run.train_subjects
-    assert len(subjects) >= 2
+    assert len(subjects) >= 2 and run.model.config.uses_style
     audio = _audio(1.5, seed=4)
-    options = dict(sampler="ddim", steps=3, eta=0.0, seed=11)
+    face = run.templates[subjects[0]]
+    options = dict(sampler="ddim", steps=3, eta=0.0, seed=11, template=face)
     batch = run.sample_conditions(audio, subjects=subjects, num_samples=1, **options)
     alone = [run.sample(audio, subject=s, num_samples=1, **options)[0] for s in subjects]
     scale = float(np.abs(batch).max())
     for i, s in enumerate(subjects):
         np.testing.assert_allclose(batch[i, 0], alone[i], rtol=1e-5, atol=1e-6 * scale, err_msg=s)
-    assert np.abs(alone[0] - alone[1]).max() > 1e-4 * scale  # the condition changes the output
+    motion = float(np.abs(alone[0] - face.reshape(1, -1)).max())
+    assert np.abs(alone[0] - alone[1]).max() > 1e-2 * motion  # the condition changes the motion
     sample_to_store(run, [ClipSource("clip", audio)], tmp_path / "b.zarr", conditions="all", **options)
     stored = open_store(tmp_path / "b.zarr")["biwi"]
     for i, s in enumerate(subjects):
