@@ -23,7 +23,8 @@ DEFINITIONS = {
                "||x_t - template||_2^2 (CodeTalker upper-face dynamics deviation)",
         "ABS_FDD": "mean over sequences of |s_gt - s_pred| (s as for FDD)",
         "Diversity": "the paper's Diversity: mean over test sequences of the mean over pairs of training-subject conditions "
-                     "i < j of the mean over frames and vertices of ||P_i - P_j||_2 (across conditions, not samples)",
+                     "i < j of the mean over frames and vertices of ||P_i - P_j||_2 (across conditions, not samples; it includes sampling "
+                     "noise only under sample.condition_noise: per_condition, the reference's fresh noise per condition)",
     },
     "rig": {
         "MBE": "mean over sequences of the mean over frames of ||gt_t - pred_t||_2 over all channels; sequence-weighted "

@@ -3,7 +3,9 @@
 * **Diversity** (the paper's, FaceDiffuser ``compute_diversity``): for one test sequence with
   predictions P_1..P_S under S training-subject conditions, the mean over pairs i < j of
   (mean over frames and vertices of ||P_i - P_j||_2); then the mean over test sequences.
-  It measures how much the *condition* changes the output, not sampling randomness.
+  With the same noise under every condition (fdtools' default) it measures how much the *condition*
+  changes the output; with the reference's fresh noise per condition (``sample.condition_noise:
+  per_condition``) it includes sampling randomness too.
 * **Sample diversity** (fdtools): the same pairwise formula across K samples (seeds) of one
   condition, optionally restricted to a region, plus the per-channel standard deviation across
   samples (``sample_spread``).
