@@ -324,3 +324,17 @@ def test_rig_evaluation_with_reference_masks_and_bad_options(rig_run, tmp_path):
                           (["--rig-fdd", "sum"], "channel_mean")):
         bad = CliRunner().invoke(app, ["evaluate", str(run), "--store", str(store), "--out", str(tmp_path / "bad"), *args])
         assert bad.exit_code != 0 and message in bad.output, bad.output
+
+
+def test_test_clip_frame_counts_follow_the_pipeline_rule():
+    from fdtools.errors import ConfigError
+    from fdtools.sample.engine import frames_for_test_clip
+
+    # main.test_diff: num_frames = int(len(wav) / 16000 * fps); num_frames - 1 frames when that is fewer than the truth's
+    assert frames_for_test_clip(32000, 25, 60, "reference") == 49
+    assert frames_for_test_clip(32000, 25, 51, "reference") == 49
+    assert frames_for_test_clip(32000, 25, 50, "reference") == 50  # not fewer: the truth's length
+    assert frames_for_test_clip(32000, 25, 40, "reference") == 40
+    assert frames_for_test_clip(32000, 25, 60, "duration") == 60  # fdtools: always the truth's length
+    with pytest.raises(ConfigError, match="frame_count"):
+        frames_for_test_clip(32000, 25, 60, "predict")

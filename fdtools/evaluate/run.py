@@ -43,15 +43,20 @@ def _no_progress(description: str, total: int) -> Callable[[], None]:
     return lambda: None
 
 
-def _sources(ds: Any, selection: ProtocolSelection, stride: int, *, audio_from: dict[str, str] | None = None) -> Iterator[Any]:
-    """ClipSources for the selected members (lazy: one member's audio at a time)."""
+def _sources(ds: Any, selection: ProtocolSelection, stride: int, run: Any, *, audio_from: dict[str, str] | None = None) -> Iterator[Any]:
+    """ClipSources for the selected members (lazy: one member's audio at a time), as long as the
+    ground truth, or as the reference's test loop under ``sample.frame_count: reference``."""
+    from fdtools.sample.engine import frames_for_test_clip
+
+    rule = run.sample_defaults.get("frame_count", "duration")
     for gt in iter_ground_truth(ds, selection.members, stride):
         audio, provenance = gt.audio, {"store": str(ds.store.path), "dataset": ds.name, "sequence": gt.member}
         if audio_from is not None:
             donor = next(iter_ground_truth(ds, [audio_from[gt.member]], stride))
             audio = mismatched_audio(donor.audio, len(gt.audio))
             provenance["audio_from"] = donor.member
-        yield make_source(gt.member, audio, n_frames=len(gt.frames), subject=gt.subject, template=gt.template,
+        n_frames = frames_for_test_clip(len(audio), ds.fps / stride, len(gt.frames), rule)
+        yield make_source(gt.member, audio, n_frames=n_frames, subject=gt.subject, template=gt.template,
                           sentence=gt.sentence, provenance=provenance)
 
 
@@ -107,7 +112,7 @@ def evaluate_run(run_dir: str | Path, store: str | Path, *, out: str | Path, spl
     out.mkdir(parents=True, exist_ok=True)  # only once the inputs are known to be usable
 
     def sample(target_run: Any, target: Path, audio_from: dict[str, str] | None, what: str) -> PredictionStore:
-        sample_predictions(target_run, _sources(ds, selection, stride, audio_from=audio_from), target, conditions=selection.sampler_conditions,
+        sample_predictions(target_run, _sources(ds, selection, stride, target_run, audio_from=audio_from), target, conditions=selection.sampler_conditions,
                            num_samples=num_samples, sampler=settings.sampler, steps=settings.steps, seed=settings.seed,
                            on_clip=progress(what, len(selection.members)))
         return PredictionStore(target)

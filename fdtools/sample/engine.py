@@ -114,6 +114,18 @@ def frames_for_audio(n_samples: int, fps: float, rule: str = "duration") -> int:
     return max(1, n - 1 if rule == "reference" else n)
 
 
+def frames_for_test_clip(n_samples: int, fps: float, truth_frames: int, rule: str = "duration") -> int:
+    """Frames sampled for a test clip with ``truth_frames`` ground-truth frames: the truth's length
+    (``duration``), or, as the reference's ``main.test_diff`` (``reference``), int(N / 16000 * fps) - 1
+    when int(N / 16000 * fps) is fewer than the truth's frames."""
+    if rule not in FRAME_COUNT_RULES:
+        raise ConfigError(f"sample.frame_count must be one of {', '.join(FRAME_COUNT_RULES)}, got {rule!r}")
+    from_audio = frames_for_audio(n_samples, fps, "duration")
+    if rule == "reference" and from_audio < truth_frames:
+        return max(1, from_audio - 1)
+    return int(truth_frames)
+
+
 def _block_seed(seed: int, step: int, block: int) -> int:
     return ((int(seed) * 1_000_003 + int(step) + 7) * 1_000_033 + int(block)) % (2**63 - 1)
 
