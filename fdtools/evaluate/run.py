@@ -27,6 +27,7 @@ from fdtools.evaluate.protocol import (GroundTruth, ProtocolSelection, iter_grou
 from fdtools.evaluate.regions import resolve_regions
 from fdtools.evaluate.sampling import make_source, sample_predictions
 from fdtools.evaluate.score import LIP_METRIC, PredictionStore, ScoreResult, Scorer, score_all
+from fdtools.metrics.rig import DEFAULT_RIG_FDD, RIG_FDD_FORMULAS
 from fdtools.train.checkpoint import atomic_write_text
 from fdtools.train.data import resolve_split
 
@@ -42,15 +43,20 @@ def _no_progress(description: str, total: int) -> Callable[[], None]:
     return lambda: None
 
 
-def _sources(ds: Any, selection: ProtocolSelection, stride: int, *, audio_from: dict[str, str] | None = None) -> Iterator[Any]:
-    """ClipSources for the selected members (lazy: one member's audio at a time)."""
+def _sources(ds: Any, selection: ProtocolSelection, stride: int, run: Any, *, audio_from: dict[str, str] | None = None) -> Iterator[Any]:
+    """ClipSources for the selected members (lazy: one member's audio at a time), as long as the
+    ground truth, or as the reference's test loop under ``sample.frame_count: reference``."""
+    from fdtools.sample.engine import frames_for_test_clip
+
+    rule = run.sample_defaults.get("frame_count", "duration")
     for gt in iter_ground_truth(ds, selection.members, stride):
         audio, provenance = gt.audio, {"store": str(ds.store.path), "dataset": ds.name, "sequence": gt.member}
         if audio_from is not None:
             donor = next(iter_ground_truth(ds, [audio_from[gt.member]], stride))
             audio = mismatched_audio(donor.audio, len(gt.audio))
             provenance["audio_from"] = donor.member
-        yield make_source(gt.member, audio, n_frames=len(gt.frames), subject=gt.subject, template=gt.template,
+        n_frames = frames_for_test_clip(len(audio), ds.fps / stride, len(gt.frames), rule)
+        yield make_source(gt.member, audio, n_frames=n_frames, subject=gt.subject, template=gt.template,
                           sentence=gt.sentence, provenance=provenance)
 
 
@@ -70,8 +76,11 @@ def evaluate_run(run_dir: str | Path, store: str | Path, *, out: str | Path, spl
                  pred: str | Path | None = None, num_samples: int = 1, sampler: str | None = None, steps: int | None = None,
                  seed: int | None = None, checkpoint: str | None = None, compare: Sequence[str | Path] = (),
                  regions: str = "default", controls: bool = True, dataset: str | None = None, head: str | None = None,
-                 progress: ProgressFactory = _no_progress) -> dict[str, Any]:
+                 rig_fdd: str | None = None, progress: ProgressFactory = _no_progress) -> dict[str, Any]:
     """Evaluate ``run_dir`` on ``store`` and write the report into ``out``; returns the metrics.json document.
+
+    ``rig_fdd``: rig FDD's formula (``summed``, the reference's, or ``channel_mean``); default the run
+    pipeline's ``evaluate.rig_fdd``.
 
     ``head``: for a jointly trained run, the head (dataset) to score; it is sampled and scored as a
     single-dataset run.
@@ -93,14 +102,17 @@ def evaluate_run(run_dir: str | Path, store: str | Path, *, out: str | Path, spl
                           f"({meta['kind']}, {meta['n_channels']} channels)")
     selection = select_members(ds, meta["split"]["scheme"], split, protocol, run.train_subjects, meta["split"]["test"])
     choice = resolve_regions(ds.kind, regions, regions=ds.regions, channel_names=ds.channel_names, channel_groups=ds.channel_groups)
-    scorer = Scorer(ds.kind, choice)
+    rig_fdd = rig_fdd or (run.pipeline.get("evaluate") or {}).get("rig_fdd", DEFAULT_RIG_FDD)
+    if rig_fdd not in RIG_FDD_FORMULAS:
+        raise ConfigError(f"rig FDD formula must be one of {', '.join(RIG_FDD_FORMULAS)}, got {rig_fdd!r}")
+    scorer = Scorer(ds.kind, choice, rig_fdd)
     stride = int(meta["frame_stride"])
     needs_sampling = pred is None or (controls and len(selection.members) >= 2) or bool(compare)
     settings = SamplerSettings.resolve(run, sampler, steps, None, seed) if needs_sampling else None
     out.mkdir(parents=True, exist_ok=True)  # only once the inputs are known to be usable
 
     def sample(target_run: Any, target: Path, audio_from: dict[str, str] | None, what: str) -> PredictionStore:
-        sample_predictions(target_run, _sources(ds, selection, stride, audio_from=audio_from), target, conditions=selection.sampler_conditions,
+        sample_predictions(target_run, _sources(ds, selection, stride, target_run, audio_from=audio_from), target, conditions=selection.sampler_conditions,
                            num_samples=num_samples, sampler=settings.sampler, steps=settings.steps, seed=settings.seed,
                            on_clip=progress(what, len(selection.members)))
         return PredictionStore(target)
@@ -146,6 +158,7 @@ def evaluate_run(run_dir: str | Path, store: str | Path, *, out: str | Path, spl
                   "skipped": selection.skipped, "conditions": sorted({c for cs in selection.conditions.values() for c in cs})},
         "regions": choice.describe(), "units": base_units, "normalization": ds.normalization,
         "definitions": report.definitions(ds.kind, base_units),
+        **({"rig_fdd": {"formula": rig_fdd, "definition": report.RIG_FDD_DEFINITIONS[rig_fdd]}} if ds.kind == "rig" else {}),
         "sampling": {**sampling, "prediction_store": str(stores[RUN_LABEL].path)},
         "dataset_matches_run": ds.fingerprint == meta.get("dataset_fingerprint"),
         **report.result_document(results[RUN_LABEL], ds.kind, base_units),
