@@ -1,4 +1,5 @@
-"""``fdtools retarget``: name sets, retarget maps (check / init / apply) and the bundled maps."""
+"""``fdtools retarget``: name sets, retarget maps (check / init / apply), the bundled maps, and rig <-> mesh
+on a blendshape basis (mesh / solve)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,8 @@ from rich.table import Table
 from fdtools.cli._common import err_console, fail, out_console, print_json, progress
 
 retarget_app = typer.Typer(
-    help="Retarget rig channels to a custom rig: built-in name sets, map files (check, init, apply), bundled maps.",
+    help="Retarget rig channels to a custom rig: built-in name sets, map files (check, init, apply), bundled maps; "
+         "rig frames to meshes on a blendshape basis (mesh) and meshes back to rig weights (solve).",
     no_args_is_help=True,
 )
 
@@ -149,6 +151,82 @@ def apply_command(
     out_console.print(f"{report['source']} -> {report['store']}/{report['dataset']}: {report['sequences']} sequences, "
                       f"{report['channels']} channels (map {report['map']})" + (f", splits {', '.join(report['splits_copied'])}" if report["splits_copied"] else ""),
                       highlight=False)
+
+BASIS_HELP = ("Blendshape basis: a folder (neutral OBJ/PLY + .npz of sparse deltas, or + one OBJ/PLY per shape), "
+              "a .npz, a glTF/GLB with morph targets, a USD file with BlendShapes, or a store basis dataset.")
+
+
+@retarget_app.command("mesh", no_args_is_help=True)
+def mesh_command(
+    store: Path = typer.Argument(..., help="Store holding the rig dataset (ground truth or sampled predictions)."),
+    basis: Path = typer.Option(..., "--basis", "-b", help=BASIS_HELP),
+    out: Path = typer.Option(..., "--out", "-o", help="Store to write the vertex dataset into (created, or a dataset added)."),
+    dataset: Optional[str] = typer.Option(None, "--dataset", "-d", help="Rig dataset (may be left out when there is one)."),
+    name: Optional[str] = typer.Option(None, "--name", help="Name of the written dataset (default: the source dataset's)."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing dataset of that name in OUT."),
+    json_out: bool = typer.Option(False, "--json", help="Print the result as JSON."),
+) -> None:
+    """Evaluate rig frames on a blendshape basis: a vertex dataset (channels matched to shapes by name, eyeBlinkLeft = eyeBlink_L)."""
+    from fdtools.basis import read_basis
+    from fdtools.retarget.basis import run_mesh
+    from fdtools.store.reader import open_store
+
+    rig = read_basis(basis)
+    with progress(transient=json_out) as bar:
+        task = bar.add_task(f"mesh on {basis.name}", total=None)
+        report = run_mesh(store, rig, out, dataset=dataset, name=name, overwrite=overwrite, on_sequence=lambda _n: bar.advance(task))
+    if json_out:
+        print_json(report)
+        return
+    if report["shapes_held_at_zero"]:
+        err_console.print(f"  [yellow]note:[/yellow] shapes no channel drives (held at 0): {', '.join(report['shapes_held_at_zero'])}", highlight=False, soft_wrap=True)
+    if report["channels_unused"]:
+        err_console.print(f"  [yellow]note:[/yellow] channels no shape takes: {', '.join(report['channels_unused'])}", highlight=False, soft_wrap=True)
+    out_console.print(f"{report['source']} -> {report['store']}/{report['dataset']}: {report['sequences']} sequences, {report['frames']} frames "
+                      f"of {report['vertices']} vertices ({report['shapes_driven']} shapes driven)", highlight=False)
+
+
+@retarget_app.command("solve", no_args_is_help=True)
+def solve_command(
+    store: Path = typer.Argument(..., help="Store holding the vertex dataset (of the basis's topology)."),
+    basis: Path = typer.Option(..., "--basis", "-b", help=BASIS_HELP),
+    out: Path = typer.Option(..., "--out", "-o", help="Store to write the rig dataset into (created, or a dataset added)."),
+    dataset: Optional[str] = typer.Option(None, "--dataset", "-d", help="Vertex dataset (may be left out when there is one)."),
+    name: Optional[str] = typer.Option(None, "--name", help="Name of the written dataset (default: the source dataset's)."),
+    channels: str = typer.Option("auto", "--channels", help="Channels to write: auto (ARKit names for ARKit shapes), shapes (the basis's names), or a name set (arkit52, livelink ...)."),
+    mask: Optional[str] = typer.Option(None, "--mask", help="Fit only these vertices: a region of the dataset or basis, or a channel group (mouth, upper_face, jaw, eyes ...)."),
+    neutral: str = typer.Option("basis", "--neutral", help="Offsets from: basis (its neutral) or template (each subject's template: another identity of the same topology)."),
+    l2: float = typer.Option(0.0, "--l2", help="L2 weight regularisation (relative to one shape's squared norm on the mask)."),
+    l1: float = typer.Option(0.0, "--l1", help="L1 (sparsity) weight regularisation."),
+    smooth: float = typer.Option(0.0, "--smooth", help="Temporal smoothness: penalty on frame-to-frame weight changes."),
+    symmetry: float = typer.Option(0.0, "--symmetry", help="Penalty on left/right pairs (eyeBlinkLeft/Right ...) differing."),
+    exclusive: float = typer.Option(0.0, "--exclusive", help="Penalty on mutually exclusive pairs (jawLeft/jawRight, mouthSmile/mouthFrown ...) both active."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing dataset of that name in OUT."),
+    json_out: bool = typer.Option(False, "--json", help="Print the result (with per-sequence residuals) as JSON."),
+) -> None:
+    """Fit per-frame blendshape weights in [0, 1] to a vertex sequence (bounded least squares): a rig dataset that names its basis."""
+    from fdtools.basis import SolveOptions, read_basis
+    from fdtools.retarget.basis import run_solve
+
+    options = SolveOptions(l2=l2, l1=l1, smooth=smooth, symmetry=symmetry, exclusive=exclusive)
+    options.check()
+    rig = read_basis(basis)
+    with progress(transient=json_out) as bar:
+        task = bar.add_task(f"solve on {basis.name}", total=None)
+        report = run_solve(store, rig, out, dataset=dataset, name=name, channels=channels, mask=mask, neutral=neutral, options=options,
+                           overwrite=overwrite, on_sequence=lambda _n: bar.advance(task))
+    if json_out:
+        print_json(report)
+        return
+    if report["unobservable_channels"]:
+        err_console.print(f"  [yellow]note:[/yellow] held at 0 (no shape moves the fitted vertices): {', '.join(report['unobservable_channels'])}",
+                          highlight=False, soft_wrap=True)
+    solve = report["solve"]
+    if solve["unconverged_frames"]:
+        err_console.print(f"  [yellow]warning:[/yellow] {solve['unconverged_frames']} frame(s) stopped at the iteration limit", highlight=False)
+    out_console.print(f"{report['source']} -> {report['store']}/{report['dataset']}: {report['sequences']} sequences, {solve['frames']} frames, "
+                      f"{len(report['channels'])} channels; residual rms mean {solve['residual_rms_mean']:.3g}, max {solve['residual_rms_max']:.3g} "
+                      "(basis units)", highlight=False)
 
 
 def register(app: typer.Typer) -> None:

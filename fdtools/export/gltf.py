@@ -113,21 +113,9 @@ def build_gltf(seq: Any, info: ExportInfo) -> tuple[Any, bytes]:
 
 def model_target_columns(info: ExportInfo, target_names: list[str]) -> np.ndarray:
     """For each morph target of a model mesh, the dataset column driving it (exact, else canonical name; -1: none)."""
-    from fdtools.retarget.matching import canonical_key
+    from fdtools.retarget.matching import columns_by_name
 
-    channels = list(info.channel_names or [])
-    exact = {c: i for i, c in enumerate(channels)}
-    by_key: dict[Any, list[int]] = {}
-    for i, c in enumerate(channels):
-        by_key.setdefault(canonical_key(c), []).append(i)
-    columns = []
-    for name in target_names:
-        if name in exact:
-            columns.append(exact[name])
-            continue
-        same = by_key.get(canonical_key(name), [])
-        columns.append(same[0] if len(same) == 1 and not canonical_key(name).approximate else -1)
-    return np.array(columns, dtype=np.int64)
+    return columns_by_name(list(info.channel_names or []), target_names)
 
 
 def model_morph_nodes(doc: Any) -> list[tuple[int, list[str]]]:

@@ -26,6 +26,8 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from fdtools.rigs.arkit import canonicalize_names
 
 DEFAULT_CUTOFF = 0.75
@@ -152,6 +154,28 @@ def match_names(sources: Sequence[str], targets: Sequence[str], *, cutoff: float
         hints = tuple(s for s in ranked[:3] if similarity(keys[target], keys[s]) > 0.5)
         result.append(NameMatch(target, None, "none", 0.0, hints))
     return result
+
+
+def columns_by_name(channels: Sequence[str], targets: Sequence[str]) -> np.ndarray:
+    """For each target, the index of the channel that drives it by name; -1 where none does.
+
+    Exact name first, else the one channel with the target's canonical key (never a misspelt side
+    word). Several targets may take the same channel: ``browInnerUp`` drives a rig's
+    ``browInnerUp_L`` and ``browInnerUp_R`` alike.
+    """
+    exact = {c: i for i, c in enumerate(channels)}
+    by_key: dict[CanonicalKey, list[int]] = {}
+    for i, c in enumerate(channels):
+        by_key.setdefault(canonical_key(c), []).append(i)
+    columns = []
+    for name in targets:
+        if name in exact:
+            columns.append(exact[name])
+            continue
+        key = canonical_key(name)
+        same = by_key.get(key, [])
+        columns.append(same[0] if len(same) == 1 and not key.approximate else -1)
+    return np.array(columns, dtype=np.int64)
 
 
 def suggest(name: str, known: Sequence[str]) -> str | None:
