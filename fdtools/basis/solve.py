@@ -127,7 +127,7 @@ class BlendshapeSolver:
         shapes = self.binding.matrix() @ basis.deltas[:, vertices].reshape(basis.n_shapes, -1)  # (C, 3R)
         coords = (3 * vertices[:, None] + np.arange(3)).reshape(-1)
         moving = np.abs(shapes).max(axis=0) > 0
-        self.rows = coords[moving]  # flat (x0, y0, z0, x1 ...) columns of a frame that any channel moves
+        self.rows = coords[moving]  # flat (x0, y0, z0, x1 ...) columns of a frame that some channel moves
         shapes = shapes[:, moving].astype(np.float64)
         norms = np.einsum("cr,cr->c", shapes, shapes)
         self.observable = norms > 1e-12 * max(float(norms.max(initial=0.0)), 1e-300)
@@ -135,9 +135,18 @@ class BlendshapeSolver:
             raise ConfigError("no channel's shapes move a vertex of the mask")
         self.shapes = shapes[self.observable]  # (Co, R)
         self.scale = float(norms[self.observable].mean())
-        self.neutral_rows = basis.neutral.reshape(-1)[self.rows].astype(np.float64)
         self.gram_data = self.shapes @ self.shapes.T / self.scale
         self.gram = self._regularised_gram()
+        # Frames are projected in float32 onto an orthonormal basis of the shapes' span (shapes^T = Q R),
+        # then mapped by R in float64: the rounding is not amplified by the shapes' conditioning.
+        q, self._r = np.linalg.qr(self.shapes.T)
+        n_coords = 3 * basis.n_vertices
+        self._q = np.zeros((n_coords, q.shape[1]), np.float32)
+        self._q[self.rows] = q
+        self._mask = np.zeros(n_coords, np.float32)
+        self._mask[coords] = 1.0
+        self.n_fitted = len(coords)
+        self._neutral = basis.neutral.reshape(-1).astype(np.float32)
 
     @property
     def unobservable(self) -> list[str]:
@@ -166,11 +175,11 @@ class BlendshapeSolver:
 
     def project(self, frames: np.ndarray, neutral: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """``(E y_t / s, |y_t|^2)`` of flat frames (n, 3V), ``y`` = frame minus the neutral (the basis's, or
-        ``neutral`` (V, 3)) on the solved coordinates: all :meth:`solve` needs, so long sequences are
-        read in chunks."""
-        ref = self.neutral_rows if neutral is None else np.asarray(neutral, np.float64).reshape(-1)[self.rows]
-        y = np.asarray(frames)[:, self.rows].astype(np.float64) - ref
-        return y @ self.shapes.T / self.scale, np.einsum("tr,tr->t", y, y)
+        ``neutral`` (V, 3)) on the mask: all :meth:`solve` needs, so long sequences are read in chunks."""
+        ref = self._neutral if neutral is None else np.asarray(neutral, np.float32).reshape(-1)
+        y = np.asarray(frames, np.float32) - ref
+        coefficients = (y @ self._q).astype(np.float64)
+        return coefficients @ self._r / self.scale, ((y * y) @ self._mask).astype(np.float64)
 
     def solve(self, projected: np.ndarray, sq_norms: np.ndarray) -> tuple[np.ndarray, SolveReport]:
         """Weights (T, C) float32 of one sequence from :meth:`project`'s output (stacked over its chunks)."""
@@ -183,7 +192,7 @@ class BlendshapeSolver:
                                                       max_iter=self.options.admm_max_iter)
         # |E^T w - y|^2 = s (w'G w - 2 w'(E y / s)) + |y|^2 with the data term's G
         sq = (np.einsum("tc,cd,td->t", w, self.gram_data, w) - 2 * np.einsum("tc,tc->t", w, data_rhs)) * self.scale + np.asarray(sq_norms)
-        report.residual_rms = np.sqrt(np.maximum(sq, 0.0) / max(1, len(self.rows))).tolist()
+        report.residual_rms = np.sqrt(np.maximum(sq, 0.0) / self.n_fitted).tolist()
         out = np.zeros((len(rhs), len(self.channels)), np.float32)
         out[:, self.observable] = w
         return out, report
