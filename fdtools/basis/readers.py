@@ -217,10 +217,11 @@ def read_gltf_basis(path: str | Path) -> BlendshapeBasis:
             neutral_parts.append(position)
             deltas = []
             for t, target in enumerate(prim.targets):
-                if target.POSITION is None:
+                target_position = target.get("POSITION") if isinstance(target, dict) else target.POSITION  # parsed files give dicts
+                if target_position is None:
                     deltas.append(np.zeros_like(position))
                     continue
-                delta = _accessor(path, doc, blob, target.POSITION).astype(np.float32)
+                delta = _accessor(path, doc, blob, target_position).astype(np.float32)
                 if delta.shape != position.shape:
                     raise FormatError(path, f"morph target {names[t]!r}: {len(delta)} vertices, but the mesh has {len(position)}")
                 deltas.append(delta)

@@ -1,0 +1,267 @@
+"""Blendshape bases: readers (npz, OBJ/PLY folder, glTF, USD, store), rig -> mesh, the solve, bad input,
+and the closed loop on the real Live Link Face take over the real ICT head."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from fdtools.basis import BlendshapeBasis, BlendshapeSolver, SolveOptions, bind_channels, box_qp, read_basis, smooth_box_qp, write_basis_dataset
+from fdtools.cli import app
+from fdtools.errors import ConfigError, FormatError
+from fdtools.formats.meshes import write_obj, write_ply
+
+SHAPES = ("eyeBlink_L", "eyeBlink_R", "jawOpen", "mouthSmile_L", "mouthSmile_R", "browInnerUp_L", "browInnerUp_R")
+
+
+def toy_basis(n_vertices: int = 40, seed: int = 0) -> BlendshapeBasis:
+    rng = np.random.default_rng(seed)
+    neutral = rng.normal(size=(n_vertices, 3)).astype(np.float32)
+    deltas = np.zeros((len(SHAPES), n_vertices, 3), np.float32)
+    for s in range(len(SHAPES)):  # each shape moves its own patch plus a shared one: overlapping, independent
+        idx = rng.choice(n_vertices, size=n_vertices // 3, replace=False)
+        deltas[s, idx] = rng.normal(scale=0.2, size=(len(idx), 3))
+    faces = np.array([[i, i + 1, i + 2] for i in range(n_vertices - 2)], np.int64)
+    return BlendshapeBasis(neutral, SHAPES, deltas, faces, source="toy")
+
+
+def same_basis(a: BlendshapeBasis, b: BlendshapeBasis, atol: float = 1e-6) -> None:
+    assert a.names == b.names
+    np.testing.assert_allclose(a.neutral, b.neutral, atol=atol)
+    np.testing.assert_allclose(a.deltas, b.deltas, atol=atol)
+
+
+# ---- readers ---------------------------------------------------------------------------------
+
+def test_npz_folder_obj_folder_and_store_read_the_same_basis(tmp_path):
+    basis = toy_basis()
+    npz_dir = tmp_path / "npz"
+    npz_dir.mkdir()
+    write_obj(npz_dir / "neutral_mesh.obj", basis.neutral, basis.faces)
+    arrays = {"names": np.array(basis.names)}
+    for name, delta in zip(basis.names, basis.deltas):
+        idx = np.nonzero(np.abs(delta).max(1) > 0)[0]
+        arrays[f"{name}/index"], arrays[f"{name}/delta"] = idx.astype(np.int32), delta[idx]
+    np.savez_compressed(npz_dir / "deltas.npz", **arrays)
+    from_npz = read_basis(npz_dir)
+    same_basis(basis, from_npz)
+    assert np.array_equal(from_npz.faces, basis.faces)
+
+    obj_dir = tmp_path / "objs"
+    obj_dir.mkdir()
+    write_ply(obj_dir / "Neutral.ply", basis.neutral, basis.faces)
+    for name, delta in zip(basis.names, basis.deltas):
+        write_obj(obj_dir / f"{name}.obj", basis.neutral + delta, basis.faces)
+    from_objs = read_basis(obj_dir)
+    order = [from_objs.names.index(n) for n in basis.names]  # the folder reads shapes in file order
+    same_basis(basis, from_objs.subset([from_objs.names[i] for i in order]), atol=1e-5)
+
+    write_basis_dataset(from_npz, tmp_path / "b.zarr", "toy")
+    from_store = read_basis(tmp_path / "b.zarr")
+    same_basis(from_npz, from_store)
+    assert read_basis(tmp_path / "b.zarr" / "toy").names == basis.names
+
+
+def test_gltf_and_usd_bases(tmp_path):
+    pygltflib = pytest.importorskip("pygltflib")
+    basis = toy_basis()
+    from fdtools.export.gltf import ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, FLOAT, UINT32, _Builder
+
+    b = _Builder(pygltflib)
+    position = b.add(basis.neutral, "VEC3", FLOAT, target=ARRAY_BUFFER, bounds=True)
+    indices = b.add(basis.faces.reshape(-1), "SCALAR", UINT32, target=ELEMENT_ARRAY_BUFFER)
+    targets = [pygltflib.Attributes(POSITION=b.add(d, "VEC3", FLOAT, target=ARRAY_BUFFER, bounds=True)) for d in basis.deltas]
+    doc = pygltflib.GLTF2(
+        scene=0, scenes=[pygltflib.Scene(nodes=[0])], nodes=[pygltflib.Node(mesh=0)],
+        meshes=[pygltflib.Mesh(primitives=[pygltflib.Primitive(attributes=pygltflib.Attributes(POSITION=position), indices=indices, targets=targets)],
+                               extras={"targetNames": list(basis.names)})],
+        accessors=b.accessors, bufferViews=b.views, buffers=[pygltflib.Buffer(byteLength=len(b.blob))])
+    doc.set_binary_blob(bytes(b.blob))
+    doc.save_binary(str(tmp_path / "rig.glb"))
+    from_gltf = read_basis(tmp_path / "rig.glb")
+    same_basis(basis, from_gltf)
+    assert np.array_equal(from_gltf.faces, basis.faces)
+
+    pxr = pytest.importorskip("pxr")
+    from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt  # noqa: F401
+
+    stage = Usd.Stage.CreateNew(str(tmp_path / "rig.usda"))
+    mesh = UsdGeom.Mesh.Define(stage, "/Root/Face")
+    mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(basis.neutral))
+    mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(basis.faces), 3, np.int32)))
+    mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(basis.faces.reshape(-1).astype(np.int32)))
+    for name, delta in zip(basis.names, basis.deltas):
+        idx = np.nonzero(np.abs(delta).max(1) > 0)[0]
+        shape = UsdSkel.BlendShape.Define(stage, f"/Root/Face/{name}")
+        shape.CreateOffsetsAttr(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(delta[idx])))
+        shape.CreatePointIndicesAttr(Vt.IntArray.FromNumpy(idx.astype(np.int32)))
+    stage.GetRootLayer().Save()
+    same_basis(basis, read_basis(tmp_path / "rig.usda"))
+
+
+def test_real_ict_head_reads_as_it_is(shared_data):
+    basis = read_basis(shared_data / "ictface")
+    assert basis.n_vertices == 26719 and basis.n_shapes == 55 and basis.names[:2] == ("browDown_L", "browDown_R")
+    assert basis.faces.shape == (52220, 3)  # 25836 quads split in two + 548 triangles
+    assert float(np.abs(basis.deltas[basis.names.index("jawOpen")]).max()) == pytest.approx(3.5, abs=0.2)  # PROVENANCE: up to 3.5
+    binding = bind_channels(["eyeBlinkLeft", "browInnerUp", "jawOpen", "headYaw"], basis)
+    bound = binding.as_dict()["bound"]
+    assert bound["eyeBlink_L"] == "eyeBlinkLeft" and bound["browInnerUp_L"] == bound["browInnerUp_R"] == "browInnerUp"
+    assert binding.unused_channels == ["headYaw"] and "eyeBlink_R" in binding.unbound_shapes
+    mouth, upper = basis.region("mouth"), basis.region("upper_face")
+    assert 0 < len(mouth) < basis.n_vertices and 0 < len(upper) < basis.n_vertices
+
+
+# ---- bad input -------------------------------------------------------------------------------
+
+def test_bad_bases_fail_with_one_line_naming_the_file(tmp_path):
+    basis = toy_basis()
+    folder = tmp_path / "objs"
+    folder.mkdir()
+    write_obj(folder / "neutral.obj", basis.neutral, basis.faces)
+    write_obj(folder / "jawOpen.obj", basis.neutral[:-1], None)
+    with pytest.raises(FormatError, match=r"jawOpen\.obj: 39 vertices, but the neutral neutral\.obj has 40"):
+        read_basis(folder)
+    np.savez(tmp_path / "d.npz", names=np.array(["jawOpen"]), **{"jawOpen/index": np.array([40]), "jawOpen/delta": np.zeros((1, 3))})
+    write_obj(tmp_path / "neutral.obj", basis.neutral, basis.faces)
+    with pytest.raises(FormatError, match=r"d\.npz: shape 'jawOpen': vertex index 40 outside the 40-vertex neutral"):
+        read_basis(tmp_path / "d.npz")
+    with pytest.raises(ConfigError, match="no channel name matches a shape"):
+        bind_channels(["happy", "sad"], basis)
+    runner = CliRunner()
+    result = runner.invoke(app, ["retarget", "mesh", str(tmp_path / "none.zarr"), "--basis", str(folder), "--out", str(tmp_path / "o.zarr")])
+    assert result.exit_code != 0 and isinstance(result.exception, FormatError) and "jawOpen.obj: 39 vertices" in str(result.exception)
+
+
+def test_solve_rejects_bad_options_and_other_topologies(tmp_path):
+    basis = toy_basis()
+    for bad in (dict(l2=float("nan")), dict(smooth=-1.0), dict(l1=float("inf"))):
+        with pytest.raises(ConfigError, match="must be a finite number"):
+            BlendshapeSolver(basis, list(basis.names), options=SolveOptions(**bad))
+    with pytest.raises(ConfigError, match="no longer convex"):
+        BlendshapeSolver(basis, ["mouthSmileLeft", "mouthSmileRight", "jawOpen"], options=SolveOptions(exclusive=1e5, exclusive_pairs=(("mouthSmileLeft", "mouthSmileRight"),)))
+    from fdtools.retarget.basis import check_topology
+
+    class Other:
+        n_vertices, faces = 39, None
+
+    with pytest.raises(ConfigError, match="another topology: 39 vertices, basis toy has 40"):
+        check_topology(Other(), basis, "x.zarr/meshes")
+
+
+# ---- the solver ------------------------------------------------------------------------------
+
+def random_problem(seed: int, t: int = 40, c: int = 7):
+    rng = np.random.default_rng(seed)
+    a = rng.normal(size=(30, c))
+    gram = a.T @ a + 0.05 * np.eye(c)
+    truth = np.clip(rng.normal(0.4, 0.6, size=(t, c)), -0.5, 1.5)  # many outside the box: active bounds
+    return gram, truth @ gram, a
+
+
+def test_box_qp_meets_kkt_and_matches_scipy_bvls():
+    from scipy.optimize import lsq_linear
+
+    for seed in range(5):
+        gram, rhs, _ = random_problem(seed)
+        w, _, pending = box_qp(gram, rhs)
+        assert not len(pending)
+        chol = np.linalg.cholesky(gram)  # 1/2 w'Gw - b'w = 1/2 |L'w - L^-1 b|^2 + const
+        for t in range(len(rhs)):
+            ref = lsq_linear(chol.T, np.linalg.solve(chol, rhs[t]), bounds=(0, 1), method="bvls", tol=1e-12).x
+            np.testing.assert_allclose(w[t], ref, atol=1e-7)
+        grad = w @ gram - rhs
+        assert (grad[w <= 0] >= -1e-8).all() and (grad[w >= 1] <= 1e-8).all()
+        free = (w > 0) & (w < 1)
+        assert np.abs(grad[free]).max(initial=0) < 1e-8
+
+
+def test_smooth_solve_matches_a_generic_bounded_minimiser():
+    from scipy.optimize import minimize
+
+    gram, rhs, _ = random_problem(7, t=25, c=5)
+    smooth = 2.0
+    start, _, _ = box_qp(gram, rhs)
+    w, iterations = smooth_box_qp(gram, rhs, smooth, start, tol=1e-9)
+
+    def objective(x):
+        x = x.reshape(rhs.shape)
+        d = np.diff(x, axis=0)
+        value = 0.5 * np.einsum("tc,cd,td->", x, gram, x) - (rhs * x).sum() + 0.5 * smooth * (d * d).sum()
+        grad = x @ gram - rhs
+        grad[1:] += smooth * d
+        grad[:-1] -= smooth * d
+        return value, grad.reshape(-1)
+
+    ref = minimize(objective, start.reshape(-1), jac=True, method="L-BFGS-B", bounds=[(0, 1)] * start.size,
+                   options={"ftol": 1e-15, "gtol": 1e-12, "maxiter": 20000}).x.reshape(rhs.shape)
+    assert np.abs(w - ref).max() < 1e-5 and 1 < iterations < 5000
+    assert np.abs(np.diff(w, axis=0)).sum() < np.abs(np.diff(start, axis=0)).sum()  # smoother than the per-frame solve
+
+
+def test_symmetry_and_l1_pull_weights_as_documented():
+    basis = toy_basis()
+    channels = ["eyeBlinkLeft", "eyeBlinkRight", "jawOpen"]
+    solver = BlendshapeSolver(basis, channels)
+    w = np.array([[0.9, 0.1, 0.5]], np.float32)
+    frames = basis.evaluate(solver.binding.shape_weights(w)).reshape(1, -1)
+    exact, _ = solver.solve_frames(frames)
+    np.testing.assert_allclose(exact, w, atol=1e-5)
+    tied, _ = BlendshapeSolver(basis, channels, options=SolveOptions(symmetry=100.0)).solve_frames(frames)
+    assert abs(tied[0, 0] - tied[0, 1]) < 0.1 * abs(w[0, 0] - w[0, 1])
+    sparse, _ = BlendshapeSolver(basis, channels, options=SolveOptions(l1=0.05)).solve_frames(frames)
+    assert (sparse <= exact + 1e-6).all() and sparse.sum() < exact.sum()
+
+
+# ---- rig -> mesh -> rig on the real capture and head ----------------------------------------------
+
+def test_real_live_link_take_on_the_ict_head_solves_back(tmp_path, shared_data):
+    """The real BEAT Live Link Face take (first 400 rows) -> retarget mesh on ICT -> retarget solve."""
+    from fdtools.ingest import ingest
+    from fdtools.store.reader import open_store
+
+    take = tmp_path / "take"
+    take.mkdir()
+    lines = (shared_data / "livelinkface" / "S07-001.csv").read_text().splitlines(keepends=True)
+    (take / "S07-001.csv").write_text("".join(lines[:401]))
+    ingest("livelink", take, tmp_path / "llf.zarr", name="llf")
+    ict = str(shared_data / "ictface")
+    runner = CliRunner()
+    result = runner.invoke(app, ["retarget", "mesh", str(tmp_path / "llf.zarr"), "--basis", ict, "--out", str(tmp_path / "mesh.zarr"), "--json"])
+    assert result.exit_code == 0, result.output
+    meshes = open_store(tmp_path / "mesh.zarr")["llf"]
+    assert meshes.kind == "vertex" and meshes.n_vertices == 26719 and meshes.faces.shape == (52220, 3)
+    result = runner.invoke(app, ["retarget", "solve", str(tmp_path / "mesh.zarr"), "--basis", ict, "--out", str(tmp_path / "rig.zarr"),
+                                 "--channels", "arkit52", "--json"])
+    assert result.exit_code == 0, result.output
+    original, solved = open_store(tmp_path / "llf.zarr")["llf"], open_store(tmp_path / "rig.zarr")["llf"]
+    assert solved.channel_names == original.channel_names[:52]
+    assert solved.attrs["extra"]["basis"]["sha256"] == meshes.attrs["extra"]["basis"]["sha256"]
+    x = original.sequence("S07-001").frames[:, :52]
+    y = solved.sequence("S07-001").frames
+    active = [i for i, n in enumerate(solved.channel_names) if n != "tongueOut"]  # ICT has no tongue shape
+    error = np.abs(x - y)[:, active]
+    assert error.max() < 1e-5, dict(zip(np.array(solved.channel_names)[active], error.max(0)))
+    assert np.abs(y[:, solved.channel_names.index("tongueOut")]).max() == 0
+
+
+def test_solve_degrades_gracefully_with_vertex_noise(shared_data):
+    from fdtools.retarget.namesets import get_name_set
+
+    basis = read_basis(shared_data / "ictface")
+    names = list(get_name_set("arkit52").names)
+    solver = BlendshapeSolver(basis, names)
+    rng = np.random.default_rng(0)
+    truth = np.clip(rng.normal(0.2, 0.3, size=(60, len(names))), 0, 1).astype(np.float32)
+    truth[:, ~solver.observable] = 0
+    clean = basis.evaluate(solver.binding.shape_weights(truth)).reshape(len(truth), -1)
+    errors = []
+    for sd in (0.0, 0.001, 0.01):  # cm: the head spans ~25 cm
+        noisy = clean + rng.normal(0, sd, clean.shape).astype(np.float32)
+        w, report = solver.solve_frames(noisy)
+        errors.append(np.abs(w - truth)[:, solver.observable].mean())
+        assert report.unconverged_frames == 0
+    assert errors[0] < 1e-6 and errors[0] < errors[1] < errors[2] < 0.01
