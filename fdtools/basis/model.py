@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -158,3 +159,21 @@ def bind_channels(channels: Sequence[str], basis: BlendshapeBasis, *, where: str
                           f"(channels: {', '.join(list(channels)[:6])}{' ...' if len(channels) > 6 else ''}; "
                           f"shapes: {', '.join(basis.names[:6])}{' ...' if basis.n_shapes > 6 else ''})")
     return binding
+
+
+def preview_binding(channels: Sequence[str], basis_path: str | Path | None = None) -> tuple[BlendshapeBasis, ChannelBinding] | None:
+    """The basis (``basis_path``, else :func:`.readers.default_basis_path`) and binding to show rig
+    ``channels`` on, or None when there is no basis or (for the default one) no channel names a shape."""
+    from fdtools.basis.readers import default_basis_path, read_basis
+
+    explicit = basis_path is not None
+    path = basis_path if explicit else default_basis_path()
+    if path is None:
+        return None
+    basis = read_basis(path)
+    try:
+        return basis, bind_channels(channels, basis, where="rig")
+    except ConfigError:
+        if explicit:
+            raise
+        return None

@@ -31,6 +31,7 @@ from fdtools.errors import FormatError, MissingDependencyError, SourceNotFoundEr
 from fdtools.formats.meshes import MESH_SUFFIXES, read_mesh
 from fdtools.retarget.rigfiles import GLTF_SUFFIXES, USD_SUFFIXES
 
+BASIS_ENV = "FDTOOLS_BASIS"
 ICT_REGION_KEYS = {"idx_to_fitting_verts": "fitting", "idx_to_rigid_verts": "rigid", "idx_to_landmark_verts": "landmarks"}
 
 
@@ -56,6 +57,22 @@ def read_basis(path: str | Path) -> BlendshapeBasis:
     if suffix in USD_SUFFIXES:
         return read_usd_basis(path)
     raise FormatError(path, f"unsupported basis file type {suffix!r} (a folder, .npz, .gltf/.glb, .usd*, or a store)")
+
+
+def default_basis_path() -> Path | None:
+    """The head ARKit-named rig data is shown on when no ``--basis`` is given: ``$FDTOOLS_BASIS``, else the
+    ICT Face Model in the shared data folder (``ictface/``), else None (the schematic face). The ICT head
+    is not package data: its 7 MB would triple the wheel."""
+    import os
+
+    from fdtools.synth.face_model import shared_data_dir
+
+    env = os.environ.get(BASIS_ENV)
+    if env:
+        return Path(env)
+    shared = shared_data_dir()
+    candidate = shared / "ictface" if shared is not None else None
+    return candidate if candidate is not None and (candidate / "expression_deltas.npz").is_file() else None
 
 
 def _meshes(folder: Path) -> list[Path]:

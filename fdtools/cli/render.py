@@ -25,15 +25,17 @@ def render(
     seconds: Optional[float] = typer.Option(None, "--seconds", help="Clip length in seconds (default: to the end)."),
     window: float = typer.Option(8.0, "--window", help="Rig data: seconds of curves shown per page."),
     renderer: str = typer.Option("auto", "--renderer", help="Mesh renderer: cpu (numba rasteriser, no OpenGL needed), gl (moderngl on EGL) or auto (cpu)."),
+    basis: Optional[Path] = typer.Option(None, "--basis", "-b", help="Rig data: blendshape head to pose (default: $FDTOOLS_BASIS, else the ICT head of the shared data when present, else the schematic face)."),
+    head: bool = typer.Option(True, "--head/--no-head", help="Rig data: pose a blendshape head (--no-head: the schematic face)."),
     json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
-    """Render a sequence to an mp4 with its audio: shaded meshes for vertex data, channel curves for rig data."""
+    """Render a sequence to an mp4 with its audio: shaded meshes for vertex data, channel curves and a posed head for rig data."""
     from fdtools.render import render_sequence
 
     with progress(transient=True) as bar:
         task = bar.add_task(f"render {sequence}", total=None)
         summary = render_sequence(store, sequence, out, dataset=dataset, compare=compare, size=size, shading=shading, color=color,
-                                  color_max=color_max, azimuth=azimuth, start=start, seconds=seconds, window=window, renderer=renderer,
+                                  color_max=color_max, azimuth=azimuth, start=start, seconds=seconds, window=window, renderer=renderer, basis=basis, head=head,
                                   on_frame=lambda done, total: bar.update(task, completed=done, total=total))
     if json_out:
         print_json(summary)

@@ -2,7 +2,9 @@
 
 Vertex datasets become shaded meshes seen from a fixed camera that frames the template, one panel per
 source, optionally coloured by per-vertex error against the first source or by per-vertex motion std.
-Rig datasets become channel-group curves with a moving cursor (plus a schematic face for ARKit names).
+Rig datasets become channel-group curves with a moving cursor, plus the rig posed on a blendshape head
+(``basis``, by default the ICT Face Model when it is at hand: :func:`fdtools.basis.readers.default_basis_path`)
+or, without one, a schematic face for ARKit names.
 Frames are read in blocks, so memory stays constant whatever the sequence length.
 """
 
@@ -24,6 +26,7 @@ COLOR_MODES = ("none", "error", "motion-std")
 RIG_PANEL_WIDTH = 640
 RIG_GROUP_HEIGHT = 230
 PROXY_SIZE = 200
+HEAD_SIZE = 320
 
 
 @dataclass
@@ -107,8 +110,12 @@ def _even(n: int) -> int:
 def render_sequence(store_path: str | Path, sequence: str, out: str | Path, *, dataset: str | None = None,
                     compare: list[str] | tuple[str, ...] = (), size: int = 512, shading: str = "smooth", color: str = "none",
                     color_max: float | None = None, azimuth: float = 0.0, start: float = 0.0, seconds: float | None = None,
-                    window: float = 8.0, renderer: str = "auto", on_frame: Callable[[int, int], None] | None = None) -> dict[str, Any]:
+                    window: float = 8.0, renderer: str = "auto", basis: str | Path | None = None, head: bool = True,
+                    on_frame: Callable[[int, int], None] | None = None) -> dict[str, Any]:
     """Render ``sequence`` of ``store_path`` (and the ``compare`` sources beside it) into the mp4 ``out``.
+
+    Rig data is posed on the blendshape head ``basis`` (default: :func:`fdtools.basis.readers.default_basis_path`)
+    unless ``head`` is False or no basis is at hand; the schematic face is the fallback.
 
     Returns a summary: output path, frame count, fps, size, whether audio was muxed, render time.
     """
@@ -140,13 +147,18 @@ def render_sequence(store_path: str | Path, sequence: str, out: str | Path, *, d
     rate = L.AUDIO_SAMPLE_RATE
     audio = main.sequence.read_audio(int(round(first * rate / fps)), int(round((first + count) * rate / fps)))
     began = time.perf_counter()
+    posed = None
     if ds.kind == "vertex":
         frames_iter, frame_size = _vertex_frames(sources, first, count, size=size, shading=shading, color=color,
                                                  color_max=color_max, azimuth=azimuth, backend=renderer)
     else:
         if color != "none":
             raise StoreError(f"--color {color} applies to vertex datasets; {ds.name} is a rig dataset")
-        frames_iter, frame_size = _rig_frames(sources, first, count, window=window)
+        if head:
+            from fdtools.basis.model import preview_binding
+
+            posed = preview_binding(ds.channel_names or [], basis)
+        frames_iter, frame_size = _rig_frames(sources, first, count, window=window, posed=posed, shading=shading, backend=renderer)
     out = Path(out)
     with Mp4Writer(out, frame_size, fps, audio=audio if len(audio) else None, audio_rate=rate) as writer:
         for i, image in enumerate(frames_iter):
@@ -156,7 +168,8 @@ def render_sequence(store_path: str | Path, sequence: str, out: str | Path, *, d
     elapsed = time.perf_counter() - began
     return {"out": str(out), "dataset": ds.name, "kind": ds.kind, "sequence": sequence, "sources": [s.label for s in sources],
             "frames": writer.n_frames, "fps": fps, "width": frame_size[0], "height": frame_size[1], "audio": bool(len(audio)),
-            "first_frame": first, "seconds": round(elapsed, 3), "frames_per_second": round(writer.n_frames / max(elapsed, 1e-9), 2)}
+            "first_frame": first, "head": posed[0].source if posed else None,
+            "seconds": round(elapsed, 3), "frames_per_second": round(writer.n_frames / max(elapsed, 1e-9), 2)}
 
 
 # -- vertex data -----------------------------------------------------------------------------------
@@ -241,7 +254,8 @@ def _vertex_frames(sources: list[Source], first: int, count: int, *, size: int, 
 
 # -- rig data --------------------------------------------------------------------------------------
 
-def _rig_frames(sources: list[Source], first: int, count: int, *, window: float) -> tuple[Iterator[np.ndarray], tuple[int, int]]:
+def _rig_frames(sources: list[Source], first: int, count: int, *, window: float, posed: tuple[Any, Any] | None = None,
+                shading: str = "smooth", backend: str = "auto") -> tuple[Iterator[np.ndarray], tuple[int, int]]:
     from fdtools.render.rig import FaceProxy, RigCurves, has_face_proxy, preview_groups
 
     main = sources[0]
@@ -270,8 +284,30 @@ def _rig_frames(sources: list[Source], first: int, count: int, *, window: float)
     curves_height = _even(RIG_GROUP_HEIGHT * len(groups) + 30)
     curves = RigCurves([s.label for s in sources], group_idx, groups, {g: (lo[g], hi[g]) for g in groups}, fps,
                        window_frames=window_frames, width=width, height=curves_height)
-    proxy = FaceProxy(names, PROXY_SIZE) if has_face_proxy(names) else None
-    height = curves_height + (PROXY_SIZE if proxy else 0)
+    head_renderer = None
+    if posed is not None:
+        from fdtools.render.mesh import mesh_renderer
+
+        basis, binding = posed
+        if basis.faces is None or not len(basis.faces):
+            raise StoreError(f"{basis.source}: the basis has no faces to render")
+        # the part of the head the shapes move (face, eyes, teeth), so the panel frames the face, not the bust
+        from fdtools.basis.model import REGION_THRESHOLD
+
+        moved = np.linalg.norm(basis.deltas, axis=2).max(axis=0)
+        moving = moved > REGION_THRESHOLD * moved.max()
+        kept_faces = basis.faces[moving[basis.faces].all(axis=1)]
+        kept = np.unique(kept_faces) if len(kept_faces) else np.arange(basis.n_vertices)
+        if not len(kept_faces):
+            kept_faces = basis.faces
+        remap = np.full(basis.n_vertices, -1, np.int64)
+        remap[kept] = np.arange(len(kept))
+        shape_deltas = basis.deltas[:, kept].reshape(basis.n_shapes, -1)
+        head_neutral = basis.neutral[kept]
+        head_renderer = mesh_renderer(remap[kept_faces], head_neutral, backend=backend, width=HEAD_SIZE, height=HEAD_SIZE, shading=shading)
+    proxy = FaceProxy(names, PROXY_SIZE) if head_renderer is None and has_face_proxy(names) else None
+    face_height = HEAD_SIZE if head_renderer is not None else (PROXY_SIZE if proxy else 0)
+    height = curves_height + face_height
 
     def frames() -> Iterator[np.ndarray]:
         for page_start in range(first, first + count, window_frames):
@@ -282,14 +318,25 @@ def _rig_frames(sources: list[Source], first: int, count: int, *, window: float)
                 image = np.full((height, width, 3), 255, np.uint8)
                 drawn = curves.with_cursor(page, page_start + t)
                 image[:min(curves_height, drawn.shape[0]), :min(width, drawn.shape[1])] = drawn[:curves_height, :width]
-                if proxy is not None:
-                    column = width // len(sources)
-                    for k in range(len(sources)):
+                column = width // len(sources)
+                for k in range(len(sources)):
+                    if head_renderer is not None:
+                        vertices = (binding.shape_weights(windows[k][t:t + 1]) @ shape_deltas).reshape(-1, 3) + head_neutral
+                        x = k * column + (column - HEAD_SIZE) // 2
+                        image[curves_height:curves_height + HEAD_SIZE, x:x + HEAD_SIZE] = head_renderer.render(vertices)
+                    elif proxy is not None:
                         x = k * column + (column - PROXY_SIZE) // 2
                         image[curves_height:curves_height + PROXY_SIZE, x:x + PROXY_SIZE] = proxy.draw(windows[k][t])
                 yield image
 
-    return frames(), (width, height)
+    def released() -> Iterator[np.ndarray]:
+        try:
+            yield from frames()
+        finally:
+            if head_renderer is not None:
+                head_renderer.release()
+
+    return released(), (width, height)
 
 
 def write_dataset_previews(store_path: str | Path, out_dir: str | Path, *, seconds: float = 4.0, size: int = 384,
