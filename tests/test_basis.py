@@ -265,3 +265,42 @@ def test_solve_degrades_gracefully_with_vertex_noise(shared_data):
         errors.append(np.abs(w - truth)[:, solver.observable].mean())
         assert report.unconverged_frames == 0
     assert errors[0] < 1e-6 and errors[0] < errors[1] < errors[2] < 0.01
+
+
+# ---- ARKit data on a head: render -----------------------------------------------------------------
+
+def write_npz_basis(folder, basis: BlendshapeBasis) -> None:
+    folder.mkdir()
+    write_obj(folder / "neutral.obj", basis.neutral, basis.faces)
+    arrays = {"names": np.array(basis.names)}
+    for name, delta in zip(basis.names, basis.deltas):
+        idx = np.nonzero(np.abs(delta).max(1) > 0)[0]
+        arrays[f"{name}/index"], arrays[f"{name}/delta"] = idx.astype(np.int32), delta[idx]
+    np.savez(folder / "deltas.npz", **arrays)
+
+
+def test_render_poses_rig_data_on_the_basis_head_else_the_schematic(tmp_path, monkeypatch):
+    import json
+
+    from tests.store_factory import rig_description, write_toy
+
+    from fdtools.render.preview import HEAD_SIZE, PROXY_SIZE
+
+    write_toy(tmp_path / "rig.zarr", "toy", rig_description(("jawOpen", "mouthClose", "eyeBlinkLeft", "eyeBlinkRight")), n=1)
+    write_npz_basis(tmp_path / "head", toy_basis(n_vertices=300))
+    name = "F1_e01"
+    runner = CliRunner()
+    result = runner.invoke(app, ["render", str(tmp_path / "rig.zarr"), "--sequence", name, "--out", str(tmp_path / "a.mp4"),
+                                 "--seconds", "0.2", "--basis", str(tmp_path / "head"), "--json"])
+    assert result.exit_code == 0, result.output
+    summary = json.loads(result.stdout)
+    assert summary["head"].endswith("deltas.npz") and summary["height"] % 2 == 0 and summary["height"] > HEAD_SIZE
+    monkeypatch.setenv("FDTOOLS_SHARED_DATA", str(tmp_path / "nowhere"))  # no default head at hand
+    monkeypatch.delenv("FDTOOLS_BASIS", raising=False)
+    result = runner.invoke(app, ["render", str(tmp_path / "rig.zarr"), "--sequence", name, "--out", str(tmp_path / "b.mp4"), "--seconds", "0.2", "--json"])
+    assert result.exit_code == 0, result.output
+    fallback = json.loads(result.stdout)
+    assert fallback["head"] is None and fallback["height"] == summary["height"] - HEAD_SIZE + PROXY_SIZE  # the schematic face
+    result = runner.invoke(app, ["render", str(tmp_path / "rig.zarr"), "--sequence", name, "--out", str(tmp_path / "c.mp4"), "--seconds", "0.2",
+                                 "--basis", str(tmp_path / "head"), "--no-head", "--json"])
+    assert json.loads(result.stdout)["head"] is None
