@@ -304,3 +304,47 @@ def test_render_poses_rig_data_on_the_basis_head_else_the_schematic(tmp_path, mo
     result = runner.invoke(app, ["render", str(tmp_path / "rig.zarr"), "--sequence", name, "--out", str(tmp_path / "c.mp4"), "--seconds", "0.2",
                                  "--basis", str(tmp_path / "head"), "--no-head", "--json"])
     assert json.loads(result.stdout)["head"] is None
+
+
+# ---- export: the basis mesh the animation drives -------------------------------------------------
+
+def test_export_gltf_and_usd_carry_the_basis_mesh_driven_by_name(tmp_path):
+    pytest.importorskip("pygltflib")
+    pytest.importorskip("pxr")
+    from tests.store_factory import rig_description, write_toy
+
+    from fdtools.basis.readers import _accessor
+    from fdtools.export import export_dataset
+    from fdtools.retarget.rigfiles import read_gltf
+    from fdtools.store.reader import open_store
+
+    names = ("jawOpen", "eyeBlinkLeft", "browInnerUp", "tongueOut")
+    seqs = write_toy(tmp_path / "rig.zarr", "toy", rig_description(names), n=1)
+    basis = toy_basis()
+    write_npz_basis(tmp_path / "head", basis)
+    ds = open_store(tmp_path / "rig.zarr")["toy"]
+    report = export_dataset(ds, "glb", tmp_path / "out", options={"basis": tmp_path / "head"})
+    assert any("held at 0" in n and "eyeBlink_R" in n for n in report["notes"]) and any("tongueOut" in n for n in report["notes"])
+    glb = tmp_path / "out" / f"{seqs[0].name}.glb"
+    same_basis(basis, read_basis(glb))
+    doc = read_gltf(glb)
+    blob = doc.binary_blob()
+    sampler = doc.animations[0].samplers[0]
+    weights = _accessor(glb, doc, blob, sampler.output).reshape(seqs[0].frames.shape[0], len(SHAPES))
+    frames = seqs[0].frames
+    expect = {"jawOpen": frames[:, 0], "eyeBlink_L": frames[:, 1], "browInnerUp_L": frames[:, 2], "browInnerUp_R": frames[:, 2],
+              "eyeBlink_R": 0 * frames[:, 0]}
+    for shape, column in expect.items():
+        np.testing.assert_array_equal(weights[:, SHAPES.index(shape)], column)
+
+    export_dataset(ds, "usd", tmp_path / "usd", options={"basis": tmp_path / "head"})
+    usda = tmp_path / "usd" / f"{seqs[0].name}.usda"
+    same_basis(basis, read_basis(usda))
+    from pxr import Usd, UsdSkel
+
+    stage = Usd.Stage.Open(str(usda))
+    anim = UsdSkel.Animation(stage.GetPrimAtPath("/Root/Skeleton/Animation"))
+    assert list(anim.GetBlendShapesAttr().Get()) == list(SHAPES)
+    np.testing.assert_allclose(np.asarray(anim.GetBlendShapeWeightsAttr().Get(3.0))[SHAPES.index("browInnerUp_R")], frames[3, 2])
+    with pytest.raises(ConfigError, match="--basis exports rig data as gltf, glb or usd"):
+        export_dataset(ds, "livelink", tmp_path / "x", options={"basis": tmp_path / "head"})

@@ -19,6 +19,7 @@ def export_command(
     timecode_fps: int = typer.Option(60, "--timecode-fps", help="livelink: frame base of the FF timecode field (the app uses 60)."),
     timing: str = typer.Option("auto", "--timing", help="livelink: auto (a capture's stored timestamps when kept, else i/fps) or uniform (i/fps)."),
     model: Optional[Path] = typer.Option(None, "--model", help="gltf/glb: animate this glTF/GLB rig's own morph targets (matched by name) instead of a placeholder."),
+    basis: Optional[Path] = typer.Option(None, "--basis", "-b", help="gltf/glb/usd, rig data: write this blendshape basis's mesh with its shapes, driven by the channels of their names."),
     maya_node: str = typer.Option("blendShape1", "--maya-node", help="maya: blendShape node keyed for channels without a node name."),
     json_out: bool = typer.Option(False, "--json", help="Print the export report as JSON."),
 ) -> None:
@@ -29,7 +30,7 @@ def export_command(
 
     handle = open_store(store)
     ds = handle[pick_dataset(handle, dataset)]
-    plan = plan_export(ds, fmt, sequences=list(sequence or []), options={"timecode_fps": timecode_fps, "timing": timing, "maya_node": maya_node, "model": model})
+    plan = plan_export(ds, fmt, sequences=list(sequence or []), options={"timecode_fps": timecode_fps, "timing": timing, "maya_node": maya_node, "model": model, "basis": basis})
     with progress(transient=json_out) as bar:
         task = bar.add_task(f"export {ds.name} -> {fmt}", total=len(plan.names))
         report = run_export(plan, out, on_sequence=lambda _n: bar.advance(task))

@@ -99,6 +99,19 @@ def plan_export(ds: Any, fmt: str, *, sequences: list[str] | None = None, option
         _, missing = column_index(info)  # fails early for non-ARKit channels
         if missing:
             plan.notes.append(f"Live Link Face columns written as 0 (not in the dataset): {', '.join(missing)}")
+    if plan.options.get("basis") is not None:
+        from fdtools.basis import bind_channels, read_basis
+
+        if fmt not in ("gltf", "glb", "usd") or ds.kind != "rig" or plan.options.get("model"):
+            raise ConfigError(f"{ds.store.path}/{ds.name}: --basis exports rig data as gltf, glb or usd (not with --model); "
+                              f"this is {ds.kind} data as {fmt}")
+        basis = read_basis(plan.options["basis"])
+        binding = bind_channels(list(info.channel_names or []), basis, where=f"{ds.store.path}/{ds.name}")
+        plan.options["basis"] = basis
+        if binding.unbound_shapes:
+            plan.notes.append(f"shapes of {basis.source} held at 0 (no channel of their name): {', '.join(binding.unbound_shapes)}")
+        if binding.unused_channels:
+            plan.notes.append(f"channels no shape of {basis.source} takes: {', '.join(binding.unused_channels)}")
     if fmt in ("gltf", "glb") and plan.options.get("model"):
         from fdtools.export.gltf import model_coverage
 

@@ -6,6 +6,10 @@ animation whose ``weights`` channel samples every frame (input: T times ``i / fp
 T x channels floats, LINEAR). The placeholder geometry is a single triangle with zero-offset
 targets: the file carries the animation, to be bound to a rig with the same target names.
 
+With option ``basis`` (a :class:`fdtools.basis.BlendshapeBasis`, ``--basis``), the output is the
+basis's neutral mesh with one morph target per shape, animated the same way (``browInnerUp`` drives
+``browInnerUp_L`` and ``_R``).
+
 With option ``model`` (a glTF/GLB file of the rig itself, e.g. a VRM or Ready Player Me avatar), the
 output is that model plus one animation: every node whose mesh has named morph targets gets a
 ``weights`` channel, each target driven by the dataset channel of the same name (exact, else the same
@@ -153,8 +157,35 @@ def load_model(path: Path) -> tuple[Any, bytearray]:
 
 def build_on_model(seq: Any, info: ExportInfo, model: Path) -> tuple[Any, bytes]:
     """The model with one more animation driving its morph targets by name from the sequence's channels."""
-    g = _gltf()
     doc, blob = load_model(model)
+    return _animate(doc, blob, seq, info, str(model))
+
+
+def basis_document(basis: Any) -> tuple[Any, bytearray]:
+    """A glTF document of a blendshape basis: its neutral mesh with one named morph target per shape."""
+    g = _gltf()
+    b = _Builder(g)
+    position = b.add(basis.neutral, "VEC3", FLOAT, target=ARRAY_BUFFER, bounds=True)
+    faces = basis.faces if basis.faces is not None else np.zeros((0, 3), np.int64)
+    indices = b.add(faces.reshape(-1), "SCALAR", UINT32, target=ELEMENT_ARRAY_BUFFER) if len(faces) else None
+    targets = [g.Attributes(POSITION=b.add(d, "VEC3", FLOAT, target=ARRAY_BUFFER, bounds=True)) for d in basis.deltas]
+    name = file_stem(Path(basis.source).parent.name or "basis") if basis.source else "basis"
+    mesh = g.Mesh(name=name, primitives=[g.Primitive(attributes=g.Attributes(POSITION=position), indices=indices, targets=targets, mode=4)],
+                  weights=[0.0] * basis.n_shapes, extras={"targetNames": list(basis.names)})
+    doc = g.GLTF2(asset=g.Asset(version="2.0", generator="fdtools export", extras={"basis": basis.source}), scene=0,
+                  scenes=[g.Scene(nodes=[0])], nodes=[g.Node(mesh=0, name=name)], meshes=[mesh],
+                  accessors=b.accessors, bufferViews=b.views, buffers=[g.Buffer(byteLength=len(b.blob))])
+    return doc, b.blob
+
+
+def build_on_basis(seq: Any, info: ExportInfo, basis: Any) -> tuple[Any, bytes]:
+    """The basis mesh with its shapes as morph targets, animated by the sequence's channels (matched by name)."""
+    doc, blob = basis_document(basis)
+    return _animate(doc, blob, seq, info, basis.source)
+
+
+def _animate(doc: Any, blob: bytearray, seq: Any, info: ExportInfo, model: str) -> tuple[Any, bytes]:
+    g = _gltf()
     b = _Builder(g)
     b.blob, b.views, b.accessors = blob, list(doc.bufferViews), list(doc.accessors)
     frames = seq.frames
@@ -169,7 +200,7 @@ def build_on_model(seq: Any, info: ExportInfo, model: Path) -> tuple[Any, bytes]
     doc.buffers[0].byteLength = len(b.blob)
     doc.buffers[0].uri = None
     record = {"fps": float(seq.fps), "frames": int(seq.n_frames), "store": info.store, "dataset": info.dataset, "sequence": seq.name,
-              "model": str(model)}
+              "model": model}
     doc.animations = list(doc.animations or []) + [g.Animation(name=seq.name, samplers=samplers, channels=channels, extras=record)]
     return doc, bytes(b.blob)
 
@@ -192,8 +223,10 @@ def model_coverage(info: ExportInfo, model: Path) -> list[str]:
     return notes
 
 
-def _export(seq: Any, info: ExportInfo, out_dir: Path, binary: bool, model: Path | None = None) -> list[Path]:
-    if model is not None:
+def _export(seq: Any, info: ExportInfo, out_dir: Path, binary: bool, model: Path | None = None, basis: Any = None) -> list[Path]:
+    if basis is not None:
+        doc, blob = build_on_basis(seq, info, basis)
+    elif model is not None:
         if info.kind != "rig":
             raise ConfigError(f"{info.store}/{info.dataset}: --model animates a model's morph targets; this dataset is {info.kind}")
         doc, blob = build_on_model(seq, info, model)
@@ -220,11 +253,11 @@ def _export(seq: Any, info: ExportInfo, out_dir: Path, binary: bool, model: Path
 
 
 def export_gltf(seq: Any, info: ExportInfo, out_dir: Path, options: dict[str, Any]) -> list[Path]:
-    return _export(seq, info, out_dir, binary=False, model=_model(options))
+    return _export(seq, info, out_dir, binary=False, model=_model(options), basis=options.get("basis"))
 
 
 def export_glb(seq: Any, info: ExportInfo, out_dir: Path, options: dict[str, Any]) -> list[Path]:
-    return _export(seq, info, out_dir, binary=True, model=_model(options))
+    return _export(seq, info, out_dir, binary=True, model=_model(options), basis=options.get("basis"))
 
 
 def _model(options: dict[str, Any]) -> Path | None:

@@ -7,6 +7,10 @@ Rig data (``<seq>.usda``)::
     /Root/Skeleton/Animation  SkelAnimation: blendShapes = channel names (token[]),
                               blendShapeWeights (float[]) time-sampled at time codes 0 .. T-1
 
+With option ``basis`` (``--basis``), rig data also gets ``/Root/Face``: the basis's neutral mesh with
+one ``BlendShape`` per shape, bound (``skel:blendShapes``, ``skel:skeleton``) to the animation, whose
+``blendShapes`` are then the shape names, each weighted by the channel of its name.
+
 Vertex data (``<seq>.usdc``, binary because of the size): ``/Root/Face`` is a Mesh with the faces and
 ``points`` time-sampled per frame. Both set ``timeCodesPerSecond`` and ``framesPerSecond`` to the
 animation's fps, start/end time codes, and record store, dataset and sequence in the layer's
@@ -32,7 +36,31 @@ def _pxr():
     return Sdf, Usd, UsdGeom, UsdMedia, UsdSkel, Vt
 
 
-def write_usd(seq: Any, info: ExportInfo, path: Path, audio_name: str | None) -> None:
+def _define_basis_mesh(stage: Any, basis: Any, skeleton: Any) -> None:
+    """/Root/Face: the basis's neutral mesh with one BlendShape per shape, bound to the skeleton's animation."""
+    Sdf, Usd, UsdGeom, UsdMedia, UsdSkel, Vt = _pxr()
+    mesh = UsdGeom.Mesh.Define(stage, "/Root/Face")
+    faces = basis.faces if basis.faces is not None else np.zeros((0, 3), np.int64)
+    mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(basis.neutral, np.float32)))
+    mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(faces), 3, np.int32)))
+    mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(np.ascontiguousarray(faces.reshape(-1), np.int32)))
+    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    targets, tokens = [], []
+    for s, name in enumerate(basis.names):
+        token = Sdf.Path.IsValidIdentifier(name) and name or f"shape_{s:03d}"
+        shape = UsdSkel.BlendShape.Define(stage, f"/Root/Face/{token}")
+        moved = np.nonzero(np.abs(basis.deltas[s]).max(axis=1) > 0)[0]
+        shape.CreateOffsetsAttr(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(basis.deltas[s][moved], np.float32)))
+        shape.CreatePointIndicesAttr(Vt.IntArray.FromNumpy(moved.astype(np.int32)))
+        targets.append(shape.GetPath())
+        tokens.append(name)
+    binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
+    binding.CreateBlendShapesAttr(Vt.TokenArray(tokens))
+    binding.CreateBlendShapeTargetsRel().SetTargets(targets)
+    binding.CreateSkeletonRel().SetTargets([skeleton.GetPath()])
+
+
+def write_usd(seq: Any, info: ExportInfo, path: Path, audio_name: str | None, basis: Any = None) -> None:
     Sdf, Usd, UsdGeom, UsdMedia, UsdSkel, Vt = _pxr()
     stage = Usd.Stage.CreateNew(str(path))
     if stage is None:
@@ -50,9 +78,16 @@ def write_usd(seq: Any, info: ExportInfo, path: Path, audio_name: str | None) ->
         UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
         skeleton = UsdSkel.Skeleton.Define(stage, "/Root/Skeleton")
         anim = UsdSkel.Animation.Define(stage, "/Root/Skeleton/Animation")
-        anim.CreateBlendShapesAttr(Vt.TokenArray(list(info.channel_names or [])))
+        names, frames = list(info.channel_names or []), seq.frames
+        if basis is not None:  # weights per shape, from the channel bound to it by name
+            from fdtools.retarget.matching import columns_by_name
+
+            columns = columns_by_name(names, list(basis.names))
+            names = list(basis.names)
+            frames = np.where(columns[None, :] >= 0, frames[:, np.maximum(columns, 0)], 0.0).astype(np.float32)
+            _define_basis_mesh(stage, basis, skeleton)
+        anim.CreateBlendShapesAttr(Vt.TokenArray(names))
         weights = anim.CreateBlendShapeWeightsAttr()
-        frames = seq.frames
         for k in range(seq.n_frames):
             weights.Set(Vt.FloatArray.FromNumpy(np.ascontiguousarray(frames[k], np.float32)), float(k))
         binding = UsdSkel.BindingAPI.Apply(skeleton.GetPrim())
@@ -79,5 +114,5 @@ def export_usd(seq: Any, info: ExportInfo, out_dir: Path, options: dict[str, Any
     path = out_dir / f"{stem}.{'usda' if info.kind == 'rig' else 'usdc'}"
     audio = write_audio_beside(seq, out_dir / f"{stem}.wav")
     with atomic_file(path) as tmp:
-        write_usd(seq, info, tmp, audio.name if audio else None)
+        write_usd(seq, info, tmp, audio.name if audio else None, basis=options.get("basis"))
     return [path] + ([audio] if audio else [])
