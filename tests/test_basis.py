@@ -348,3 +348,40 @@ def test_export_gltf_and_usd_carry_the_basis_mesh_driven_by_name(tmp_path):
     np.testing.assert_allclose(np.asarray(anim.GetBlendShapeWeightsAttr().Get(3.0))[SHAPES.index("browInnerUp_R")], frames[3, 2])
     with pytest.raises(ConfigError, match="--basis exports rig data as gltf, glb or usd"):
         export_dataset(ds, "livelink", tmp_path / "x", options={"basis": tmp_path / "head"})
+
+
+# ---- ARKit data on a head: view -------------------------------------------------------------------
+
+def test_viewer_serves_rig_data_posed_on_the_head(tmp_path):
+    import json
+    import urllib.request
+
+    from tests.store_factory import rig_description, write_toy
+
+    from fdtools.view.server import start_viewer
+
+    seqs = write_toy(tmp_path / "rig.zarr", "toy", rig_description(), n=1)
+    basis = toy_basis()
+    write_npz_basis(tmp_path / "head", basis)
+    server, _ = start_viewer([tmp_path / "rig.zarr"], basis=tmp_path / "head")
+    try:
+        get = lambda path: urllib.request.urlopen(server.url.rstrip("/") + path).read()  # noqa: E731
+        catalog = json.loads(get("/api/catalog"))
+        head = catalog["stores"][0]["datasets"][0]["head"]
+        assert head["n_vertices"] == basis.n_vertices and head["source"].endswith("deltas.npz")
+        faces = np.frombuffer(get("/api/head/faces?store=0&dataset=toy"), "<u4").reshape(-1, 3)
+        assert np.array_equal(faces, basis.faces)
+        body = get(f"/api/head/frames?store=0&dataset=toy&sequence={seqs[0].name}&start=2&stop=5")
+        vertices = np.frombuffer(body, "<f4").reshape(3, basis.n_vertices, 3)
+        binding = bind_channels(list(rig_description().channel_names), basis)
+        np.testing.assert_allclose(vertices, basis.evaluate(binding.shape_weights(seqs[0].frames[2:5])), atol=1e-5)
+    finally:
+        server.shutdown()
+        server.server_close()
+    server, _ = start_viewer([tmp_path / "rig.zarr"], basis=tmp_path / "head", head=False)
+    try:
+        catalog = json.loads(urllib.request.urlopen(server.url.rstrip("/") + "/api/catalog").read())
+        assert catalog["stores"][0]["datasets"][0]["head"] is None
+    finally:
+        server.shutdown()
+        server.server_close()

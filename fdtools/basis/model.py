@@ -9,7 +9,7 @@ left over on either side.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -161,16 +161,18 @@ def bind_channels(channels: Sequence[str], basis: BlendshapeBasis, *, where: str
     return binding
 
 
-def preview_binding(channels: Sequence[str], basis_path: str | Path | None = None) -> tuple[BlendshapeBasis, ChannelBinding] | None:
+def preview_binding(channels: Sequence[str], basis_path: str | Path | None = None, *,
+                    load: Callable[[str | Path], BlendshapeBasis] | None = None) -> tuple[BlendshapeBasis, ChannelBinding] | None:
     """The basis (``basis_path``, else :func:`.readers.default_basis_path`) and binding to show rig
-    ``channels`` on, or None when there is no basis or (for the default one) no channel names a shape."""
+    ``channels`` on, or None when there is no basis or (for the default one) no channel names a shape.
+    ``load`` reads the basis (default :func:`.readers.read_basis`; a caching one for repeated calls)."""
     from fdtools.basis.readers import default_basis_path, read_basis
 
     explicit = basis_path is not None
     path = basis_path if explicit else default_basis_path()
     if path is None:
         return None
-    basis = read_basis(path)
+    basis = (load or read_basis)(path)
     try:
         return basis, bind_channels(channels, basis, where="rig")
     except ConfigError:

@@ -3,7 +3,9 @@
 Everything is served from the stores on demand: the catalogue (datasets, splits, sequence table),
 faces and templates, frames in windows of at most ``MAX_WINDOW_FRAMES`` (``/api/frames?start=&stop=``)
 and audio as a WAV with HTTP Range support, so the browser seeks without the server ever loading a
-whole sequence. The server binds 127.0.0.1 only.
+whole sequence. Rig datasets whose channels name shapes of a blendshape head (``--basis``, by default
+:func:`fdtools.basis.readers.default_basis_path`) are also served posed on it (``/api/head/faces``,
+``/api/head/template``, ``/api/head/frames``: vertices evaluated per window). The server binds 127.0.0.1 only.
 """
 
 from __future__ import annotations
@@ -46,13 +48,35 @@ def wav_header(n_samples: int, rate: int) -> bytes:
 class ViewerData:
     """Read-only access to the stores the viewer shows (store 0 first; the others hold predictions to compare)."""
 
-    def __init__(self, paths: list[str | Path]) -> None:
+    def __init__(self, paths: list[str | Path], *, basis: str | Path | None = None, head: bool = True) -> None:
         from fdtools.store.reader import open_store
 
         if not paths:
             raise StoreError("the viewer needs at least one store")
         self.stores = [open_store(p) for p in paths]
         self._lock = threading.Lock()  # zarr objects are shared between request threads
+        from functools import lru_cache
+
+        from fdtools.basis import read_basis
+
+        self._basis_path, self._head = basis, head
+        self._load_basis = lru_cache(maxsize=2)(read_basis)  # one read of the head for every rig dataset
+        if basis is not None and head:
+            self._load_basis(basis)  # a bad --basis fails at start, not on the first request
+        self._posed: dict[tuple[int, str], Any] = {}
+
+    def posed(self, store: int, name: str):
+        """(basis, binding) that poses rig dataset ``name`` on a head, or None (see :func:`fdtools.basis.model.preview_binding`)."""
+        key = (store, name)
+        if key not in self._posed:
+            ds = self.dataset(store, name)
+            posed = None
+            if self._head and ds.kind == "rig" and ds.channel_names:
+                from fdtools.basis.model import preview_binding
+
+                posed = preview_binding(ds.channel_names, self._basis_path, load=self._load_basis)
+            self._posed[key] = posed
+        return self._posed[key]
 
     def dataset(self, store: int, name: str):
         if not 0 <= store < len(self.stores):
@@ -82,12 +106,46 @@ class ViewerData:
                         "n_vertices": ds.n_vertices, "has_faces": ds.faces is not None, "subjects": ds.subjects,
                         "channel_names": names,
                         "preview_groups": preview_groups(names, ds.channel_groups) if ds.kind == "rig" and names else {},
+                        "head": self._head_info(i, ds.name),
                         "splits": ds.splits,
                         "sequences": [{"name": str(r.name), "subject": str(r.subject), "sentence": r.sentence or "",
                                        "frames": int(r.frame_count), "audio": int(r.audio_count)} for r in table.itertuples()],
                     })
                 stores.append({"id": i, "path": str(store.path), "label": Path(str(store.path)).stem, "datasets": datasets})
         return {"stores": stores, "audio_rate": L.AUDIO_SAMPLE_RATE, "max_window_frames": MAX_WINDOW_FRAMES}
+
+    def _head_info(self, store: int, name: str) -> dict[str, Any] | None:
+        posed = self.posed(store, name)
+        if posed is None or posed[0].faces is None:
+            return None
+        return {"source": posed[0].source, "n_vertices": posed[0].n_vertices}
+
+    def _posed_or_404(self, store: int, dataset: str):
+        posed = self.posed(store, dataset)
+        if posed is None or posed[0].faces is None:
+            raise RequestError(HTTPStatus.NOT_FOUND, f"{dataset} has no head to pose")
+        return posed
+
+    def head_faces(self, store: int, dataset: str) -> bytes:
+        with self._lock:
+            return np.ascontiguousarray(self._posed_or_404(store, dataset)[0].faces, dtype="<u4").tobytes()
+
+    def head_template(self, store: int, dataset: str) -> bytes:
+        with self._lock:
+            return np.ascontiguousarray(self._posed_or_404(store, dataset)[0].neutral, dtype="<f4").tobytes()
+
+    def head_frames(self, store: int, dataset: str, sequence: str, start: int, stop: int) -> tuple[bytes, int, int, int]:
+        """Rig frames [start, stop) posed on the head: vertices as little-endian float32 (window-limited like frames)."""
+        with self._lock:
+            basis, binding = self._posed_or_404(store, dataset)
+            seq = self.sequence(store, dataset, sequence)
+            channels = 3 * basis.n_vertices
+            limit = max(1, min(MAX_WINDOW_FRAMES, MAX_WINDOW_BYTES // (4 * channels)))
+            start = max(0, min(start, seq.n_frames))
+            stop = max(start, min(stop, seq.n_frames, start + limit))
+            weights = binding.shape_weights(seq.read_frames(start, stop))
+            vertices = weights @ basis.deltas.reshape(basis.n_shapes, -1) + basis.neutral.reshape(-1)
+        return np.ascontiguousarray(vertices, dtype="<f4").tobytes(), start, stop, channels
 
     def faces(self, store: int, dataset: str) -> bytes:
         with self._lock:
@@ -201,6 +259,15 @@ class ViewerHandler(BaseHTTPRequestHandler):
                                                           _int(query, "start"), _int(query, "stop"))
                 self._send(HTTPStatus.OK, body, "application/octet-stream",
                            {"X-Start": str(start), "X-Stop": str(stop), "X-Channels": str(channels)})
+            elif url.path == "/api/head/faces":
+                self._send(HTTPStatus.OK, data.head_faces(_int(query, "store", 0), _str(query, "dataset")), "application/octet-stream")
+            elif url.path == "/api/head/template":
+                self._send(HTTPStatus.OK, data.head_template(_int(query, "store", 0), _str(query, "dataset")), "application/octet-stream")
+            elif url.path == "/api/head/frames":
+                body, start, stop, channels = data.head_frames(_int(query, "store", 0), _str(query, "dataset"), _str(query, "sequence"),
+                                                               _int(query, "start"), _int(query, "stop"))
+                self._send(HTTPStatus.OK, body, "application/octet-stream",
+                           {"X-Start": str(start), "X-Stop": str(stop), "X-Channels": str(channels)})
             elif url.path == "/api/audio":
                 self._audio(query)
             else:
@@ -264,9 +331,10 @@ class ViewerServer(ThreadingHTTPServer):
         return f"http://{HOST}:{self.server_address[1]}/"
 
 
-def start_viewer(stores: list[str | Path], port: int = 0, *, verbose: bool = False) -> tuple[ViewerServer, threading.Thread]:
+def start_viewer(stores: list[str | Path], port: int = 0, *, verbose: bool = False, basis: str | Path | None = None,
+                 head: bool = True) -> tuple[ViewerServer, threading.Thread]:
     """Start the viewer in a background thread (for scripts and tests); stop it with ``server.shutdown()``."""
-    server = ViewerServer(ViewerData(stores), port, verbose=verbose)
+    server = ViewerServer(ViewerData(stores, basis=basis, head=head), port, verbose=verbose)
     thread = threading.Thread(target=server.serve_forever, name="fdtools-view", daemon=True)
     thread.start()
     return server, thread

@@ -1,10 +1,12 @@
 // fdtools view: lists the stores' datasets, splits and sequences; plays a sequence (mesh with three.js,
-// or rig channels as curves) against its audio, with other sources (predictions) side by side.
+// or rig channels as curves, posed on a blendshape head when the server has one) against its audio, with
+// other sources (predictions) side by side.
 // Frames are fetched in windows of WINDOW frames around the playhead, never a whole sequence.
 import * as THREE from 'three';
 import { OrbitControls } from '/static/vendor/OrbitControls.js';
 
 const WINDOW = 128;           // frames per /api/frames request
+const HEAD_WINDOW = 32;       // frames per /api/head/frames request (a head frame is ~100k floats)
 const KEEP_WINDOWS = 8;       // cached windows per source
 const CURVE_SPAN_S = 4;       // seconds of curves shown around the playhead
 const $ = (id) => document.getElementById(id);
@@ -20,23 +22,23 @@ function message(text) { $('message').textContent = text || ''; }
 
 // One source of frames (a sequence of some store), read window by window.
 class FrameSource {
-  constructor(store, dataset, seq, channels, label) {
-    Object.assign(this, { store, dataset, name: seq.name, nFrames: seq.frames, channels, label });
+  constructor(store, dataset, seq, channels, label, path = 'frames', window = WINDOW) {
+    Object.assign(this, { store, dataset, name: seq.name, nFrames: seq.frames, channels, label, path, window });
     this.windows = new Map();   // window index -> Float32Array | 'pending'
     this.onData = () => {};
   }
   get(frame) {
-    const block = this.windows.get(Math.floor(frame / WINDOW));
+    const block = this.windows.get(Math.floor(frame / this.window));
     if (!(block instanceof Float32Array)) { this.request(frame); return null; }
-    const offset = (frame % WINDOW) * this.channels;
+    const offset = (frame % this.window) * this.channels;
     return block.subarray(offset, offset + this.channels);
   }
   request(frame) {
-    const w = Math.floor(frame / WINDOW);
+    const w = Math.floor(frame / this.window);
     if (frame < 0 || frame >= this.nFrames || this.windows.has(w)) return;
     this.windows.set(w, 'pending');
-    const params = { store: this.store, dataset: this.dataset, sequence: this.name, start: w * WINDOW, stop: (w + 1) * WINDOW };
-    fetchBinary(api('frames', params)).then(({ buffer }) => {
+    const params = { store: this.store, dataset: this.dataset, sequence: this.name, start: w * this.window, stop: (w + 1) * this.window };
+    fetchBinary(api(this.path, params)).then(({ buffer }) => {
       this.windows.set(w, new Float32Array(buffer));
       for (const key of [...this.windows.keys()]) {  // keep the windows nearest the playhead
         if (this.windows.size <= KEEP_WINDOWS) break;
@@ -45,7 +47,7 @@ class FrameSource {
       this.onData();
     }).catch((err) => { this.windows.delete(w); message(err.message); });
   }
-  prefetch(frame) { this.request(frame + WINDOW / 2); }
+  prefetch(frame) { this.request(frame + this.window / 2); }
   get loadedWindows() { return [...this.windows.values()].filter((v) => v instanceof Float32Array).length; }
 }
 
@@ -192,6 +194,7 @@ class CurveView {
 const app = {
   catalog: null, dataset: null, sequence: null, sources: [], frame: -1, shown: -1,
   playing: false, wallOrigin: 0, meshView: null, curveView: new CurveView($('curve-view')), faces: new Map(), ready: false,
+  heads: [],   // rig data posed on the head: one vertex FrameSource per source (empty without a head)
 };
 const audio = $('audio');
 
@@ -281,13 +284,24 @@ async function setSources(candidates) {
   const sources = [new FrameSource(0, ds.name, seq, ds.n_channels, seq.name)];
   if (chosen) sources.push(new FrameSource(chosen.store, chosen.dataset, chosen.seq, datasetOf(chosen.store, chosen.dataset).n_channels, chosen.label));
   app.sources = sources;
-  for (const s of sources) s.onData = () => { app.shown = -1; };
   const isMesh = ds.kind === 'vertex' && ds.has_faces;
+  const head = ds.kind === 'rig' ? ds.head : null;
+  app.heads = head ? sources.map((s) => new FrameSource(s.store, s.dataset, { name: s.name, frames: s.nFrames }, 3 * head.n_vertices, s.label, 'head/frames', HEAD_WINDOW)) : [];
+  for (const s of [...sources, ...app.heads]) s.onData = () => { app.shown = -1; };
   $('labels').innerHTML = isMesh ? sources.map((s) => `<span>${s.label}</span>`).join('') : '';  // curves carry their own titles
-  $('mesh-view').style.display = isMesh ? '' : 'none';
+  $('stage').classList.toggle('with-head', Boolean(head));
+  $('mesh-view').style.display = isMesh || head ? '' : 'none';
   $('curve-view').style.display = isMesh ? 'none' : '';
   try {
-    if (isMesh) {
+    if (head) {
+      if (!app.meshView) app.meshView = new MeshView($('mesh-view'));
+      const key = `head:${ds.name}`;
+      if (!app.faces.has(key)) app.faces.set(key, new Uint32Array((await fetchBinary(api('head/faces', { store: 0, dataset: ds.name }))).buffer));
+      const neutral = new Float32Array((await fetchBinary(api('head/template', { store: 0, dataset: ds.name }))).buffer);
+      app.meshView.resize();
+      app.meshView.setup(app.faces.get(key), app.heads.map(() => neutral), $('flat').checked);
+      app.curveView.setup(ds.preview_groups, ds.channel_names || [], ds.fps);
+    } else if (isMesh) {
       if (!app.meshView) app.meshView = new MeshView($('mesh-view'));
       const key = `${ds.name}`;
       if (!app.faces.has(key)) app.faces.set(key, new Uint32Array((await fetchBinary(api('faces', { store: 0, dataset: ds.name }))).buffer));
@@ -299,7 +313,7 @@ async function setSources(candidates) {
     }
     message('');
   } catch (err) { message(err.message); }
-  for (const s of sources) s.request(app.frame);
+  for (const s of [...sources, ...app.heads]) s.request(app.frame);
   app.shown = -1; app.ready = true;
 }
 
@@ -346,14 +360,16 @@ function tick() {
   }
   $('scrub').value = String(app.frame);
   $('clock').textContent = `frame ${app.frame} / ${app.sequence.frames}  ${(app.frame / app.dataset.fps).toFixed(2)} s`;
-  for (const s of app.sources) s.prefetch(app.frame);
+  for (const s of [...app.sources, ...app.heads]) s.prefetch(app.frame);
   if (app.shown === app.frame) return;
   if (app.meshView && app.dataset.kind === 'vertex' && app.dataset.has_faces) {
     const frames = app.sources.map((s) => (app.frame < s.nFrames ? s.get(app.frame) : s.get(s.nFrames - 1)));
     if (frames.every((f) => f)) { app.meshView.show(frames); app.shown = app.frame; }
   } else {
     app.curveView.draw(app.sources, app.frame);
-    if (app.sources.every((s) => s.get(Math.min(app.frame, s.nFrames - 1)))) app.shown = app.frame;
+    const heads = app.heads.map((s) => s.get(Math.min(app.frame, s.nFrames - 1)));
+    if (app.meshView && heads.length && heads.every((f) => f)) app.meshView.show(heads);
+    if (app.sources.every((s) => s.get(Math.min(app.frame, s.nFrames - 1))) && heads.every((f) => f)) app.shown = app.frame;
   }
 }
 
@@ -374,6 +390,7 @@ window.fdview = {
     nFrames: app.sequence ? app.sequence.frames : 0, playing: app.playing, audioTime: audio.currentTime,
     audioPaused: audio.paused, usingAudioClock: Boolean(app.playing && app.useAudio && !audio.paused),
     sources: app.sources.map((s) => ({ label: s.label, loadedWindows: s.loadedWindows })),
+    heads: app.heads.map((s) => ({ label: s.label, loadedWindows: s.loadedWindows })),
   }),
   select: chooseSequence, play, pause, seek,
 };
