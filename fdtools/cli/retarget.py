@@ -156,6 +156,33 @@ BASIS_HELP = ("Blendshape basis: a folder (neutral OBJ/PLY + .npz of sparse delt
               "a .npz, a glTF/GLB with morph targets, a USD file with BlendShapes, or a store basis dataset.")
 
 
+@retarget_app.command("basis", no_args_is_help=True)
+def basis_command(
+    basis: Path = typer.Argument(..., help=BASIS_HELP),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Also store the basis as a dataset of this store (rig datasets solved on it then name it)."),
+    name: str = typer.Option("basis", "--name", help="Name of the stored basis dataset."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing dataset of that name in OUT."),
+    json_out: bool = typer.Option(False, "--json", help="Print the basis summary as JSON."),
+) -> None:
+    """Read a blendshape basis and show what it holds (vertices, faces, shapes, regions); --out stores it as a dataset."""
+    from fdtools.basis import read_basis, write_basis_dataset
+    from fdtools.basis.storage import basis_digest
+
+    rig = read_basis(basis)
+    summary = {"basis": rig.source, "sha256": basis_digest(rig), "vertices": rig.n_vertices, "faces": 0 if rig.faces is None else len(rig.faces),
+               "units": rig.units, "shapes": list(rig.names), "regions": {k: len(v) for k, v in rig.regions.items()},
+               "channel_groups": {g: len(m) for g, m in rig.shape_groups().items()}}
+    if out is not None:
+        write_basis_dataset(rig, out, name, overwrite=overwrite)
+        summary["stored"] = f"{out}/{name}"
+    if json_out:
+        print_json(summary)
+        return
+    out_console.print(f"{rig.source}: {rig.n_vertices} vertices, {summary['faces']} triangles, {rig.n_shapes} shapes "
+                      f"({', '.join(rig.names[:8])}{' ...' if rig.n_shapes > 8 else ''})"
+                      + (f"; stored as {summary['stored']}" if out is not None else ""), highlight=False)
+
+
 @retarget_app.command("mesh", no_args_is_help=True)
 def mesh_command(
     store: Path = typer.Argument(..., help="Store holding the rig dataset (ground truth or sampled predictions)."),
