@@ -385,3 +385,35 @@ def test_viewer_serves_rig_data_posed_on_the_head(tmp_path):
     finally:
         server.shutdown()
         server.server_close()
+
+
+def test_basis_store_and_solve_against_each_subjects_template(tmp_path):
+    """Another identity of the basis's topology: offsets from its own template give back its weights."""
+    from fdtools.formats.base import DatasetDescription, SourceSequence
+    from fdtools.store.reader import open_store
+    from fdtools.store.writer import DatasetWriter
+
+    basis = toy_basis()
+    write_npz_basis(tmp_path / "head", basis)
+    runner = CliRunner()
+    result = runner.invoke(app, ["retarget", "basis", str(tmp_path / "head"), "--out", str(tmp_path / "bases.zarr"), "--json"])
+    assert result.exit_code == 0, result.output
+    rng = np.random.default_rng(3)
+    other = basis.neutral + rng.normal(scale=0.05, size=basis.neutral.shape).astype(np.float32)
+    channels = ["eyeBlinkLeft", "eyeBlinkRight", "jawOpen", "mouthSmileLeft", "mouthSmileRight", "browInnerUp"]
+    binding = bind_channels(channels, basis)
+    truth = rng.uniform(0, 1, size=(30, len(channels))).astype(np.float32)
+    frames = (binding.shape_weights(truth) @ basis.deltas.reshape(basis.n_shapes, -1) + other.reshape(-1)).astype(np.float32)
+    desc = DatasetDescription(kind="vertex", fps=30.0, units="unknown", source_format="test", n_vertices=basis.n_vertices, faces=basis.faces,
+                              templates={"P1": other})
+    with DatasetWriter(tmp_path / "m.zarr", "meshes", desc, provenance={"command": "test"}) as writer:
+        writer.add(SourceSequence(name="P1_a", subject="P1", frames=frames, fps=30.0, source_file="a", source_sha256="0" * 64))
+    stored = str(tmp_path / "bases.zarr")
+    for neutral, close in (("template", True), ("basis", False)):
+        out = tmp_path / f"{neutral}.zarr"
+        result = runner.invoke(app, ["retarget", "solve", str(tmp_path / "m.zarr"), "--basis", stored, "--out", str(out), "--neutral", neutral])
+        assert result.exit_code == 0, result.output
+        solved = open_store(out)["meshes"]
+        assert solved.channel_names == channels and solved.attrs["extra"]["basis"]["source"].endswith("bases.zarr/basis")
+        error = np.abs(solved.sequence("P1_a").frames - truth).max()
+        assert (error < 1e-4) == close, (neutral, error)
