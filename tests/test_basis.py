@@ -3,8 +3,6 @@ and the closed loop on the real Live Link Face take over the real ICT head."""
 
 from __future__ import annotations
 
-import shutil
-
 import numpy as np
 import pytest
 from typer.testing import CliRunner
@@ -85,8 +83,8 @@ def test_gltf_and_usd_bases(tmp_path):
     same_basis(basis, from_gltf)
     assert np.array_equal(from_gltf.faces, basis.faces)
 
-    pxr = pytest.importorskip("pxr")
-    from pxr import Gf, Usd, UsdGeom, UsdSkel, Vt  # noqa: F401
+    pytest.importorskip("pxr")
+    from pxr import Usd, UsdGeom, UsdSkel, Vt
 
     stage = Usd.Stage.CreateNew(str(tmp_path / "rig.usda"))
     mesh = UsdGeom.Mesh.Define(stage, "/Root/Face")

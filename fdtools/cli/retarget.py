@@ -196,7 +196,6 @@ def mesh_command(
     """Evaluate rig frames on a blendshape basis: a vertex dataset (channels matched to shapes by name, eyeBlinkLeft = eyeBlink_L)."""
     from fdtools.basis import read_basis
     from fdtools.retarget.basis import run_mesh
-    from fdtools.store.reader import open_store
 
     rig = read_basis(basis)
     with progress(transient=json_out) as bar:
