@@ -415,3 +415,7 @@ def test_basis_store_and_solve_against_each_subjects_template(tmp_path):
         assert solved.channel_names == channels and solved.attrs["extra"]["basis"]["source"].endswith("bases.zarr/basis")
         error = np.abs(solved.sequence("P1_a").frames - truth).max()
         assert (error < 1e-4) == close, (neutral, error)
+    write_npz_basis(tmp_path / "other", toy_basis(n_vertices=41))
+    result = runner.invoke(app, ["retarget", "solve", str(tmp_path / "m.zarr"), "--basis", str(tmp_path / "other"), "--out", str(tmp_path / "x.zarr")])
+    assert isinstance(result.exception, ConfigError) and "another topology: 40 vertices" in str(result.exception)
+    assert not (tmp_path / "x.zarr").exists()  # nothing half-written

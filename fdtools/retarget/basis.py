@@ -153,7 +153,11 @@ def run_solve(store: str | Path, basis: BlendshapeBasis, out: str | Path, *, dat
             if seq.name not in done:
                 ref = templates[seq.subject] if neutral == "template" else None
                 parts = [solver.project(seq.read_frames(s, min(seq.n_frames, s + CHUNK_FRAMES)), ref) for s in range(0, seq.n_frames, CHUNK_FRAMES)]
-                weights, report = solver.solve(np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]))
+                projected, sq_norms = np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+                bad = np.nonzero(~(np.isfinite(projected).all(axis=1) & np.isfinite(sq_norms)))[0]
+                if len(bad):
+                    raise ConfigError(f"{where}/{seq.name}: frame {int(bad[0])} has non-finite vertex coordinates ({len(bad)} such frames)")
+                weights, report = solver.solve(projected, sq_norms)
                 total.merge(report)
                 per_sequence.append({"sequence": seq.name, **report.as_dict()})
                 writer.add(SourceSequence(name=seq.name, subject=seq.subject, frames=weights, fps=seq.fps, timestamps=seq.timestamps,
