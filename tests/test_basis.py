@@ -212,6 +212,9 @@ def test_symmetry_and_l1_pull_weights_as_documented():
     assert abs(tied[0, 0] - tied[0, 1]) < 0.1 * abs(w[0, 0] - w[0, 1])
     sparse, _ = BlendshapeSolver(basis, channels, options=SolveOptions(l1=0.05)).solve_frames(frames)
     assert (sparse <= exact + 1e-6).all() and sparse.sum() < exact.sum()
+    pair = (("eyeBlinkLeft", "eyeBlinkRight"),)
+    apart, _ = BlendshapeSolver(basis, channels, options=SolveOptions(exclusive=0.2, exclusive_pairs=pair)).solve_frames(frames)
+    assert apart[0, 0] * apart[0, 1] < 0.5 * exact[0, 0] * exact[0, 1]  # the pair is pushed not to be active together
 
 
 # ---- rig -> mesh -> rig on the real capture and head ----------------------------------------------
