@@ -152,7 +152,8 @@ def run_solve(store: str | Path, basis: BlendshapeBasis, out: str | Path, *, dat
         for seq in ds:
             if seq.name not in done:
                 ref = templates[seq.subject] if neutral == "template" else None
-                parts = [solver.project(seq.read_frames(s, min(seq.n_frames, s + CHUNK_FRAMES)), ref) for s in range(0, seq.n_frames, CHUNK_FRAMES)]
+                parts = [solver.project(seq.read_frames(s, min(seq.n_frames, s + CHUNK_FRAMES)), ref, in_place=True)
+                         for s in range(0, seq.n_frames, CHUNK_FRAMES)]
                 projected, sq_norms = np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
                 bad = np.nonzero(~(np.isfinite(projected).all(axis=1) & np.isfinite(sq_norms)))[0]
                 if len(bad):
