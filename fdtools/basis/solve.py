@@ -41,6 +41,10 @@ DEFAULT_EXCLUSIVE_PAIRS: tuple[tuple[str, str], ...] = (
     ("mouthSmileLeft", "mouthFrownLeft"), ("mouthSmileRight", "mouthFrownRight"),
     ("eyeWideLeft", "eyeBlinkLeft"), ("eyeWideRight", "eyeBlinkRight"),
 )  # fmt: skip
+# ADMM's starting penalty relative to the mean eigenvalue of the (normalised) Gram matrix. On the ICT
+# head with the real Live Link Face take, 0.01 took 49-136 iterations for --smooth 0.1-10, against
+# 148-387 for 0.1 and 165-409 for sqrt(lam_min * lam_max).
+ADMM_RHO = 0.01
 _BATCH = 2048  # frames per batched linear solve (bounds the (n, C, C) temporaries)
 _MULTI_RELEASE_ITERATIONS = 20  # then one constraint released per frame and iteration (no cycling)
 
@@ -287,7 +291,7 @@ def smooth_box_qp(gram: np.ndarray, rhs: np.ndarray, smooth: float, start: np.nd
     t, c = rhs.shape
     lam, q = np.linalg.eigh(gram)
     sigma = 2.0 - 2.0 * np.cos(np.pi * np.arange(t) / t)  # path-Laplacian eigenvalues (DCT-II basis)
-    rho = float(np.sqrt(max(lam.min(), 1e-12) * lam.max()))
+    rho = ADMM_RHO * float(lam.mean())  # then adapted by residual balancing
     z = np.clip(start, lower, upper).astype(np.float64)
     u = np.zeros_like(z)
     bound = tol * math.sqrt(t * c)
