@@ -9,7 +9,7 @@ from typer.testing import CliRunner
 
 from fdtools.basis import BlendshapeBasis, BlendshapeSolver, SolveOptions, bind_channels, box_qp, read_basis, smooth_box_qp, write_basis_dataset
 from fdtools.cli import app
-from fdtools.errors import ConfigError, FormatError
+from fdtools.errors import ConfigError, FdtoolsDataWarning, FormatError
 from fdtools.formats.meshes import write_obj, write_ply
 
 SHAPES = ("eyeBlink_L", "eyeBlink_R", "jawOpen", "mouthSmile_L", "mouthSmile_R", "browInnerUp_L", "browInnerUp_R")
@@ -220,15 +220,16 @@ def test_symmetry_and_l1_pull_weights_as_documented():
 # ---- rig -> mesh -> rig on the real capture and head ----------------------------------------------
 
 def test_real_live_link_take_on_the_ict_head_solves_back(tmp_path, shared_data):
-    """The real BEAT Live Link Face take (first 400 rows) -> retarget mesh on ICT -> retarget solve."""
+    """The real BEAT Live Link Face take (400 rows around its first dropped row) -> retarget mesh on ICT -> retarget solve."""
     from fdtools.ingest import ingest
     from fdtools.store.reader import open_store
 
     take = tmp_path / "take"
     take.mkdir()
     lines = (shared_data / "livelinkface" / "S07-001.csv").read_text().splitlines(keepends=True)
-    (take / "S07-001.csv").write_text("".join(lines[:401]))
-    ingest("livelink", take, tmp_path / "llf.zarr", name="llf")
+    (take / "S07-001.csv").write_text("".join(lines[:1] + lines[301:701]))  # the capture drops a row near frame 526
+    with pytest.warns(FdtoolsDataWarning, match="filled"):
+        ingest("livelink", take, tmp_path / "llf.zarr", name="llf")
     ict = str(shared_data / "ictface")
     runner = CliRunner()
     result = runner.invoke(app, ["retarget", "mesh", str(tmp_path / "llf.zarr"), "--basis", ict, "--out", str(tmp_path / "mesh.zarr"), "--json"])
@@ -247,6 +248,12 @@ def test_real_live_link_take_on_the_ict_head_solves_back(tmp_path, shared_data):
     error = np.abs(x - y)[:, active]
     assert error.max() < 1e-5, dict(zip(np.array(solved.channel_names)[active], error.max(0)))
     assert np.abs(y[:, solved.channel_names.index("tongueOut")]).max() == 0
+    from fdtools.store.validate import validate_store
+
+    # the two rows the take dropped stay marked as filled through mesh and solve
+    filled = [int((d.sequence("S07-001").valid == 0).sum()) for d in (original, meshes, solved)]
+    assert filled[0] > 0 and filled == [filled[0]] * 3
+    assert validate_store(tmp_path / "mesh.zarr") == [] and validate_store(tmp_path / "rig.zarr") == []
 
 
 def test_solve_degrades_gracefully_with_vertex_noise(shared_data):

@@ -76,7 +76,8 @@ def run_mesh(store: str | Path, basis: BlendshapeBasis, out: str | Path, *, data
         for seq in ds:
             if seq.name not in done:
                 placeholder = np.zeros((0, 3 * basis.n_vertices), np.float32)  # frames arrive through chunks()
-                writer.add_streamed(SourceSequence(name=seq.name, subject=seq.subject, frames=placeholder, fps=seq.fps, **_row_fields(seq)),
+                writer.add_streamed(SourceSequence(name=seq.name, subject=seq.subject, frames=placeholder, fps=seq.fps, timestamps=seq.timestamps,
+                                                   valid=seq.valid.astype(bool) if ds.has_filled_frames else None, **_row_fields(seq)),
                                     chunks(seq), notes={**seq.notes, "basis": basis.source})
             frames_written += seq.n_frames
             if on_sequence is not None:

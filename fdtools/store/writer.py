@@ -307,7 +307,8 @@ class DatasetWriter:
             self.checkpoint()
 
     def add_streamed(self, seq: SourceSequence, chunks: Iterable[np.ndarray], notes: dict[str, Any] | None = None) -> int:
-        """Append one sequence whose frames arrive in chunks ``(n, C)`` (``seq.frames`` is ignored).
+        """Append one sequence whose frames arrive in chunks ``(n, C)`` (``seq.frames`` is ignored;
+        ``seq.timestamps`` and ``seq.valid``, when set, cover the whole sequence).
 
         Memory stays at one chunk whatever the sequence's length. Returns the frame count. An
         exception while chunks arrive leaves this writer unusable (close it; nothing is committed).
@@ -317,6 +318,9 @@ class DatasetWriter:
         if self.desc.kind == "vertex" and seq.subject not in self.desc.templates:
             raise StoreError(f"{seq.name}: no template for subject {seq.subject!r}")
         audio = np.zeros(0, np.float32) if seq.audio is None else np.ascontiguousarray(seq.audio, dtype=np.float32)
+        # seq.timestamps and seq.valid, when given, cover the whole sequence; they are sliced chunk by chunk
+        stamps = None if seq.timestamps is None else np.asarray(seq.timestamps, np.float64)
+        valid = None if seq.valid is None else np.asarray(seq.valid, dtype=bool).astype(np.uint8)
         self._wait_stats()
         subject_stats = self.subject_stats.setdefault(seq.subject, RunningStats(self.n_channels))
         frame_offset, count = self._frames.total, 0
@@ -324,14 +328,24 @@ class DatasetWriter:
             chunk = np.ascontiguousarray(chunk, dtype=np.float32)
             if chunk.ndim != 2 or chunk.shape[1] != self.n_channels:
                 raise StoreError(f"{seq.name}: frames have shape {chunk.shape}, expected (T, {self.n_channels})")
+            n = chunk.shape[0]
+            for given, what in ((stamps, "timestamps"), (valid, "validity mask entries")):
+                if given is not None and len(given) < count + n:
+                    raise StoreError(f"{seq.name}: {len(given)} {what} for more frames than that")
             subject_stats.update(chunk)
             self._frames.append(chunk)
-            self._stamps.append(np.full(chunk.shape[0], np.nan))
-            self._valid.append(np.ones(chunk.shape[0], np.uint8))
-            count += chunk.shape[0]
+            self._stamps.append(np.full(n, np.nan) if stamps is None else stamps[count:count + n])
+            self._valid.append(np.ones(n, np.uint8) if valid is None else valid[count:count + n])
+            count += n
         if count == 0:
             raise StoreError(f"{seq.name}: sequence has no frames")
+        for given, what in ((stamps, "timestamps"), (valid, "validity mask entries")):
+            if given is not None and len(given) != count:
+                raise StoreError(f"{seq.name}: {len(given)} {what} for {count} frames")
         row = self._row(seq, notes, frame_offset, count, int(audio.shape[0]))
+        filled = 0 if valid is None else int(count - int(valid.sum()))
+        if filled:
+            row["notes"] = {**row["notes"], "filled_frames": filled}
         self._audio.append(audio)
         self.rows.append(to_jsonable(row))
         self._names.add(seq.name)
