@@ -7,7 +7,8 @@ the ICT Face Model (``ictface/``, 26719 vertices, 53 ARKit shapes) and solved ba
 with the closed-loop error (max |solved - original| over the observable channels) beside each run,
 clean and with Gaussian vertex noise. Data are in memory; store reading is not timed.
 
-Run:  OMP_NUM_THREADS=2 .venv/bin/python benchmarks/bench_solve.py [--data ../shared/data] [--repeat 3] [--noise 0,0.01] [--smooth 0,1] [--channels arkit52|shapes]
+Run:  OMP_NUM_THREADS=2 .venv/bin/python benchmarks/bench_solve.py [--data ../shared/data] [--repeat 3] [--noise 0,0.01] [--smooth 0,1]
+      [--channels arkit52|shapes] [--per-channel]
 Target (issue 21): >= 1000 frames/s for 53 shapes on 2 cores (project + solve).
 """
 
@@ -43,6 +44,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--noise", default="0,0.01", help="vertex noise sd, basis units (cm for ICT), comma-separated")
     parser.add_argument("--smooth", default="0", help="--smooth values, comma-separated")
+    parser.add_argument("--per-channel", action="store_true", help="also print each channel's max and mean error")
     parser.add_argument("--channels", default="shapes", choices=("shapes", "arkit52"),
                         help="shapes: solve the 53 ICT expression shapes themselves; arkit52: ARKit channels (L/R-split shapes tied)")
     args = parser.parse_args()
@@ -74,6 +76,10 @@ def main() -> None:
             print(f"smooth {smooth:g} noise {noise:g}: {n} frames x {basis.n_vertices} vertices, {int(observable.sum())} channels | "
                   f"project {n / best_project:,.0f} f/s, solve {n / best_solve:,.0f} f/s, both {n / (best_project + best_solve):,.0f} f/s | "
                   f"iterations {report.iterations} (admm {report.admm_iterations}) | error max {err.max():.2e} mean {err.mean():.2e}")
+            if args.per_channel:
+                solved = [n for n, ok in zip(names, observable) if ok]
+                for i in np.argsort(-err.max(axis=0)):
+                    print(f"    {solved[i]:<20} max {err[:, i].max():.2e}  mean {err[:, i].mean():.2e}  (truth max {truth[:, observable][:, i].max():.3f})")
 
 
 if __name__ == "__main__":
