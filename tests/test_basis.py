@@ -429,3 +429,30 @@ def test_basis_store_and_solve_against_each_subjects_template(tmp_path):
     result = runner.invoke(app, ["retarget", "solve", str(tmp_path / "m.zarr"), "--basis", str(tmp_path / "other"), "--out", str(tmp_path / "x.zarr")])
     assert isinstance(result.exception, ConfigError) and "another topology: 40 vertices" in str(result.exception)
     assert not (tmp_path / "x.zarr").exists()  # nothing half-written
+
+
+def test_mesh_dataset_reads_as_any_vertex_dataset(tmp_path):
+    """retarget mesh output: the evaluated frames, the basis as template, OBJ export with the basis's faces, render."""
+    from tests.store_factory import rig_description, write_toy
+
+    from fdtools.export import export_dataset
+    from fdtools.formats.meshes import read_mesh
+    from fdtools.store.reader import open_store
+
+    seqs = write_toy(tmp_path / "rig.zarr", "toy", rig_description(("jawOpen", "eyeBlinkLeft", "browInnerUp", "mouthSmileLeft")), n=1)
+    basis = toy_basis()
+    write_npz_basis(tmp_path / "head", basis)
+    runner = CliRunner()
+    result = runner.invoke(app, ["retarget", "mesh", str(tmp_path / "rig.zarr"), "--basis", str(tmp_path / "head"), "--out", str(tmp_path / "m.zarr")])
+    assert result.exit_code == 0, result.output
+    ds = open_store(tmp_path / "m.zarr")["toy"]
+    seq = ds.sequence(seqs[0].name)
+    binding = bind_channels(list(rig_description(("jawOpen", "eyeBlinkLeft", "browInnerUp", "mouthSmileLeft")).channel_names), basis)
+    np.testing.assert_allclose(seq.vertices, basis.evaluate(binding.shape_weights(seqs[0].frames)), atol=1e-5)
+    assert np.array_equal(seq.template, basis.neutral) and ds.attrs["extra"]["basis"]["shapes"] == list(basis.names)
+    export_dataset(ds, "obj", tmp_path / "objs")
+    vertices, faces = read_mesh(sorted((tmp_path / "objs" / seqs[0].name).glob("frame_*.obj"))[3])
+    np.testing.assert_allclose(vertices, seq.vertices[3], atol=1e-5)
+    assert np.array_equal(faces, basis.faces)
+    result = runner.invoke(app, ["render", str(tmp_path / "m.zarr"), "--sequence", seqs[0].name, "--out", str(tmp_path / "m.mp4"), "--seconds", "0.1"])
+    assert result.exit_code == 0, result.output
