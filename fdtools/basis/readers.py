@@ -257,14 +257,11 @@ def read_gltf_basis(path: str | Path) -> BlendshapeBasis:
 
 def read_usd_basis(path: str | Path) -> BlendshapeBasis:
     """The first USD Mesh with BlendShape children (UsdSkel) as a basis."""
-    try:
-        from pxr import Usd, UsdGeom, UsdSkel
-    except ImportError as err:
-        raise MissingDependencyError("reading USD needs usd-core (pip install 'fdtools[export]')") from err
+    from fdtools.retarget.rigfiles import open_usd_stage
+
     path = Path(path)
-    stage = Usd.Stage.Open(str(path)) if path.is_file() else None
-    if stage is None:
-        raise FormatError(path, "not a readable USD stage")
+    stage = open_usd_stage(path)
+    from pxr import UsdGeom, UsdSkel
     for prim in stage.Traverse():
         if not prim.IsA(UsdGeom.Mesh):
             continue

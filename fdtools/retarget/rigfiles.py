@@ -84,16 +84,23 @@ def gltf_target_names(path: str | Path) -> list[str]:
     return names
 
 
-def usd_blendshape_names(path: str | Path) -> list[str]:
-    """Blend shape names of a USD stage (binding order first, see the module docstring)."""
+def open_usd_stage(path: str | Path) -> Any:
+    """The USD stage of a file; MissingDependencyError without usd-core, FormatError when unreadable."""
     try:
-        from pxr import Usd, UsdSkel
+        from pxr import Usd
     except ImportError as err:
         raise MissingDependencyError("reading USD needs usd-core (pip install 'fdtools[export]')") from err
     path = Path(path)
     stage = Usd.Stage.Open(str(path)) if path.is_file() else None
     if stage is None:
         raise FormatError(path, "not a readable USD stage")
+    return stage
+
+
+def usd_blendshape_names(path: str | Path) -> list[str]:
+    """Blend shape names of a USD stage (binding order first, see the module docstring)."""
+    stage = open_usd_stage(path)
+    from pxr import UsdSkel
     bound: list[str] = []
     animated: list[str] = []
     prims: list[str] = []

@@ -19,6 +19,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from fdtools.rigs.groups import region_groups
+
 FACEGOOD_FPS = 30.0
 
 FACEGOOD_1015 = (
@@ -100,17 +102,8 @@ def facegood_group(name: str) -> tuple[str, str] | None:
 
 def facegood_channel_groups(names: Sequence[str]) -> dict[str, list[str]]:
     """Groups over FACEGOOD control names, each list in the order of ``names``; others go to ``other``."""
-    groups: dict[str, list[str]] = {}
-    for name in names:
-        found = facegood_group(name)
-        if found is None:
-            groups.setdefault("other", []).append(name)
-            continue
-        region, sub_group = found
-        groups.setdefault(region, []).append(name)
-        groups.setdefault(sub_group, []).append(name)
     order = ("mouth", "upper_face", "lips", "jaw", "tongue", "teeth", "cheeks", "eyes", "brows", "nose", "other")
-    return {g: groups[g] for g in order if g in groups}
+    return region_groups(names, facegood_group, order)
 
 
 __all__ = ["FACEGOOD_1015", "FACEGOOD_1119", "FACEGOOD_FPS", "JAW_CONTROL", "facegood_channel_groups", "facegood_group"]

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from fdtools.errors import FormatError
+from fdtools.rigs.groups import region_groups
 
 EOF_MARKER = "#EOF"
 _ATTRIBUTE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
@@ -159,18 +160,8 @@ def control_group(control: str) -> tuple[str, str] | None:
 
 def ray_channel_groups(channel_names: list[str]) -> dict[str, list[str]]:
     """Groups over ``<control>.<attribute>`` names; channels no rule matches go to ``other``."""
-    groups: dict[str, list[str]] = {}
-    for name in channel_names:
-        control = name.rsplit(".", 1)[0]
-        found = control_group(control)
-        if found is None:
-            groups.setdefault("other", []).append(name)
-            continue
-        region, sub_group = found
-        groups.setdefault(region, []).append(name)
-        groups.setdefault(sub_group, []).append(name)
     order = ("mouth", "upper_face", "lips", "jaw", "cheeks", "nose", "eyes", "brows", "other")
-    return {g: groups[g] for g in order if g in groups}
+    return region_groups(channel_names, lambda name: control_group(name.rsplit(".", 1)[0]), order)
 
 
 # A synthetic control list with the structure of the released one: 88 controls in the same
