@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Wheel smoke test: build the wheel, install it into a fresh virtualenv OUTSIDE the checkout and run
 # the main job from that install, in a folder outside the checkout:
-#   synth -> ingest -> split -> validate -> train (a few steps) -> sample -> export-run -> sample
+#   synth -> ingest -> split -> validate -> train (a few steps) -> sample -> export-run -> sample,
+#   then the bundled starter model: models -> animate
 # A file the wheel forgot (a schema, a bundled pipeline) fails here, not on a user's machine.
 #
 #   .ci/smoke_wheel.sh            (make smoke-wheel; part of make test and .ci/run)
@@ -54,4 +55,7 @@ CLIP="$(ls src/audio/*.wav | head -n 1)"
 "$FD" export-run run --out published
 "$FD" sample published --audio "$CLIP" --out animation-from-export.zarr --steps 5
 "$FD" validate animation-from-export.zarr
+"$FD" models | grep -q facegood-starter   # the bundled starter model travels in the wheel
+"$FD" animate "$CLIP" --out take --no-blinks
+ls take/*.csv >/dev/null
 echo "smoke: the wheel runs the main job from $VENV"

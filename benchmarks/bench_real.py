@@ -18,8 +18,13 @@ ancestral DDPM. Reported for each sampler, on the held-out take:
 Settings of ``pipelines/facegood.yaml`` were chosen with ``--test-take 1114_2_04 --exclude 1114_2_05``
 (choose on take 04, never look at 05); the figures reported are the default run (test take 05).
 Training time is measured as wall and process CPU seconds with the 1-minute load average.
+
+``--starter`` reproduces the bundled ``facegood-starter`` instead (the pipeline on every take,
+``test_takes=none``) and scores the reproduction and the bundled model side by side on every take
+(DDIM 20; the takes were training data for both) and on the English speech: the two must agree
+within sampling noise.
 Usage: ``python benchmarks/bench_real.py [--root DIR] [--work DIR] [--test-take T] [--exclude T]
-[--threads 2] [--reuse] [section.key=value ...]``.
+[--threads 2] [--reuse] [--ddim-only] [--starter] [section.key=value ...]``.
 """
 
 from __future__ import annotations
@@ -72,6 +77,7 @@ def frame_l2(pred: np.ndarray, gt: np.ndarray) -> float:
 
 
 def prepare(root: Path, work: Path, test_take: str, exclude: list[str]) -> Path:
+    """Ingest the tree into WORK/facegood.zarr and write the take-holdout split (``test_take``: a name, last or none)."""
     from fdtools.ingest import ingest
     from fdtools.splits import split_dataset
     from fdtools.store import open_store
@@ -142,6 +148,27 @@ def score(run_dir: Path, store: Path, work: Path, samplers=SAMPLERS) -> dict:
     return results
 
 
+def compare_with_bundled(run_dir: Path, store: Path) -> dict:
+    """The reproduced starter and the bundled one on every take and on the English speech (DDIM 20, seed 0)."""
+    from fdtools.sample import load_run
+    from fdtools.sample.engine import generate
+    from fdtools.store import open_store
+
+    ds = open_store(store)["facegood"]
+    jaw = ds.channel_names.index(JAW_CONTROL)
+    runs = {"bundled": load_run("facegood-starter"), "reproduced": load_run(run_dir)}
+    takes = {}
+    for name in ds.sequences:
+        seq = ds.sequence(name)
+        row = {}
+        for label, run in runs.items():
+            pred = generate(run, seq.audio, n_frames=len(seq.frames), seed=0)
+            row[label] = {"l2": round(frame_l2(pred, seq.frames), 4), "jaw_r": round(correlation(pred[:, jaw], seq.frames[:, jaw]), 3)}
+        takes[name] = row
+    english = {label: english_speech(run, "ddim", 20) for label, run in runs.items()}
+    return {"takes": takes, "english_speech": english}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--root", type=Path, default=SHARED / "facegood", help="FACEGOOD tree (default: the shared one)")
@@ -152,6 +179,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--reuse", action="store_true", help="score an existing run in WORK/run instead of training")
     parser.add_argument("--ddim-only", action="store_true", help="score with the pipeline's DDIM sampler only (quicker, for choosing settings)")
+    parser.add_argument("--starter", action="store_true", help="reproduce the bundled facegood-starter and compare it with the bundled one")
     parser.add_argument("overrides", nargs="*", help="pipeline overrides, e.g. train.epochs=10")
     args = parser.parse_args()
     if not args.root.is_dir():
@@ -165,7 +193,7 @@ def main() -> None:
     work = args.work or Path(tempfile.mkdtemp(prefix="bench-real-"))
     work.mkdir(parents=True, exist_ok=True)
     exclude = [t for t in args.exclude.split(",") if t]
-    store = prepare(args.root, work, args.test_take, exclude)
+    store = prepare(args.root, work, "none" if args.starter else args.test_take, exclude)
     pipe = load_pipeline(args.pipeline, args.overrides)
     run_dir = work / "run"
     result: dict = {"pipeline": pipe.name, "overrides": args.overrides, "threads": args.threads, "exclude": exclude}
@@ -175,7 +203,10 @@ def main() -> None:
         result["train"] = {"wall_s": round(time.perf_counter() - wall, 1), "cpu_s": round(time.process_time() - cpu, 1),
                            "load_1min_before": round(load_before, 2), "load_1min_after": round(os.getloadavg()[0], 2),
                            "epochs": pipe.train.epochs, "steps": summary["global_step"]}
-    result.update(score(run_dir, store, work, SAMPLERS[:1] if args.ddim_only else SAMPLERS))
+    if args.starter:
+        result.update(compare_with_bundled(run_dir, store))
+    else:
+        result.update(score(run_dir, store, work, SAMPLERS[:1] if args.ddim_only else SAMPLERS))
     (work / "bench_real.json").write_text(json.dumps(result, indent=2))
     print(json.dumps(result, indent=2))
 
