@@ -58,3 +58,21 @@ def test_tensorboard_missing_names_the_extra(monkeypatch, tmp_path):
     monkeypatch.setitem(sys.modules, "torch.utils.tensorboard", None)
     with pytest.raises(ConfigError, match=r"fdtools\[tensorboard\]"):
         tensorboard_writer(tmp_path)
+
+
+def test_lines_written_to_a_pipe_are_not_wrapped(tmp_path):
+    """`make demo > log`: a long line stays one line (rich would wrap it at 80 columns mid-word)."""
+    import os
+    import subprocess
+    from pathlib import Path
+
+    from fdtools.synth.facegood import write as synth_facegood
+
+    synth_facegood(tmp_path / "src", sentences=1, seconds=1.0)
+    deep = tmp_path / ("a-rather-long-folder-name-" * 3) / "store.zarr"
+    repo = Path(__file__).resolve().parents[1]
+    done = subprocess.run([sys.executable, "-c", "from fdtools.cli import main; main()", "ingest", "facegood", str(tmp_path / "src"),
+                           "--out", str(deep)], capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(repo)}, timeout=120)
+    assert done.returncode == 0, done.stderr
+    written = [line for line in done.stdout.splitlines() if "frames written to" in line]
+    assert len(written) == 1 and written[0].rstrip().endswith(" s") and str(deep) in written[0] and len(written[0]) > 80

@@ -10,8 +10,18 @@ import typer
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-err_console = Console(stderr=True)
-out_console = Console()
+
+
+def _is_terminal(stream: Any) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):
+        return False
+
+
+# Lines written to a file or pipe (`make demo > log`) are not wrapped at 80 columns mid-word.
+err_console = Console(stderr=True, soft_wrap=not _is_terminal(sys.stderr))
+out_console = Console(soft_wrap=not _is_terminal(sys.stdout))
 
 
 def print_json(document: Any) -> None:
