@@ -378,7 +378,7 @@ def test_unknown_scheme_and_bad_table():
 
 def test_registry_lists_every_scheme_with_a_description():
     names = [s.name for s in available_schemes()]
-    assert names == ["biwi", "biwi-facexhubert", "vocaset", "multiface", "beat-official", "beat-take", "beat-clip", "random", "file"]
+    assert names == ["biwi", "biwi-facexhubert", "vocaset", "multiface", "beat-official", "beat-take", "beat-clip", "random", "take-holdout", "file"]
     assert all(s.description and "\n" not in s.description for s in available_schemes())
 
 
