@@ -208,7 +208,7 @@ def _bad_cases(runs, tmp_path):
     (tmp_path / "full").mkdir()
     (tmp_path / "full" / "keep.txt").write_text("mine")
     return {
-        "unknown model": ([clip, "--model", str(tmp_path / "no-such-run")], "no checkpoint"),
+        "unknown model": ([clip, "--model", str(tmp_path / "no-such-run")], "no such run folder, nor a bundled model"),
         "rig without morph targets": ([clip, "--model", fg, "--rig", str(no_targets)], "no morph targets"),
         "format for the data kind": ([clip, "--model", fg, "--format", "obj"], "exports vertex data"),
         "livelink for a non-ARKit rig": ([clip, "--model", fg, "--rig", "vrm1"], "writes ARKit blendshapes"),

@@ -129,6 +129,10 @@ def find_checkpoint(run_dir: str | Path, which: str = "best") -> Path:
     path = run_dir / (BEST if which == "best" else LAST)
     if not path.is_file() and which == "best" and (run_dir / LAST).is_file():
         path = run_dir / LAST
+    if not path.is_file() and not run_dir.exists():
+        from fdtools.models import bundled_model_names
+
+        raise SourceNotFoundError(f"{run_dir}: no such run folder, nor a bundled model (bundled: {', '.join(bundled_model_names()) or 'none'})")
     if not path.is_file():
         raise SourceNotFoundError(f"{run_dir}: no checkpoint ({BEST} / {LAST}); is this a training run directory?")
     return path
