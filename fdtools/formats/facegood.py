@@ -102,9 +102,12 @@ class FacegoodReader(FormatReader):
             raise SourceNotFoundError(f"{self.root}: no {VALUE_DIR}/ folder (a FACEGOOD tree holds {WAV_DIR}/ and {VALUE_DIR}/)")
         values = {p.stem[len(VALUE_PREFIX):]: p for p in (self.root / VALUE_DIR).glob(f"{VALUE_PREFIX}*.npy")}
         wavs = {p.stem: p for p in (self.root / WAV_DIR).glob("*.wav")} if (self.root / WAV_DIR).is_dir() else {}
-        for take in sorted(set(wavs) - set(values)):
+        unpaired_audio, unpaired_values = sorted(set(wavs) - set(values)), sorted(set(values) - set(wavs))
+        if unpaired_audio:
+            take = unpaired_audio[0]
             raise FormatError(wavs[take], f"take {take} has audio but no {VALUE_DIR}/{VALUE_PREFIX}{take}.npy")
-        for take in sorted(set(values) - set(wavs)):
+        if unpaired_values:
+            take = unpaired_values[0]
             raise FormatError(values[take], f"take {take} has animation but no {WAV_DIR}/{take}.wav")
         if not values:
             raise SourceNotFoundError(f"{self.root}: no takes ({VALUE_DIR}/{VALUE_PREFIX}<take>.npy)")
