@@ -37,13 +37,7 @@ def same_basis(a: BlendshapeBasis, b: BlendshapeBasis, atol: float = 1e-6) -> No
 def test_npz_folder_obj_folder_and_store_read_the_same_basis(tmp_path):
     basis = toy_basis()
     npz_dir = tmp_path / "npz"
-    npz_dir.mkdir()
-    write_obj(npz_dir / "neutral_mesh.obj", basis.neutral, basis.faces)
-    arrays = {"names": np.array(basis.names)}
-    for name, delta in zip(basis.names, basis.deltas):
-        idx = np.nonzero(np.abs(delta).max(1) > 0)[0]
-        arrays[f"{name}/index"], arrays[f"{name}/delta"] = idx.astype(np.int32), delta[idx]
-    np.savez_compressed(npz_dir / "deltas.npz", **arrays)
+    write_npz_basis(npz_dir, basis, neutral="neutral_mesh.obj", compressed=True)
     from_npz = read_basis(npz_dir)
     same_basis(basis, from_npz)
     assert np.array_equal(from_npz.faces, basis.faces)
@@ -277,14 +271,15 @@ def test_solve_degrades_gracefully_with_vertex_noise(shared_data):
 
 # ---- ARKit data on a head: render -----------------------------------------------------------------
 
-def write_npz_basis(folder, basis: BlendshapeBasis) -> None:
+def write_npz_basis(folder, basis: BlendshapeBasis, neutral: str = "neutral.obj", compressed: bool = False) -> None:
+    """``basis`` as the ICT layout: a neutral OBJ beside an npz of sparse deltas (``<name>/index``, ``<name>/delta``)."""
     folder.mkdir()
-    write_obj(folder / "neutral.obj", basis.neutral, basis.faces)
+    write_obj(folder / neutral, basis.neutral, basis.faces)
     arrays = {"names": np.array(basis.names)}
     for name, delta in zip(basis.names, basis.deltas):
         idx = np.nonzero(np.abs(delta).max(1) > 0)[0]
         arrays[f"{name}/index"], arrays[f"{name}/delta"] = idx.astype(np.int32), delta[idx]
-    np.savez(folder / "deltas.npz", **arrays)
+    (np.savez_compressed if compressed else np.savez)(folder / "deltas.npz", **arrays)
 
 
 def test_render_poses_rig_data_on_the_basis_head_else_the_schematic(tmp_path, monkeypatch):
