@@ -317,7 +317,7 @@ def test_export_cli_json_and_one_line_errors(rig_store, tmp_path):
 
 
 def test_demo_step_retargets_to_the_shipped_rig_and_exports_every_format(tmp_path):
-    from fdtools.export.demo import RIG_FORMATS, VERTEX_FORMATS, retarget_and_export
+    from fdtools.demo.export import RIG_FORMATS, VERTEX_FORMATS, retarget_and_export
 
     write_toy(tmp_path / "s.zarr", "beat", rig_description(names=ARKIT_51), n=2)
     write_toy(tmp_path / "s.zarr", "mesh", vertex_description(n_vertices=12), n=1)

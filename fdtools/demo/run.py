@@ -1,4 +1,4 @@
-"""The embedded default job: ``fdtools demo`` (what ``make demo`` runs on a fresh machine).
+"""The steps of ``fdtools demo`` in order, and :func:`run_demo` that runs them.
 
 For each demo pipeline (``pipelines/*-demo.yaml``: one vertex and one rig dataset) it runs the
 pipeline's own recipe, so the demo exercises exactly what a user would run by hand::
@@ -54,8 +54,8 @@ def prepare_dataset(doc: dict[str, Any], out: Path, store: Path, log: Callable[[
 def _joint_step(store: Path, out: Path, datasets: dict[str, str], runs: dict[str, Any], epochs: int | None,
                 log: Callable[[str], None]) -> dict[str, Any]:
     """Train and score the joint demo model, then sample every head into ``OUT/predictions-joint.zarr``."""
-    from fdtools.demo_sample import sample_demo_heads
-    from fdtools.demo_train import train_and_evaluate_joint
+    from fdtools.demo.sample import sample_demo_heads
+    from fdtools.demo.train import train_and_evaluate_joint
     from fdtools.pipeline import load_pipeline
 
     pipe = load_pipeline(JOINT_PIPELINE, [f"train.epochs={epochs}"] if epochs else [])
@@ -75,7 +75,7 @@ def _joint_step(store: Path, out: Path, datasets: dict[str, str], runs: dict[str
 def _retarget_and_export_step(store: Path, datasets: list[dict[str, Any]], out: Path, log: Callable[[str], None],
                               predictions: Path | None) -> dict[str, Any] | None:
     """Retarget the rig predictions (ground truth without a trained run) to the demo's custom rig; export to every format."""
-    from fdtools.export.demo import retarget_and_export
+    from fdtools.demo.export import retarget_and_export
 
     rig = next((d["name"] for d in datasets if d["kind"] == "rig"), None)
     vertex = next((d["name"] for d in datasets if d["kind"] == "vertex"), None)
@@ -120,9 +120,9 @@ def run_demo(out: str | Path, *, pipelines: tuple[str, ...] = DEMO_PIPELINES, tr
     summary["previews"] = write_dataset_previews(store, out / "previews", log=log)
     log(f"look at it: fdtools view {store}   (then open the printed address)")
     if train:
-        from fdtools.demo_train import train_and_evaluate
+        from fdtools.demo.train import train_and_evaluate
 
-        from fdtools.demo_sample import sample_demo_run
+        from fdtools.demo.sample import sample_demo_run
 
         for name in pipelines:
             summary["runs"][name] = train_and_evaluate(name, store, out / "runs" / name, dataset=datasets[name], epochs=epochs, log=log)
