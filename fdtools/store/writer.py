@@ -29,7 +29,7 @@ import zarr
 
 from fdtools._version import __version__
 from fdtools.errors import StoreError
-from fdtools.formats.base import DatasetDescription, SourceSequence
+from fdtools.records import DatasetDescription, SourceSequence
 from fdtools.store import layout as L
 from fdtools.store._json import read_json, to_jsonable, update_zarr_attrs, write_json_atomic
 from fdtools.store._lock import WriterLock, metadata_lock

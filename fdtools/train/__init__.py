@@ -1,9 +1,9 @@
 """Training: ``TrainConfig``, the windowed store dataset, the loop, checkpoints and DDP helpers.
 
-``fdtools.train.config`` is torch-free; import ``fdtools.train.loop`` for :func:`train`.
+``TrainConfig`` (torch-free) lives in :mod:`fdtools.pipeline.train_config`; import ``fdtools.train.loop`` for :func:`train`.
 """
 
-from fdtools.train.config import TrainConfig
+from fdtools.pipeline.train_config import TrainConfig
 
 __all__ = ["TrainConfig", "train"]
 

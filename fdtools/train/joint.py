@@ -1,6 +1,6 @@
 """Joint training: one trunk, one head per dataset, dataset-balanced mixed batches (``heads:`` pipelines).
 
-Each head is resolved to an ordinary single-dataset pipeline (:mod:`fdtools.train.joint_config`) and
+Each head is resolved to an ordinary single-dataset pipeline (:mod:`fdtools.pipeline.heads`) and
 gets what a single-dataset run gets: its split, training subjects, normalisation from its own training
 split, windows and validation windows. What differs:
 
@@ -39,9 +39,9 @@ from fdtools.model.joint import JointFaceDiffuser
 from fdtools.pipeline import Pipeline
 from fdtools.splits import member_name
 from fdtools.train import checkpoint as ckpt_io
-from fdtools.train.config import TrainConfig
+from fdtools.pipeline.train_config import TrainConfig
 from fdtools.train.data import DataSpec, WindowDataset, collate, frame_stride, resolve_split, windows_per_member
-from fdtools.train.joint_config import head_weights
+from fdtools.pipeline.heads import head_weights
 from fdtools.train.loop import Reporter, Trainer, _autocast, _pick_dataset, _to, masked_loss, normalization_stats, optimizer_step
 from fdtools.train.subjects import order_training_subjects
 

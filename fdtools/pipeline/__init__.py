@@ -22,7 +22,7 @@ from fdtools._resources import PIPELINE_DIR, validate_against
 from fdtools.errors import ConfigError, SourceNotFoundError
 from fdtools.metrics.rig import DEFAULT_RIG_FDD, RIG_FDD_FORMULAS
 from fdtools.model.config import ModelConfig
-from fdtools.train.config import TrainConfig
+from fdtools.pipeline.train_config import TrainConfig
 
 SCHEMA = "pipeline-v1"
 _FLOAT_RE = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
@@ -138,7 +138,7 @@ class Pipeline:
 
     def head_pipeline(self, name: str) -> "Pipeline":
         """Head ``name`` of a joint pipeline as an ordinary single-dataset pipeline (see :mod:`fdtools.train.joint`)."""
-        from fdtools.train.joint_config import head_document
+        from fdtools.pipeline.heads import head_document
 
         if not self.heads or name not in self.heads:
             raise ConfigError(f"pipeline {self.name}: no head {name!r} (heads: {', '.join(self.heads or {}) or 'none'})")
