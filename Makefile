@@ -5,14 +5,14 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.fdtools-installed
 DEMO   ?= demo
 
-.PHONY: install demo test smoke-wheel bench clean system-deps node-deps
+.PHONY: install demo test docs smoke-wheel bench clean system-deps node-deps
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --upgrade pip
 	# the local CPU wheel; an unpinned torch would pull a multi-GB CUDA build
 	$(BIN)/python -m pip install torch==2.13.0
-	$(BIN)/python -m pip install -e '.[dev,hf,tensorboard,remote,mesh,h5,export]'
+	$(BIN)/python -m pip install -e '.[dev,hf,tensorboard,remote,mesh,h5,export,docs]'
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -23,6 +23,10 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 	$(MAKE) smoke-wheel
+
+# the documentation site into site/ (also built, into a temporary folder, by tests/test_docs.py)
+docs: $(STAMP)
+	$(BIN)/mkdocs build --strict
 
 # build the wheel, install it into a fresh virtualenv outside the checkout, run the main job from it
 smoke-wheel: $(STAMP)
@@ -51,4 +55,4 @@ node-deps:
 	else echo "node-deps: no npm; the glTF validator check skips"; fi
 
 clean:
-	rm -rf $(DEMO) .pytest_cache
+	rm -rf $(DEMO) .pytest_cache site
