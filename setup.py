@@ -12,5 +12,5 @@ BUNDLED = {"fdtools.schemas": "schemas", "fdtools.pipelines": "pipelines"}
 setup(
     packages=find_packages(include=["fdtools", "fdtools.*"]) + list(BUNDLED),
     package_dir=BUNDLED,
-    package_data={"fdtools": ["py.typed", "view/static/*", "view/static/vendor/*", "retarget/maps/*.yaml", "demo/demo_rig.txt", "models/*/*"], "fdtools.schemas": ["*.schema.json"], "fdtools.pipelines": ["*.yaml"]},
+    package_data={"fdtools": ["py.typed", "view/static/*", "view/static/vendor/*", "retarget/maps/*.yaml", "demo/demo_rig.txt", "synth/biwi_demo_face.npz", "models/*/*"], "fdtools.schemas": ["*.schema.json"], "fdtools.pipelines": ["*.yaml"]},
 )

@@ -1,14 +1,15 @@
-# V-FaceDiffuser on a small synthetic BIWI set with a reduced 500-vertex mesh; minutes on 2 CPU cores.
-#   fdtools synth biwi SRC --subjects 3 --sentences 10 --seconds 4 --vertices 500
-#   fdtools ingest biwi SRC --out STORE --vertices 500 --normalize codetalker --regions SRC/regions
+# V-FaceDiffuser on a small synthetic BIWI set on the BIWI face decimated to 680 vertices (the procedural
+# face of that size without the shared data folder); minutes on 2 CPU cores.
+#   fdtools synth biwi SRC --subjects 3 --sentences 10 --seconds 4 --vertices 680
+#   fdtools ingest biwi SRC --out STORE --vertices 680 --normalize codetalker --regions SRC/regions
 #   fdtools split STORE --scheme random --by sequence
 #   fdtools train STORE --pipeline biwi-demo --out RUN
 version: 1
 name: biwi-demo
-description: V-FaceDiffuser, offline log-mel encoder, synthetic reduced-mesh BIWI, CPU-sized.
+description: V-FaceDiffuser, offline log-mel encoder, synthetic BIWI on a decimated real face, CPU-sized.
 dataset: biwi
-synth: {format: biwi, options: {subjects: 3, sentences: 10, seconds: 4.0, vertices: 500, seed: 0}}
-ingest: {format: biwi, options: {vertices: 500, normalize: codetalker}}
+synth: {format: biwi, options: {subjects: 3, sentences: 10, seconds: 4.0, vertices: 680, seed: 0}}
+ingest: {format: biwi, options: {vertices: 680, normalize: codetalker}}
 split: {scheme: random, train: train, val: val, test: test, params: {by: sequence}}
 audio: {encoder: logmel, options: {dim: 64}, cache: true}
 model:

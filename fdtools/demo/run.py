@@ -36,7 +36,11 @@ def prepare_dataset(doc: dict[str, Any], out: Path, store: Path, log: Callable[[
         summary = write(src, **{**defaults, **synth.get("options", {})})
         (src / ".fdtools-synth-done").write_text("ok\n")
         count = summary.get("sequences", summary.get("takes", "?"))
-        log(f"synth {synth['format']}: {len(count) if isinstance(count, list) else count} sequences -> {src}")
+        log(f"synth {synth['format']}: {len(count) if isinstance(count, list) else count} sequences -> {src}"
+            + (f" (face: {summary['base_mesh']})" if "base_mesh" in summary else ""))
+        note = base_mesh_note(summary)
+        if note:
+            log(note)
     if not (store.exists() and dataset in open_store(store).datasets):
         regions = src / "regions" if (src / "regions").is_dir() else None
         report = ingest(ingest_spec["format"], src, store, name=dataset, options=ingest_spec.get("options", {}), regions=regions, command=f"fdtools demo ({doc['name']})")
@@ -49,6 +53,14 @@ def prepare_dataset(doc: dict[str, Any], out: Path, store: Path, log: Callable[[
             result = split_dataset(ds, scheme, params=split.get("params", {}), seed=split.get("seed"))
         log(f"split {scheme}: " + ", ".join(f"{k}={v}" for k, v in result.counts().items()))
     return dataset
+
+
+def base_mesh_note(synth_summary: dict[str, Any]) -> str | None:
+    """A note when a synthetic vertex dataset fell back to the procedural face for want of the shared data."""
+    if synth_summary.get("base_mesh") != "procedural" or synth_summary.get("format") != "biwi":
+        return None
+    return ("note: no shared data folder (../shared/data or $FDTOOLS_SHARED_DATA), so the BIWI demo runs on the "
+            "procedural stand-in face; with it, the demo's face is the real BIWI topology, decimated")
 
 
 def _joint_step(store: Path, out: Path, datasets: dict[str, str], runs: dict[str, Any], epochs: int | None,

@@ -14,6 +14,7 @@ in any unit, with y up.
 Base meshes:
 
 * a real topology file (BIWI.ply, FLAME_sample.ply) with its real region files, when available;
+* BIWI.ply decimated for the demo (:mod:`fdtools.synth.demo_face`), in correspondence with it;
 * :func:`procedural_face`: a face-like open surface of any vertex count, y up, z towards the viewer,
   in metres (about 0.15 m wide, 0.2 m tall), with real triangles.
 """
@@ -254,10 +255,17 @@ def face_model_for(dataset: str, n_vertices: int | None, default_vertices: int) 
     """The base face for a synthetic dataset and where it came from ("real:<file>" or "procedural").
 
     With ``n_vertices`` left at the dataset's real count, the real topology file from the shared
-    data folder is used when available (``dataset`` is ``"biwi"`` or ``"vocaset"``); any other count
-    gives a procedural face of that many vertices.
+    data folder is used when available (``dataset`` is ``"biwi"`` or ``"vocaset"``); BIWI at the demo's
+    count is the decimated BIWI face of :mod:`fdtools.synth.demo_face` when that file is there; any
+    other count gives a procedural face of that many vertices.
     """
     count = default_vertices if n_vertices is None else int(n_vertices)
+    if dataset == "biwi" and count != default_vertices:
+        from fdtools.synth.demo_face import DEMO_FACE_VERTICES, demo_face_model
+
+        decimated = demo_face_model() if count == DEMO_FACE_VERTICES else None
+        if decimated is not None:
+            return decimated, f"real:BIWI.ply decimated to {count} vertices"
     shared = shared_data_dir()
     topology = {"biwi": "BIWI.ply", "vocaset": "FLAME_sample.ply"}.get(dataset)
     if count == default_vertices and shared is not None and topology and (shared / "topology" / topology).is_file():
