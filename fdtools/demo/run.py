@@ -1,4 +1,4 @@
-"""The embedded default job: ``fdtools demo`` (what ``make demo`` runs on a fresh machine).
+"""The steps of ``fdtools demo`` in order, and :func:`run_demo` that runs them.
 
 For each demo pipeline (``pipelines/*-demo.yaml``: one vertex and one rig dataset) it runs the
 pipeline's own recipe, so the demo exercises exactly what a user would run by hand::
@@ -36,7 +36,11 @@ def prepare_dataset(doc: dict[str, Any], out: Path, store: Path, log: Callable[[
         summary = write(src, **{**defaults, **synth.get("options", {})})
         (src / ".fdtools-synth-done").write_text("ok\n")
         count = summary.get("sequences", summary.get("takes", "?"))
-        log(f"synth {synth['format']}: {len(count) if isinstance(count, list) else count} sequences -> {src}")
+        log(f"synth {synth['format']}: {len(count) if isinstance(count, list) else count} sequences -> {src}"
+            + (f" (face: {summary['base_mesh']})" if "base_mesh" in summary else ""))
+        note = base_mesh_note(summary)
+        if note:
+            log(note)
     if not (store.exists() and dataset in open_store(store).datasets):
         regions = src / "regions" if (src / "regions").is_dir() else None
         report = ingest(ingest_spec["format"], src, store, name=dataset, options=ingest_spec.get("options", {}), regions=regions, command=f"fdtools demo ({doc['name']})")
@@ -51,11 +55,19 @@ def prepare_dataset(doc: dict[str, Any], out: Path, store: Path, log: Callable[[
     return dataset
 
 
+def base_mesh_note(synth_summary: dict[str, Any]) -> str | None:
+    """A note when a synthetic vertex dataset fell back to the procedural face for want of the shared data."""
+    if synth_summary.get("base_mesh") != "procedural" or synth_summary.get("format") != "biwi":
+        return None
+    return ("note: no shared data folder (../shared/data or $FDTOOLS_SHARED_DATA), so the BIWI demo runs on the "
+            "procedural stand-in face; with it, the demo's face is the real BIWI topology, decimated")
+
+
 def _joint_step(store: Path, out: Path, datasets: dict[str, str], runs: dict[str, Any], epochs: int | None,
                 log: Callable[[str], None]) -> dict[str, Any]:
     """Train and score the joint demo model, then sample every head into ``OUT/predictions-joint.zarr``."""
-    from fdtools.demo_sample import sample_demo_heads
-    from fdtools.demo_train import train_and_evaluate_joint
+    from fdtools.demo.sample import sample_demo_heads
+    from fdtools.demo.train import train_and_evaluate_joint
     from fdtools.pipeline import load_pipeline
 
     pipe = load_pipeline(JOINT_PIPELINE, [f"train.epochs={epochs}"] if epochs else [])
@@ -75,7 +87,7 @@ def _joint_step(store: Path, out: Path, datasets: dict[str, str], runs: dict[str
 def _retarget_and_export_step(store: Path, datasets: list[dict[str, Any]], out: Path, log: Callable[[str], None],
                               predictions: Path | None) -> dict[str, Any] | None:
     """Retarget the rig predictions (ground truth without a trained run) to the demo's custom rig; export to every format."""
-    from fdtools.export.demo import retarget_and_export
+    from fdtools.demo.export import retarget_and_export
 
     rig = next((d["name"] for d in datasets if d["kind"] == "rig"), None)
     vertex = next((d["name"] for d in datasets if d["kind"] == "vertex"), None)
@@ -120,9 +132,9 @@ def run_demo(out: str | Path, *, pipelines: tuple[str, ...] = DEMO_PIPELINES, tr
     summary["previews"] = write_dataset_previews(store, out / "previews", log=log)
     log(f"look at it: fdtools view {store}   (then open the printed address)")
     if train:
-        from fdtools.demo_train import train_and_evaluate
+        from fdtools.demo.train import train_and_evaluate
 
-        from fdtools.demo_sample import sample_demo_run
+        from fdtools.demo.sample import sample_demo_run
 
         for name in pipelines:
             summary["runs"][name] = train_and_evaluate(name, store, out / "runs" / name, dataset=datasets[name], epochs=epochs, log=log)
