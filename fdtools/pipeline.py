@@ -1,7 +1,7 @@
 """Pipelines: declarative training recipes (``pipelines/*.yaml``) resolved to dataclasses.
 
 A pipeline names the dataset and how it is ingested and split, the audio encoder, the model,
-the diffusion schedule, training and sampling. Files are read with ``yaml.safe_load``, validated
+the diffusion schedule, training and sampling. Files are read with a bounded ``yaml`` SafeLoader (:mod:`fdtools.formats.documents`), validated
 against ``schemas/pipeline-v1.schema.json``, then command-line overrides such as
 ``model.gru_dim=128 train.epochs=3 audio.encoder=hubert:/models/hubert`` are applied (values are
 parsed as YAML scalars, so ``null``, ``true``, ``1e-4`` and ``[1, 2]`` work) and the result is checked
@@ -16,10 +16,10 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
 
 from fdtools._resources import PIPELINE_DIR, validate_against
-from fdtools.errors import ConfigError, SourceNotFoundError
+from fdtools.errors import ConfigError, FormatError, SourceNotFoundError
+from fdtools.formats.documents import parse_yaml
 from fdtools.metrics.rig import DEFAULT_RIG_FDD, RIG_FDD_FORMULAS
 from fdtools.model.config import ModelConfig
 from fdtools.train.config import TrainConfig
@@ -183,9 +183,9 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     if not sep or not key.strip():
         raise ConfigError(f"override {text!r}: expected section.key=value")
     try:
-        value = yaml.safe_load(raw) if raw.strip() else None
-    except yaml.YAMLError as err:
-        raise ConfigError(f"override {text!r}: value is not valid YAML ({err})") from err
+        value = parse_yaml(raw, f"override {text!r}") if raw.strip() else None
+    except FormatError as err:
+        raise ConfigError(f"override {text!r}: value is not valid ({err.problem})") from None
     # "hubert: /dir" reads as a mapping in YAML; only an explicit {...} is meant as one
     if isinstance(value, dict) and not raw.strip().startswith("{"):
         value = raw
@@ -230,11 +230,9 @@ def resolve_pipeline_path(name_or_path: str | Path) -> Path:
 def load_pipeline_document(path: str | Path) -> dict[str, Any]:
     path = resolve_pipeline_path(path)
     try:
-        doc = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as err:
-        raise ConfigError(f"{path}: not valid YAML ({err})") from err
-    except RecursionError:
-        raise ConfigError(f"{path}: nested too deeply to be a pipeline") from None
+        doc = parse_yaml(path.read_text(), path)
+    except FormatError as err:
+        raise ConfigError(str(err)) from None
     except (OSError, UnicodeDecodeError) as err:
         raise ConfigError(f"{path}: unreadable ({err})") from None
     if not isinstance(doc, dict):

@@ -195,7 +195,7 @@ def test_beat_truncated_json(beat_copy):
     reader = get_reader("beat")(beat_copy)
     with pytest.raises(FormatError) as info:
         reader.load(next(it for it in reader.items() if it.name == path.stem))
-    one_line_error(info, path, "invalid json")
+    one_line_error(info, path, "not valid JSON")
 
 
 def test_beat_missing_and_unreadable_wav(beat_copy):

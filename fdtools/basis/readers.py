@@ -20,7 +20,6 @@ another vertex count, missing names, non-finite values).
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +27,7 @@ import numpy as np
 
 from fdtools.basis.model import BlendshapeBasis
 from fdtools.errors import FormatError, MissingDependencyError, SourceNotFoundError
+from fdtools.formats.documents import parse_json
 from fdtools.formats.meshes import MESH_SUFFIXES, read_mesh
 from fdtools.retarget.rigfiles import GLTF_SUFFIXES, USD_SUFFIXES
 
@@ -94,8 +94,8 @@ def _ict_regions(folder: Path, n_vertices: int) -> dict[str, np.ndarray]:
     if not path.is_file():
         return {}
     try:
-        doc = json.loads(path.read_text())
-    except (OSError, ValueError) as err:
+        doc = parse_json(path.read_text(), path)
+    except (OSError, UnicodeDecodeError) as err:
         raise FormatError(path, f"unreadable JSON ({err})") from err
     regions = {}
     for key, name in ICT_REGION_KEYS.items():

@@ -20,7 +20,6 @@ The subject of a sequence is the speaker id (``"2"``), which the official split 
 from __future__ import annotations
 
 import csv
-import json
 import os
 import re
 import warnings
@@ -31,6 +30,7 @@ import numpy as np
 
 from fdtools.audio.io import load_audio_16k
 from fdtools.errors import FdtoolsDataWarning, FormatError, SourceNotFoundError
+from fdtools.formats.documents import parse_json
 from fdtools.formats.base import (
     DatasetDescription,
     FormatOption,
@@ -305,13 +305,10 @@ class BeatReader(FormatReader):
     def _load_json(self, path: Path) -> tuple[list[str], np.ndarray, np.ndarray | None]:
         try:
             with open(path, encoding="utf-8") as fh:
-                data = json.load(fh)
+                text = fh.read()
         except (OSError, UnicodeDecodeError) as err:
             raise FormatError(path, f"unreadable json ({err})") from err
-        except json.JSONDecodeError as err:
-            raise FormatError(path, f"invalid json at line {err.lineno} column {err.colno}: {err.msg}") from err
-        except RecursionError:
-            raise FormatError(path, "json nested too deeply") from None
+        data = parse_json(text, path)
         if not isinstance(data, dict) or "names" not in data or "frames" not in data:
             raise FormatError(path, "expected an object with 'names' and 'frames'")
         names, frames = data["names"], data["frames"]

@@ -47,7 +47,8 @@ import numpy as np
 import yaml
 
 from fdtools._resources import validate_against
-from fdtools.errors import ConfigError
+from fdtools.errors import ConfigError, FormatError
+from fdtools.formats.documents import parse_json, parse_yaml
 from fdtools.retarget.matching import suggest
 from fdtools.retarget.namesets import get_name_set, is_name_set
 
@@ -210,9 +211,9 @@ def read_map_document(path: str | Path) -> dict[str, Any]:
     except (OSError, UnicodeDecodeError) as err:
         raise ConfigError(f"{path}: unreadable retarget map ({err})") from err
     try:
-        doc = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
-    except (json.JSONDecodeError, yaml.YAMLError) as err:
-        raise RetargetMapError(path, [f"not valid {'JSON' if path.suffix.lower() == '.json' else 'YAML'}: {err}".replace("\n", " ")]) from err
+        doc = parse_json(text, path) if path.suffix.lower() == ".json" else parse_yaml(text, path)
+    except FormatError as err:
+        raise RetargetMapError(path, [err.problem]) from None
     return doc
 
 

@@ -20,7 +20,6 @@ code.
 
 from __future__ import annotations
 
-import json
 import re
 from collections import defaultdict
 from dataclasses import dataclass
@@ -31,7 +30,8 @@ import pandas as pd
 import yaml
 
 from fdtools._resources import validate_against
-from fdtools.errors import SplitError
+from fdtools.errors import FormatError, SplitError
+from fdtools.formats.documents import parse_json, parse_yaml
 from fdtools.formats.base import sha256_file
 from fdtools.splits.members import parse_member
 from fdtools.splits.registry import SchemeOutcome
@@ -111,13 +111,10 @@ def read_split_document(path: str | Path) -> Any:
         raise SplitError(f"{path}: cannot read the split file as UTF-8 text ({err})") from None
     try:
         if path.suffix.lower() == ".json":
-            return json.loads(text, object_pairs_hook=_no_duplicates)
-        return yaml.load(text, Loader=_StrictSafeLoader)  # noqa: S506 - a SafeLoader subclass
-    except (ValueError, yaml.YAMLError) as err:
-        kind = "JSON" if path.suffix.lower() == ".json" else "YAML"
-        raise SplitError(f"{path}: not valid {kind}: {err}".replace("\n", " ")) from None
-    except RecursionError:
-        raise SplitError(f"{path}: nested too deeply to be a split file") from None
+            return parse_json(text, path, object_pairs_hook=_no_duplicates)
+        return parse_yaml(text, path, _StrictSafeLoader)
+    except FormatError as err:
+        raise SplitError(str(err)) from None
 
 
 def load_split_file(path: str | Path) -> SplitFile:

@@ -40,11 +40,16 @@ def read_json(path: Path) -> dict:
     """A store metadata file as a dict; StoreError naming it when missing, unreadable or corrupt."""
     from fdtools.errors import StoreError
 
+    from fdtools.errors import FormatError
+    from fdtools.formats.documents import parse_json
+
     try:
-        doc = json.loads(Path(path).read_text())
+        doc = parse_json(Path(path).read_text(), path)
     except FileNotFoundError:
         raise StoreError(f"{path}: store metadata file missing") from None
-    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as err:
+    except FormatError as err:
+        raise StoreError(f"{path}: corrupt store metadata ({err.problem})") from None
+    except (OSError, UnicodeDecodeError) as err:
         raise StoreError(f"{path}: corrupt store metadata ({type(err).__name__}: {err})") from None
     if not isinstance(doc, dict):
         raise StoreError(f"{path}: corrupt store metadata (not a JSON object)")
