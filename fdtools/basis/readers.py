@@ -200,22 +200,10 @@ def _accessor(path: Path, doc: Any, blob: bytes, index: int) -> np.ndarray:
 
 def read_gltf_basis(path: str | Path) -> BlendshapeBasis:
     """The first glTF/GLB mesh with named morph targets as a basis (all its triangle primitives joined)."""
-    import warnings
-
-    from fdtools.retarget.rigfiles import read_gltf
+    from fdtools.formats.gltf_file import read_gltf
 
     path = Path(path)
-    doc = read_gltf(path)
-    try:
-        import pygltflib
-    except ImportError as err:  # pragma: no cover - read_gltf already checked
-        raise MissingDependencyError("reading glTF needs pygltflib (pip install 'fdtools[export]')") from err
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            doc.convert_buffers(pygltflib.BufferFormat.BINARYBLOB)
-        except Exception as err:  # a missing .bin beside a .gltf, a bad data URI
-            raise FormatError(path, f"buffers not readable ({type(err).__name__}: {err})") from err
+    doc = read_gltf(path, buffers=True)
     blob = bytes(doc.binary_blob() or b"")
     for mesh in doc.meshes:
         prims = [p for p in mesh.primitives if p.targets]

@@ -138,18 +138,11 @@ def model_morph_nodes(doc: Any) -> list[tuple[int, list[str]]]:
 
 
 def load_model(path: Path) -> tuple[Any, bytearray]:
-    """A glTF/GLB model with its single buffer as a binary blob."""
-    import warnings
+    """A glTF/GLB model with its buffers joined into one binary blob (read only from inside its folder)."""
+    from fdtools.formats.gltf_file import read_gltf
 
-    from fdtools.retarget.rigfiles import read_gltf
-
-    g = _gltf()
-    doc = read_gltf(path)
-    if len(doc.buffers) > 1:
-        raise FormatError(path, f"{len(doc.buffers)} buffers: only single-buffer models can take an animation")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # "bin file left orphaned": we never write over the model
-        doc.convert_buffers(g.BufferFormat.BINARYBLOB)
+    _gltf()
+    doc = read_gltf(path, buffers=True)
     if not model_morph_nodes(doc):
         raise FormatError(path, "no mesh with named morph targets (mesh.extras.targetNames)")
     return doc, bytearray(doc.binary_blob() or b"")

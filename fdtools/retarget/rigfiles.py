@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from fdtools.errors import FormatError, MissingDependencyError, SourceNotFoundError
+from fdtools.formats.gltf_file import read_gltf
 from fdtools.rigs.ray import parse_ray_controls, split_namespace
 
 GLTF_SUFFIXES = (".gltf", ".glb")
@@ -38,22 +39,6 @@ def _unique(path: Path, names: list[str]) -> tuple[str, ...]:
     if not names:
         raise FormatError(path, "no channel names found")
     return tuple(dict.fromkeys(names))
-
-
-def read_gltf(path: str | Path) -> Any:
-    """A parsed glTF/GLB document (pygltflib); FormatError naming the file when it cannot be read."""
-    try:
-        import pygltflib
-    except ImportError as err:
-        raise MissingDependencyError("reading glTF needs pygltflib (pip install 'fdtools[export]')") from err
-    path = Path(path)
-    try:
-        doc = pygltflib.GLTF2().load(str(path))
-    except Exception as err:  # pygltflib raises whatever its parser hits
-        raise FormatError(path, f"not a readable glTF/GLB file ({type(err).__name__}: {err})") from err
-    if doc is None:
-        raise FormatError(path, "not a readable glTF/GLB file")
-    return doc
 
 
 def gltf_target_names(path: str | Path) -> list[str]:
@@ -91,10 +76,50 @@ def open_usd_stage(path: str | Path) -> Any:
     except ImportError as err:
         raise MissingDependencyError("reading USD needs usd-core (pip install 'fdtools[export]')") from err
     path = Path(path)
-    stage = Usd.Stage.Open(str(path)) if path.is_file() else None
+    if not path.is_file():
+        raise FormatError(path, "not a readable USD stage")
+    check_usd_layers(path)
+    try:
+        stage = Usd.Stage.Open(str(path))
+    except Exception as err:  # pxr raises Tf.ErrorException for a malformed layer
+        raise FormatError(path, f"not a readable USD stage ({str(err).splitlines()[0] if str(err) else type(err).__name__})") from None
     if stage is None:
         raise FormatError(path, "not a readable USD stage")
     return stage
+
+
+MAX_USD_LAYERS = 1000
+
+
+def check_usd_layers(path: Path) -> None:
+    """FormatError unless every sublayer, reference and payload the file composes (followed through the
+    layers it names) lies inside the file's folder: a stage must not read files from elsewhere."""
+    from pxr import Sdf
+
+    from fdtools.formats.references import is_inside
+
+    folder = path.resolve().parent
+    seen: set[str] = set()
+    pending = [str(path.resolve())]
+    while pending:
+        layer_path = pending.pop()
+        if layer_path in seen:
+            continue
+        seen.add(layer_path)
+        if len(seen) > MAX_USD_LAYERS:
+            raise FormatError(path, f"composes over {MAX_USD_LAYERS} layers")
+        try:
+            layer = Sdf.Layer.FindOrOpen(layer_path)
+        except Exception as err:  # Tf.ErrorException for a malformed layer
+            raise FormatError(layer_path, f"not a readable USD layer ({str(err).splitlines()[0] if str(err) else type(err).__name__})") from None
+        if layer is None:
+            raise FormatError(path, f"names the layer {layer_path}, which cannot be read")
+        for asset in layer.GetCompositionAssetDependencies():
+            target = layer.ComputeAbsolutePath(asset)
+            if Path(asset).is_absolute() or ":" in asset.split("/")[0] or not is_inside(Path(target.split("[")[0]), folder):
+                raise FormatError(path, f"{Path(layer_path).name} composes {asset!r}, which is outside the file's folder")
+            if "[" not in target:  # a file inside a .usdz package is checked with its package
+                pending.append(target)
 
 
 def usd_blendshape_names(path: str | Path) -> list[str]:

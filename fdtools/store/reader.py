@@ -21,6 +21,7 @@ import numpy as np
 import zarr
 
 from fdtools.errors import StaleStoreError, StoreError, StoreVersionError
+from fdtools.formats.references import links_leading_out
 from fdtools.store import layout as L
 from fdtools.store._json import to_jsonable, update_zarr_attrs
 from fdtools.store._lock import metadata_lock
@@ -91,6 +92,9 @@ class Store:
         else:
             if not (self.path / "zarr.json").is_file():
                 raise StoreError(f"{self.path}: not a zarr store (no zarr.json)")
+            outside = links_leading_out(self.path)
+            if outside:  # a store never reads (nor the viewer serves) a file from elsewhere on disk
+                raise StoreError(f"{outside[0]}: a symlink leading out of the store (stores hold their own files; copy it in)")
             self._zstore = zarr.storage.LocalStore(str(self.path), read_only=(mode == "r"))
         try:
             # local readers read each node's own metadata (always current); a URL uses the consolidated

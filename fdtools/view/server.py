@@ -5,7 +5,10 @@ faces and templates, frames in windows of at most ``MAX_WINDOW_FRAMES`` (``/api/
 and audio as a WAV with HTTP Range support, so the browser seeks without the server ever loading a
 whole sequence. Rig datasets whose channels name shapes of a blendshape head (``--basis``, by default
 :func:`fdtools.basis.readers.default_basis_path`) are also served posed on it (``/api/head/faces``,
-``/api/head/template``, ``/api/head/frames``: vertices evaluated per window). The server binds 127.0.0.1 only.
+``/api/head/template``, ``/api/head/frames``: vertices evaluated per window). The server binds 127.0.0.1 only,
+answers only requests addressed to a loopback name (``Host:`` 127.0.0.1, localhost or [::1], so a web
+page cannot reach it through DNS rebinding), closes connections idle for ``IDLE_TIMEOUT_S`` and serves at
+most ``MAX_CONNECTIONS`` at once (the stores it reads refuse symlinks leading out of them).
 """
 
 from __future__ import annotations
@@ -30,6 +33,9 @@ STATIC_DIR = Path(__file__).with_name("static")
 MAX_WINDOW_FRAMES = 1024   # frames in one /api/frames answer (and at most MAX_WINDOW_BYTES)
 MAX_WINDOW_BYTES = 32 << 20
 WAV_HEADER_BYTES = 44
+LOOPBACK_HOSTS = frozenset({"127.0.0.1", "localhost", "[::1]"})
+IDLE_TIMEOUT_S = 30
+MAX_CONNECTIONS = 32
 
 
 class RequestError(Exception):
@@ -192,6 +198,18 @@ class ViewerData:
         return bytes(out)
 
 
+def host_is_loopback(host: str | None) -> bool:
+    """Whether a ``Host:`` header names this machine's loopback (with or without a port)."""
+    if not host:
+        return False
+    host = host.strip().lower()
+    name = host[:host.find("]") + 1] if host.startswith("[") else host.partition(":")[0]
+    port = host[len(name):]
+    if port and not (port.startswith(":") and port[1:].isdigit()):
+        return False
+    return name in LOOPBACK_HOSTS
+
+
 def _int(query: dict[str, list[str]], key: str, default: int | None = None) -> int:
     values = query.get(key)
     if not values:
@@ -214,6 +232,7 @@ def _str(query: dict[str, list[str]], key: str) -> str:
 class ViewerHandler(BaseHTTPRequestHandler):
     server: "ViewerServer"
     protocol_version = "HTTP/1.1"
+    timeout = IDLE_TIMEOUT_S  # socket timeout: an idle or trickling connection is closed
 
     def log_message(self, format: str, *args: Any) -> None:  # noqa: A002 - stdlib signature
         if self.server.verbose:
@@ -241,6 +260,8 @@ class ViewerHandler(BaseHTTPRequestHandler):
         query = parse_qs(url.query)
         data = self.server.data
         try:
+            if not host_is_loopback(self.headers.get("Host")):
+                raise RequestError(HTTPStatus.FORBIDDEN, "the viewer answers only requests for 127.0.0.1, localhost or [::1]")
             if url.path in ("/", "/index.html"):
                 self._static("index.html")
             elif url.path.startswith("/static/"):
@@ -324,7 +345,25 @@ class ViewerServer(ThreadingHTTPServer):
     def __init__(self, data: ViewerData, port: int = 8765, *, verbose: bool = False) -> None:
         self.data = data
         self.verbose = verbose
+        self._slots = threading.BoundedSemaphore(MAX_CONNECTIONS)
         super().__init__((HOST, int(port)), ViewerHandler)
+
+    def process_request(self, request: Any, client_address: Any) -> None:
+        """A thread per connection, at most MAX_CONNECTIONS of them: one more is closed at once."""
+        if not self._slots.acquire(blocking=False):
+            self.shutdown_request(request)
+            return
+        try:
+            super().process_request(request, client_address)
+        except BaseException:
+            self._slots.release()
+            raise
+
+    def process_request_thread(self, request: Any, client_address: Any) -> None:
+        try:
+            super().process_request_thread(request, client_address)
+        finally:
+            self._slots.release()
 
     @property
     def url(self) -> str:
