@@ -184,6 +184,26 @@ def test_append_adds_sequences(runs, tmp_path):
     assert ds.channel_names == run.channel_names and ds.kind == "rig"
 
 
+def test_append_refuses_to_drop_splits_and_features(runs, tmp_path):
+    from fdtools.errors import StoreError
+    from fdtools.sample import ClipSource, load_run, sample_to_store
+    from fdtools.store import open_store
+
+    import shutil
+
+    run = load_run(runs["rig"])
+    out = tmp_path / "gt.zarr"
+    shutil.copytree(runs["rig_store"], out)  # ground truth with splits: the dataset sampling appends to
+    ds = open_store(out, mode="r+")["beat"]
+    ds.write_features("enc", [(name, np.zeros((3, 2), np.float32)) for name in ds.sequences])
+    before = (ds.splits, ds.sequences)
+    assert before[0]
+    with pytest.raises(StoreError, match=r"beat: has split scheme\(s\) .* and cached features .*enc.*, which --append would drop"):
+        sample_to_store(run, [ClipSource("b", _audio(1.0, 3))], out, steps=2, append=True)
+    after = open_store(out)["beat"]
+    assert (after.splits, after.sequences) == before and "enc" in after.feature_keys
+
+
 def test_store_sources_test_b_and_template(runs, tmp_path):
     from fdtools.formats.meshes import write_obj
     from fdtools.sample import ClipSource, load_run, load_template, sample_to_store

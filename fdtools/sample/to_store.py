@@ -99,6 +99,16 @@ def _existing_dataset(out: Path, name: str):
     return store[name] if name in store.datasets else None
 
 
+def _refuse_append_losing(existing: Any) -> None:
+    """Appending rewrites the dataset from its sequences; what hangs on them (splits, cached features) would be lost."""
+    kept = [f"split scheme(s) {', '.join(sorted(existing.splits))}" if existing.splits else "",
+            f"cached features {', '.join(existing.feature_keys)}" if existing.feature_keys else ""]
+    kept = [k for k in kept if k]
+    if kept:
+        raise StoreError(f"{existing.store.path}/{existing.name}: has {' and '.join(kept)}, which --append would drop; "
+                         "sample into another --dataset or store, or --overwrite it")
+
+
 def _copy_existing(writer: Any, existing: Any, desc: DatasetDescription) -> None:
     """Re-add every sequence of ``existing`` (``append``), one sequence in memory at a time."""
     if existing.kind != desc.kind or existing.n_channels != desc.n_channels:
@@ -179,6 +189,8 @@ def sample_heads_to_store(runs: list["Run"], sources: Iterable[ClipSource], out:
         existing = _existing_dataset(out, name)
         if existing is not None and not (overwrite or append):
             raise StoreError(f"{out}: already holds dataset {name!r} (use --overwrite to replace it or --append to add to it)")
+        if append and existing is not None:
+            _refuse_append_losing(existing)
         settings = SamplerSettings.resolve(run, sampler, steps, eta, seed)
         resolved = resolve_precision(run, precision)
         explicit = run.check_template(template, template_name) if template is not None else None
