@@ -24,6 +24,14 @@ class FormatError(FdtoolsError, ValueError):
         return (type(self), (self.path, self.problem))
 
 
+class AudioDecodeError(FormatError):
+    """libsndfile cannot decode an audio file (another decoder may); never raised for a damaged file."""
+
+
+class NonFiniteError(FdtoolsError, ValueError):
+    """Values about to be written, scored or used hold NaN or Inf; the message names what and where."""
+
+
 class SourceNotFoundError(FdtoolsError, FileNotFoundError):
     """A source tree, file or store does not exist or has none of the expected content."""
 

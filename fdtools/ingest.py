@@ -333,6 +333,7 @@ def ingest(
     regions: str | Path | None = None,
     workers: int = 1,
     skip_bad: bool = False,
+    strict: bool = False,
     overwrite: bool = False,
     max_mismatch: float = DEFAULT_MAX_MISMATCH,
     follow_symlinks: bool = False,
@@ -342,7 +343,9 @@ def ingest(
     """Convert the source tree ``source`` of ``format_name`` into dataset ``name`` of ``store``.
 
     Raises FormatError (naming the file) on bad input unless ``skip_bad``; nothing is committed to the
-    store unless the whole ingest succeeds. Re-running an interrupted ingest resumes it.
+    store unless the whole ingest succeeds. Re-running an interrupted ingest resumes it. Every warning
+    (a file of the tree the reader does not read, audio trimmed to the frames, filled frames) names its
+    file; with ``strict`` each is a FormatError instead.
     """
     source, store = Path(source), Path(store)
     if not source.exists():
@@ -363,6 +366,15 @@ def ingest(
     if not items:
         raise SourceNotFoundError(f"{source}: no {format_name} sequences found")
     report = IngestReport(store=str(store), dataset=name, format=format_name)
+
+    def warn(path: object, problem: str) -> None:
+        if strict:
+            raise FormatError(path, f"{problem} (--strict)")
+        report.warnings.append(f"{path}: {problem}")
+        warnings.warn(f"{path}: {problem}", FdtoolsDataWarning, stacklevel=3)
+
+    for path, problem in reader.reported.items():  # files of the tree that will not make it whole into the store
+        warn(path, problem)
     provenance = {
         "command": command or " ".join(sys.argv),
         "source_root": str(source.resolve()),
@@ -400,8 +412,8 @@ def ingest(
         else:
             for message in (result.warning, result.fill_warning):
                 if message:
-                    report.warnings.append(message)
-                    warnings.warn(message, FdtoolsDataWarning, stacklevel=2)
+                    path, _, problem = message.partition(": ")
+                    warn(path, problem)
             if result.sequence.valid is not None:
                 report.n_filled_frames += int(len(result.sequence.valid) - np.count_nonzero(result.sequence.valid))
             writer.add(result.sequence, stats=result.stats, source_stamp=stamp)

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fdtools.errors import FormatError, SourceNotFoundError
+from fdtools.errors import AudioDecodeError, FormatError, SourceNotFoundError
 
 TARGET_SAMPLE_RATE = 16_000
 
@@ -33,7 +33,7 @@ def load_wav(path: str | Path) -> tuple[np.ndarray, int]:
     try:
         data, rate = sf.read(str(path), dtype="float32", always_2d=True)
     except Exception as err:  # soundfile raises LibsndfileError, RuntimeError, ...
-        raise FormatError(path, f"unreadable audio ({err})") from err
+        raise AudioDecodeError(path, f"unreadable audio ({err})") from err
     if data.shape[0] == 0:
         raise FormatError(path, "audio file holds no samples")
     mono = data.mean(axis=1) if data.shape[1] > 1 else data[:, 0]

@@ -21,7 +21,7 @@ from fdtools.cli._common import err_console, out_console, print_json, progress
 ingest_app = typer.Typer(help="Convert a source dataset, in its released on-disk format, into a store.", no_args_is_help=True)
 
 
-def _run(format_name: str, source: Path, out: Path, name: str | None, workers: int, skip_bad: bool, regions: Path | None, overwrite: bool, max_mismatch: float, json_out: bool, options: dict[str, Any], follow_symlinks: bool = False) -> None:
+def _run(format_name: str, source: Path, out: Path, name: str | None, workers: int, skip_bad: bool, regions: Path | None, overwrite: bool, max_mismatch: float, json_out: bool, options: dict[str, Any], follow_symlinks: bool = False, strict: bool = False) -> None:
     from fdtools.ingest import ingest
 
     with progress() as bar:
@@ -31,7 +31,7 @@ def _run(format_name: str, source: Path, out: Path, name: str | None, workers: i
             bar.update(task, completed=done, total=total)
 
         report = ingest(
-            format_name, source, out, name=name, options=options, regions=regions, workers=workers, skip_bad=skip_bad,
+            format_name, source, out, name=name, options=options, regions=regions, workers=workers, skip_bad=skip_bad, strict=strict,
             overwrite=overwrite, max_mismatch=max_mismatch, follow_symlinks=follow_symlinks, command=shlex.join(["fdtools"] + sys.argv[1:]), on_progress=on_progress,
         )
     result = report.as_dict()
@@ -65,6 +65,7 @@ def _make_command(format_name: str) -> None:
         P("name", P.KEYWORD_ONLY, annotation=str, default=typer.Option(None, "--name", help=f"Dataset name in the store (default: {format_name}).")),
         P("workers", P.KEYWORD_ONLY, annotation=int, default=typer.Option(1, "--workers", "-j", min=1, help="Parallel reader processes.")),
         P("skip_bad", P.KEYWORD_ONLY, annotation=bool, default=typer.Option(False, "--skip-bad", help="Skip unreadable items (recorded in the store's provenance) instead of failing.")),
+        P("strict", P.KEYWORD_ONLY, annotation=bool, default=typer.Option(False, "--strict", help="Make every warning an error: a file of the tree that is not read, audio trimmed to the frames, filled frames.")),
         P("regions", P.KEYWORD_ONLY, annotation=Path, default=typer.Option(None, "--regions", help="Folder of region files (lve.txt, fdd.txt, MeshTalk masks) to attach.")),
         P("overwrite", P.KEYWORD_ONLY, annotation=bool, default=typer.Option(False, "--overwrite", help="Replace a dataset of the same name.")),
         P("max_mismatch", P.KEYWORD_ONLY, annotation=float, default=typer.Option(0.5, "--max-mismatch", help="Warn when audio and frames differ by more than this many seconds.")),
@@ -87,7 +88,7 @@ def _make_command(format_name: str) -> None:
 
     def command(**kwargs: Any) -> None:
         options = {k: (v.value if isinstance(v, enum.Enum) else v) for k, v in ((k, kwargs.pop(k)) for k in option_names)}
-        _run(format_name, kwargs["source"], kwargs["out"], kwargs["name"], kwargs["workers"], kwargs["skip_bad"], kwargs["regions"], kwargs["overwrite"], kwargs["max_mismatch"], kwargs["json_out"], options, kwargs["follow_symlinks"])
+        _run(format_name, kwargs["source"], kwargs["out"], kwargs["name"], kwargs["workers"], kwargs["skip_bad"], kwargs["regions"], kwargs["overwrite"], kwargs["max_mismatch"], kwargs["json_out"], options, kwargs["follow_symlinks"], kwargs["strict"])
 
     command.__signature__ = inspect.Signature(params)  # type: ignore[attr-defined]
     command.__doc__ = f"{reader.description}"

@@ -19,6 +19,7 @@ from typing import Any, Callable
 import numpy as np
 
 from fdtools.errors import StoreError
+from fdtools.finite import require_finite
 from fdtools.evaluate.protocol import GroundTruth, ProtocolSelection, gt_stride, load_ground_truth
 from fdtools.evaluate.regions import RegionChoice
 from fdtools.metrics import diversity, mean_over_replicates, rig, vertex
@@ -96,7 +97,10 @@ class PredictionStore:
             have = sorted(self.index.get(member, {}))
             raise StoreError(f"{self.path}: no prediction for {member!r} under condition {condition!r}"
                              + (f" (conditions present: {', '.join(have)})" if have else " (source absent)"))
-        return [self.ds.sequence(found[k]).frames for k in sorted(found)]
+        frames = [self.ds.sequence(found[k]).frames for k in sorted(found)]
+        for k, values in zip(sorted(found), frames):  # a NaN prediction is refused, not scored as "nan"
+            require_finite(f"{self.path}/{self.ds.name}/{found[k]}: predicted frames", values)
+        return frames
 
 
 @dataclass
@@ -161,8 +165,10 @@ def score_all(gt_ds: Any, selection: ProtocolSelection, scorer: Scorer, *, store
                 cond_div[label].append(diversity.pairwise_distance(_cut(firsts), scorer.kind))
         gt = at(base_stride)
         for label, predict in baselines.items():
+            prediction = predict(gt)
+            require_finite(f"baseline {label} for {member}: predicted frames", prediction)
             rows[label].append({"member": member, "sequence": gt.sequence, "subject": gt.subject, "condition": "-", "sample": 0,
-                                "terms": scorer.terms(predict(gt), gt)})
+                                "terms": scorer.terms(prediction, gt)})
         if progress is not None:
             progress()
     results = {}

@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from fdtools.errors import ConfigError
+from fdtools.finite import require_finite
 from fdtools.export.arrays import export_npy, export_obj, export_ply
 from fdtools.export.common import ExportInfo, atomic_file, file_stem
 from fdtools.export.gltf import export_glb, export_gltf
@@ -134,6 +135,8 @@ def run_export(plan: ExportPlan, out_dir: str | Path, *, on_sequence: Callable[[
     entries = []
     for name in plan.names:
         seq = plan.ds.sequence(name)
+        # every format writes these frames (or values computed from them): none may carry NaN/Inf out
+        require_finite(f"{plan.info.store}/{plan.info.dataset}/{name}: frames", seq.frames)
         files = plan.exporter(seq, plan.info, out_dir, plan.options)
         entries.append({"sequence": name, "subject": seq.subject, "frames": seq.n_frames, "fps": seq.fps,
                         "audio": any(Path(f).suffix == ".wav" for f in files),

@@ -126,6 +126,13 @@ class FormatReader:
             raise TypeError(f"{self.name}: unknown option(s) {sorted(unknown)}")
         known.update(options)
         self.opts: dict[str, Any] = known
+        # files of the tree a user gave that do not make it whole into the store, with why (see `report`)
+        self.reported: dict[str, str] = {}
+
+    def report(self, path: str | Path, problem: str) -> None:
+        """Note that ``path`` (a file the user gave) is not read, or not wholly, and why. Ingest warns
+        about each noted file by name, and ``--strict`` makes it an error: nothing vanishes silently."""
+        self.reported.setdefault(str(path), problem)
 
     @classmethod
     def detect(cls, root: Path) -> bool:

@@ -43,6 +43,8 @@ from fdtools.formats.common import complete_numbered_frames, fill_gaps_option, f
 from fdtools.formats.meshes import read_mesh, surface_area
 from fdtools.formats.safe_pickle import safe_load
 
+COMPRESSED_ARCHIVE = re.compile(r"(.+?)\.(?:tar\.gz|tgz|tar\.bz2|tbz2|tar\.xz|txz|tar\.zst|zip|7z|rar)", re.IGNORECASE)
+
 BIWI_VERTICES = 23370
 BIWI_FPS = 25.0
 # Subjects of the corpus: CodeTalker BIWI/data_preprocess/creatDataset_BIWI.m.
@@ -319,6 +321,10 @@ class BiwiReader(FormatReader):
             subject = subject_dir.name
             for entry in sorted(subject_dir.iterdir()):
                 token = entry.name[:-4] if entry.suffix.lower() == ".tar" and entry.is_file() else entry.name if entry.is_dir() else None
+                packed = COMPRESSED_ARCHIVE.fullmatch(entry.name) if entry.is_file() else None
+                if packed and parse_sequence_token(packed[1]) is not None:
+                    self.report(entry, "a compressed archive is not read: unpack it, or keep the sequence as an uncompressed .tar")
+                    continue
                 parsed = parse_sequence_token(token) if token else None
                 if parsed is None or not self._wanted(parsed[0]):
                     continue

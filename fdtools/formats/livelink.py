@@ -141,7 +141,12 @@ class LiveLinkReader(FormatReader):
             raise SourceNotFoundError(f"{self.root}: Live Link Face CSV or folder not found")
         takes, ignored = [], []
         for path in sorted(self.root.rglob("*.csv")):
-            (takes if _is_llf_header(_read_header(path)) else ignored).append(path)
+            header = _read_header(path)
+            (takes if _is_llf_header(header) else ignored).append(path)
+            if not _is_llf_header(header):
+                self.report(path, "0 bytes: an empty take, not ingested" if path.stat().st_size == 0 else
+                            f"first column is {header[0]!r}, not 'Timecode': not a Live Link Face take, not ingested" if header else
+                            "no header row: not a Live Link Face take, not ingested")
         return takes, [p.relative_to(self.root).as_posix() for p in ignored]
 
     def _resolve_channels(self) -> list[str]:

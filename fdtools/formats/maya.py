@@ -160,6 +160,7 @@ class MayaRigReader(FormatReader):
             match = FILE_PATTERN.match(path.stem)
             if not match:
                 skipped["unrecognised"].append(rel)
+                self.report(path, "a -v2 CSV whose name is not <actor>_<start>-<end>...: not ingested")
                 continue
             key = self._take_key(path, int(match["actor"]))
             takes[key].append((int(match["start"]), int(match["end"]), path))
@@ -260,6 +261,9 @@ class MayaRigReader(FormatReader):
             audio = self._audio_for(files[0][2], actor, take)
             if audio is not None:
                 info.append(("audio", audio.relative_to(self.root).as_posix()))
+            else:
+                self.report(files[0][2], f"no audio beside it (head_{actor}.wav{f' or Take{take}.wav' if take is not None else ''}); "
+                                         "the take is stored without audio")
             items.append(SourceItem(name=self._sequence_name(key), subject=f"actor{actor}", paths=tuple(paths), info=tuple(info)))
         names = [it.name for it in items]
         duplicates = sorted({n for n in names if names.count(n) > 1})

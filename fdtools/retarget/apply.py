@@ -159,7 +159,7 @@ def run_apply(plan: ApplyPlan, out: str | Path, *, name: str | None = None, over
 
 
 def _retargeted(compiled: CompiledMap, seq: Any, upper_face: "UpperFace | None") -> Any:
-    frames = compiled.apply(seq.frames)
+    frames = compiled.apply(seq.frames, f"{seq.name}: frames retargeted")
     return upper_face.apply(seq.name, frames) if upper_face is not None else frames
 
 

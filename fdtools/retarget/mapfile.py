@@ -185,7 +185,11 @@ class CompiledMap:
                 self.curves.append((j, np.asarray(xs, np.float64), np.asarray(ys, np.float64)))
         self.columns = columns
 
-    def apply(self, frames: np.ndarray) -> np.ndarray:
+    def apply(self, frames: np.ndarray, what: str = "retargeted frames") -> np.ndarray:
+        """The target channels of ``frames``; NonFiniteError naming ``what`` when the map makes NaN/Inf
+        (checked before the clamp, which would hide an overflow as the clamp's bound, and in float32)."""
+        from fdtools.finite import require_finite
+
         # float64 throughout: a weight-1 single-source target reproduces its float32 source bit-exactly
         x = np.asarray(frames, np.float64)
         y = x @ self.weights
@@ -195,6 +199,8 @@ class CompiledMap:
         y = y * self.gain + self.offset
         for j, xs, ys in self.curves:
             y[:, j] = np.interp(y[:, j], xs, ys)
+        with np.errstate(over="ignore"):
+            require_finite(what, y.astype(np.float32))
         y = np.clip(y, self.lo, self.hi)
         return y.astype(np.float32)
 

@@ -22,6 +22,7 @@ the run's own schedule without retraining.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -73,6 +74,8 @@ class SamplerSettings:
 
             steps = DEFAULT_STEPS
         eta = float(eta if eta is not None else defaults.get("eta", 0.0))
+        if not math.isfinite(eta) or eta < 0:  # inf/NaN noise scales make every frame NaN
+            raise ConfigError(f"--eta must be a finite number >= 0 (DDIM's noise scale: 0 deterministic, 1 as DDPM), got {eta}")
         return cls(sampler=name, steps=None if steps is None or int(steps) == n_train else int(steps), eta=eta,
                    seed=int(seed if seed is not None else defaults.get("seed", 0)), condition_noise=defaults.get("condition_noise", "shared"))
 

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from fdtools.audio.encoders import get_encoder
-from fdtools.errors import ConfigError
+from fdtools.errors import ConfigError, FormatError
 from fdtools.model.config import ModelConfig
 from fdtools.model.facediffuser import FaceDiffuser
 from fdtools.train.checkpoint import find_checkpoint, load_checkpoint
@@ -229,6 +229,14 @@ def _joint_head(path: Path, ckpt: dict[str, Any], head: str | None) -> tuple[Fac
     return joint.head(head), single, joint
 
 
+def _check_finite_weights(model: torch.nn.Module, path: Path) -> None:
+    """FormatError naming the checkpoint and the first weight holding NaN/Inf (a diverged run samples NaN)."""
+    for name, tensor in list(model.named_parameters()) + list(model.named_buffers()):
+        if tensor.is_floating_point() and tensor.device.type != "meta" and not bool(torch.isfinite(tensor).all()):
+            bad = int((~torch.isfinite(tensor)).sum())
+            raise FormatError(path, f"weight {name} holds {bad} NaN/Inf value(s) of {tensor.numel()}: the run diverged; sample another checkpoint")
+
+
 def load_run(run_dir: str | Path, checkpoint: str | None = None, device: str | torch.device = "cpu", head: str | None = None) -> Run:
     """Load ``RUN/best.pt`` or ``RUN/last.pt`` (``None``: the pipeline's ``sample.checkpoint``, else best).
 
@@ -275,6 +283,7 @@ def load_run(run_dir: str | Path, checkpoint: str | None = None, device: str | t
     if device.type == "cuda" and not torch.cuda.is_available():
         raise ConfigError("--device cuda: no CUDA device is available here")
     loaded = joint if joint is not None else model
+    _check_finite_weights(loaded, path)
     loaded.to(device).eval()
     for param in loaded.parameters():
         param.requires_grad_(False)

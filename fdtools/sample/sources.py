@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from fdtools.errors import ConfigError, FormatError, SourceNotFoundError
+from fdtools.errors import AudioDecodeError, ConfigError, FormatError, SourceNotFoundError
 
 AUDIO_SUFFIXES = (".wav", ".flac", ".ogg", ".mp3", ".m4a", ".aiff", ".aif")
 
@@ -67,9 +67,7 @@ def read_audio_file(path: Path) -> tuple[np.ndarray, int]:
 
     try:
         return load_audio_16k(path)
-    except FormatError as first:
-        if not path.is_file():
-            raise
+    except AudioDecodeError as first:  # not for a truncated or non-finite file: those are damaged, not undecodable
         try:  # formats libsndfile lacks (e.g. some mp3/m4a) through librosa's audioread fallback
             import warnings
 
@@ -83,6 +81,8 @@ def read_audio_file(path: Path) -> tuple[np.ndarray, int]:
             raise first from None
         if audio.size == 0:
             raise FormatError(path, "audio file holds no samples") from None
+        if not np.isfinite(audio).all():
+            raise FormatError(path, "audio contains NaN or Inf samples") from None
         return np.ascontiguousarray(audio, np.float32), native_rate
 
 

@@ -28,7 +28,8 @@ import numpy as np
 import zarr
 
 from fdtools._version import __version__
-from fdtools.errors import StoreError
+from fdtools.errors import NonFiniteError, StoreError
+from fdtools.finite import require_finite
 from fdtools.formats.base import DatasetDescription, SourceSequence
 from fdtools.store import layout as L
 from fdtools.store._json import read_json, to_jsonable, update_zarr_attrs, write_json_atomic
@@ -275,6 +276,8 @@ class DatasetWriter:
         if seq.name in self._names:
             raise StoreError(f"{seq.name}: duplicate sequence name in dataset {self.name!r}")
         audio = np.zeros(0, np.float32) if seq.audio is None else np.ascontiguousarray(seq.audio, dtype=np.float32)
+        self._require_finite(seq, audio)
+        self._require_finite(seq, frames, "frames")
         row = self._row(seq, notes, self._frames.total, int(frames.shape[0]), int(audio.shape[0]))
         if source_stamp:
             row["source_stamp"] = source_stamp  # journal only; not a table column
@@ -306,6 +309,19 @@ class DatasetWriter:
         if time.monotonic() - self._last_checkpoint > self.checkpoint_seconds:
             self.checkpoint()
 
+    def _require_finite(self, seq: SourceSequence, values: np.ndarray, what: str | None = None) -> None:
+        """StoreError naming the dataset and sequence when ``values`` (``what``; default: the audio and the
+        subject's template) hold NaN/Inf: nothing non-finite is written into a store."""
+        try:
+            if what is not None:
+                require_finite(f"{self.name}/{seq.name}: {what}", values)
+                return
+            require_finite(f"{self.name}/{seq.name}: audio", values)
+            if self.desc.kind == "vertex" and seq.subject in self.desc.templates:
+                require_finite(f"{self.name}/{seq.name}: template of {seq.subject}", self.desc.templates[seq.subject])
+        except NonFiniteError as err:
+            raise StoreError(str(err)) from None
+
     def add_streamed(self, seq: SourceSequence, chunks: Iterable[np.ndarray], notes: dict[str, Any] | None = None) -> int:
         """Append one sequence whose frames arrive in chunks ``(n, C)`` (``seq.frames`` is ignored;
         ``seq.timestamps`` and ``seq.valid``, when set, cover the whole sequence).
@@ -318,6 +334,7 @@ class DatasetWriter:
         if self.desc.kind == "vertex" and seq.subject not in self.desc.templates:
             raise StoreError(f"{seq.name}: no template for subject {seq.subject!r}")
         audio = np.zeros(0, np.float32) if seq.audio is None else np.ascontiguousarray(seq.audio, dtype=np.float32)
+        self._require_finite(seq, audio)
         # seq.timestamps and seq.valid, when given, cover the whole sequence; they are sliced chunk by chunk
         stamps = None if seq.timestamps is None else np.asarray(seq.timestamps, np.float64)
         valid = None if seq.valid is None else np.asarray(seq.valid, dtype=bool).astype(np.uint8)
@@ -329,6 +346,7 @@ class DatasetWriter:
             if chunk.ndim != 2 or chunk.shape[1] != self.n_channels:
                 raise StoreError(f"{seq.name}: frames have shape {chunk.shape}, expected (T, {self.n_channels})")
             n = chunk.shape[0]
+            self._require_finite(seq, chunk, f"frames {count}..{count + n - 1}")
             for given, what in ((stamps, "timestamps"), (valid, "validity mask entries")):
                 if given is not None and len(given) < count + n:
                     raise StoreError(f"{seq.name}: {len(given)} {what} for more frames than that")
