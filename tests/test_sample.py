@@ -204,6 +204,34 @@ def test_append_refuses_to_drop_splits_and_features(runs, tmp_path):
     assert (after.splits, after.sequences) == before and "enc" in after.feature_keys
 
 
+@pytest.mark.parametrize("eta", [float("inf"), float("nan"), -0.5])
+def test_eta_that_is_not_a_finite_noise_scale_is_refused(runs, eta):
+    from fdtools.errors import ConfigError
+    from fdtools.sample import load_run
+    from fdtools.sample.engine import SamplerSettings
+
+    with pytest.raises(ConfigError, match="--eta must be a finite number >= 0"):
+        SamplerSettings.resolve(load_run(runs["rig"]), "ddim", 2, eta)
+
+
+def test_checkpoint_with_nan_weights_is_refused(runs, tmp_path):
+    import shutil
+
+    import torch
+
+    from fdtools.errors import FormatError
+    from fdtools.sample import load_run
+
+    run_dir = Path(shutil.copytree(runs["rig"], tmp_path / "run"))
+    for name in ("best.pt", "last.pt"):
+        ckpt = torch.load(run_dir / name, weights_only=True)
+        key = next(k for k, v in ckpt["model"].items() if v.is_floating_point())
+        ckpt["model"][key].view(-1)[0] = float("nan")
+        torch.save(ckpt, run_dir / name)
+    with pytest.raises(FormatError, match=rf"best.pt: weight .* holds 1 NaN/Inf value"):
+        load_run(run_dir)
+
+
 def test_store_sources_test_b_and_template(runs, tmp_path):
     from fdtools.formats.meshes import write_obj
     from fdtools.sample import ClipSource, load_run, load_template, sample_to_store
