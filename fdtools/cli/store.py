@@ -51,11 +51,15 @@ def validate(
     quick: bool = typer.Option(False, "--quick", help="Check chunk files' presence and sizes only; skip reading the data (checksums, NaN/Inf)."),
 ) -> None:
     """Check a store completely (every chunk against its checksum); exit non-zero and list every problem found."""
-    from fdtools.store.validate import validate_store
+    from fdtools.store.reader import is_url
+    from fdtools.store.validate import validate_store, writes_in_progress
 
     problems = validate_store(store, quick=quick)
+    in_progress = [] if is_url(store) else writes_in_progress(store)
+    if in_progress and not json_out:  # a live writer's partial dataset is not debris
+        err_console.print(f"note: a write is in progress beside the store ({', '.join(in_progress)}); it is not part of the store yet", highlight=False)
     if json_out:
-        print_json({"store": str(store), "valid": not problems, "problems": problems})
+        print_json({"store": str(store), "valid": not problems, "problems": problems, "writes_in_progress": in_progress})
     elif problems:
         for problem in problems:
             err_console.print(f"  - {problem}", highlight=False, soft_wrap=True)

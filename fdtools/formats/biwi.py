@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from fdtools.errors import FormatError, SourceNotFoundError
+from fdtools.formats.archives import open_tar
 from fdtools.formats.base import (
     DatasetDescription,
     FormatOption,
@@ -431,7 +432,7 @@ class BiwiReader(FormatReader):
         numbered = []
         max_member = 8 + 12 * self._n_vertices  # a .vl frame of this topology is never larger
         try:
-            with tarfile.open(tar_path, "r:*") as archive:
+            with open_tar(tar_path) as archive:
                 for member in archive:
                     number = frame_number(member.name) if member.isfile() else None
                     if number is None:

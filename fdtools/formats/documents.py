@@ -60,6 +60,17 @@ def _bounded_loader(base: type) -> type:
     class BoundedLoader(base):  # type: ignore[misc, valid-type]
         """A SafeLoader that checks the composed node graph before building any Python object."""
 
+        _depth = 0
+
+        def compose_node(self, parent, index):  # noqa: ANN001, ANN201 - yaml's API; refuses depth as it composes
+            self._depth += 1
+            try:
+                if self._depth > MAX_DEPTH:
+                    raise FormatError(self.name, f"YAML nested deeper than {MAX_DEPTH} levels")
+                return super().compose_node(parent, index)
+            finally:
+                self._depth -= 1
+
         def get_single_node(self):  # noqa: ANN201 - yaml's API
             node = super().get_single_node()
             if node is not None:
@@ -106,6 +117,18 @@ def _check_nodes(source: object, root: Any) -> None:
         stack.extend((c, depth + 1, False) for c in children if id(c) not in sizes)
 
 
+def _flow_depth(text: str) -> int:
+    """The deepest nesting of ``[``/``{`` in ``text``, brackets counted as written (also inside quotes:
+    an over-estimate only for text holding over :data:`MAX_DEPTH` unclosed brackets in strings)."""
+    import numpy as np
+
+    codes = np.frombuffer(text.encode("utf-8", "replace"), np.uint8)
+    if not codes.size:
+        return 0
+    step = np.isin(codes, (0x5B, 0x7B)).astype(np.int32) - np.isin(codes, (0x5D, 0x7D)).astype(np.int32)
+    return int(np.cumsum(step).max())
+
+
 _LOADERS: dict[type, type] = {}
 
 
@@ -116,6 +139,8 @@ def parse_yaml(text: str, source: object, loader: type | None = None) -> Any:
 
     if len(text) > MAX_DOCUMENT_BYTES:
         raise FormatError(source, f"{len(text)} bytes of YAML (at most {MAX_DOCUMENT_BYTES})")
+    if _flow_depth(text) > MAX_DEPTH:  # PyYAML's scanner is quadratic in flow nesting: refuse before it runs
+        raise FormatError(source, f"YAML nested deeper than {MAX_DEPTH} levels")
     base = loader or yaml.SafeLoader
     if not issubclass(base, yaml.SafeLoader):
         raise TypeError("parse_yaml takes SafeLoader subclasses only")

@@ -52,3 +52,19 @@ class WriterLock:
                 os.unlink(self.path)
             self.lock.release()
             self.lock = None
+
+
+def writer_lock_held(partial: Path) -> bool:
+    """Whether a live process holds the WriterLock of ``partial`` (a write in progress, not debris)."""
+    path = partial.parent / f"{partial.name}.lock"
+    if not path.exists():  # a writer creates its lock file before writing and removes it when done
+        return False
+    probe = _file_lock(path)
+    try:
+        probe.acquire(timeout=0)
+    except Timeout:
+        return True
+    except OSError:
+        return False
+    probe.release()
+    return False

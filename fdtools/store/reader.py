@@ -21,6 +21,7 @@ import numpy as np
 import zarr
 
 from fdtools.errors import StaleStoreError, StoreError, StoreVersionError
+from fdtools.formats.archives import zip_problems
 from fdtools.formats.references import links_leading_out
 from fdtools.store import layout as L
 from fdtools.store._json import to_jsonable, update_zarr_attrs
@@ -88,6 +89,9 @@ class Store:
         elif self.is_zip:
             if mode != "r":
                 raise StoreError(f"{self.path}: a packed store is read-only")
+            problems = zip_problems(self.path)
+            if problems:  # checked before zarr reads a member
+                raise StoreError(problems[0] + (f" (and {len(problems) - 1} more problem(s); see fdtools validate)" if len(problems) > 1 else ""))
             self._zstore = zarr.storage.ZipStore(str(self.path), mode="r")
         else:
             if not (self.path / "zarr.json").is_file():

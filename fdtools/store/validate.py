@@ -28,7 +28,11 @@ from zarr.core.sync import sync
 
 from fdtools._resources import validate_against
 from fdtools.errors import StoreError
+from fdtools.formats.archives import zip_problems
+from fdtools.formats.references import links_leading_out
 from fdtools.store import layout as L
+from fdtools.store._json import read_json
+from fdtools.store._lock import writer_lock_held
 from fdtools.store._chunkfiles import ChunkFiles
 from fdtools.store.checksums import fill_crc, rows_crc
 
@@ -178,6 +182,32 @@ def check_chunks(group: zarr.Group, name: str, problems: list[str], *, offsets: 
     return lost
 
 
+def writes_left_behind(store: Path) -> list[str]:
+    """Names of the partial datasets beside ``store`` that no live writer holds (debris of an interrupted write)."""
+    if not store.parent.exists():
+        return []
+    return sorted(p.name for p in store.parent.glob(f".{store.name}.*.partial") if not writer_lock_held(p))
+
+
+def writes_in_progress(store: str | Path) -> list[str]:
+    """Names of the partial datasets beside ``store`` a live writer is writing right now (not a problem)."""
+    store = Path(store)
+    if not store.parent.exists():
+        return []
+    return sorted(p.name for p in store.parent.glob(f".{store.name}.*.partial") if writer_lock_held(p))
+
+
+def _corrupt_metadata(store: Path) -> list[str]:
+    """A problem naming each ``zarr.json`` of a directory store that is not a readable JSON object."""
+    problems = []
+    for meta in sorted(store.rglob("zarr.json")):
+        try:
+            read_json(meta)
+        except StoreError as err:
+            problems.append(str(err))
+    return problems
+
+
 def validate_store(path: str | Path, *, quick: bool = False) -> list[str]:
     """Return every problem found in the store at ``path`` (an empty list means valid).
 
@@ -195,15 +225,22 @@ def validate_store(path: str | Path, *, quick: bool = False) -> list[str]:
             return [str(err)]
     else:
         path = Path(path)
-        partials = sorted(p.name for p in path.parent.glob(f".{path.name}.*.partial")) if path.parent.exists() else []
+        partials = writes_left_behind(path)
         if not path.exists():
             hint = f"; an interrupted write left {', '.join(partials)} (re-run the ingest to resume)" if partials else ""
             return [f"{path}: store not found{hint}"]
         if path.suffix == ".zip":
+            unsafe = zip_problems(path)
+            if unsafe:  # nothing of an unsafe zip is read
+                return unsafe
             zstore = zarr.storage.ZipStore(str(path), mode="r")
         else:
             if not (path / "zarr.json").is_file():
                 return [f"{path}: not a zarr store (no zarr.json)"]
+            unsafe = [f"{link}: a symlink leading out of the store" for link in links_leading_out(path, limit=20)]
+            unsafe += _corrupt_metadata(path)
+            if unsafe:  # zarr would read through them (or fail on them without naming the file)
+                return unsafe
             zstore = zarr.storage.LocalStore(str(path), read_only=True)
     try:
         root = zarr.open_group(zstore, mode="r", zarr_format=3)
