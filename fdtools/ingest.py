@@ -18,7 +18,9 @@ real mismatch, more than half a frame, trims anything: frames past the end of th
 a frame is rounding and is cut silently but still recorded. Each sequence's notes carry the
 amounts and ``alignment`` = ``exact`` | ``rounding`` | ``padded`` | ``trimmed``. A mismatch above ``max_mismatch``
 seconds (default 0.5 s) is still trimmed but raises a warning, listed in the report and the store's
-provenance.
+provenance. Audio covering less than ``MIN_AUDIO_FRACTION`` (half) of its frames' duration is refused:
+such a file does not belong to those frames (a truncated copy, the wrong take), and trimming would
+throw most of the frames away.
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ from fdtools.store.stats import RunningStats
 from fdtools.store.writer import DatasetWriter
 
 DEFAULT_MAX_MISMATCH = 0.5
+MIN_AUDIO_FRACTION = 0.5  # audio shorter than this share of its frames is refused, not trimmed
 # bumped when the alignment rule changes, so an interrupted ingest never resumes under another rule
 ALIGNMENT_RULE = "keep frames inside the audio; pad the sub-frame remainder; trim real mismatches"
 
@@ -91,6 +94,10 @@ def align_audio_and_frames(seq: SourceSequence, max_mismatch: float = DEFAULT_MA
     keep_frames = min(n_frames, int(np.ceil((n_samples - 1e-3) / samples_per_frame)))
     if keep_frames == 0:
         raise FormatError(seq.audio_file or seq.source_file, f"audio ({audio_seconds:.3f} s) is shorter than one frame")
+    if audio_seconds < MIN_AUDIO_FRACTION * frame_seconds:
+        raise FormatError(seq.audio_file or seq.source_file,
+                          f"audio ({audio_seconds:.3f} s) covers under {MIN_AUDIO_FRACTION:.0%} of its {n_frames} frames "
+                          f"({frame_seconds:.3f} s): not the audio of these frames (truncated, or another take's)")
     keep_samples = int(round(keep_frames * samples_per_frame))
     padded = max(0, keep_samples - n_samples)
     audio = seq.audio[:keep_samples]

@@ -81,6 +81,18 @@ def test_real_mismatches_are_trimmed_and_recorded():
     assert exact.notes["alignment"] == "exact" and exact.notes["padded_samples"] == exact.notes["trimmed_samples"] == 0
 
 
+@pytest.mark.parametrize("n_samples", [10, 640 * 11])  # 24 frames need 15360 samples; 11.x frames is under half
+def test_audio_much_shorter_than_its_frames_is_refused_not_trimmed(n_samples):
+    from fdtools.errors import FormatError
+    from fdtools.ingest import MIN_AUDIO_FRACTION
+
+    assert MIN_AUDIO_FRACTION == 0.5
+    with pytest.raises(FormatError, match=r"covers under 50% of its 24 frames \(0.960 s\): not the audio of these frames"):
+        align_audio_and_frames(_seq(24, n_samples, 25.0))
+    kept, _ = align_audio_and_frames(_seq(24, 640 * 12, 25.0))  # exactly half: trimmed, with the usual notes
+    assert len(kept.frames) == 12 and kept.notes["alignment"] == "trimmed"
+
+
 def test_a_frame_past_the_end_of_the_audio_is_dropped():
     # the audio ends exactly where frame 10 would start: frame 10 is outside it
     seq, _ = align_audio_and_frames(_seq(11, 6400, 25.0))
