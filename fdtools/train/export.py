@@ -29,6 +29,7 @@ from typing import Any
 import torch
 
 from fdtools.errors import FdtoolsError, FormatError, SourceNotFoundError, StoreError
+from fdtools.formats.documents import parse_json
 
 EXPORT_FORMAT = "fdtools-export"
 EXPORT_VERSION = 1
@@ -48,9 +49,10 @@ def is_export(path: str | Path) -> bool:
     if not (config.is_file() and (folder / WEIGHTS).is_file()):
         return False
     try:
-        return json.loads(config.read_text()).get("format") == EXPORT_FORMAT
-    except (OSError, ValueError):
+        document = parse_json(config.read_text(), config)
+    except (OSError, ValueError):  # FormatError is a ValueError
         return False
+    return isinstance(document, dict) and document.get("format") == EXPORT_FORMAT
 
 
 def _encode(value: Any) -> Any:
@@ -197,9 +199,9 @@ def load_export(folder: str | Path) -> dict[str, Any]:
         if not path.is_file():
             raise SourceNotFoundError(f"{path}: missing from the exported run")
     try:
-        config = json.loads(config_path.read_text())
-    except ValueError as err:
-        raise FormatError(config_path, f"not valid JSON ({err})") from err
+        config = parse_json(config_path.read_text(), config_path)
+    except (OSError, UnicodeDecodeError) as err:
+        raise FormatError(config_path, f"unreadable ({err})") from err
     if not isinstance(config, dict) or config.get("format") != EXPORT_FORMAT:
         raise FormatError(config_path, "not an fdtools exported run (missing format marker)")
     if int(config.get("version", 0)) > EXPORT_VERSION:
