@@ -14,6 +14,8 @@ import urllib.request
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from fdtools.errors import FormatError, StoreError
 from fdtools.formats import references
@@ -177,3 +179,42 @@ def test_viewer_closes_idle_connections_and_bounds_them(viewer):
         sock.close()
     extra.close()
     assert _get(viewer.url + "api/catalog") == 200  # slots are free again
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.binary(max_size=64), st.integers(0, 2**32 - 1), st.integers(0, 2**32 - 1))
+def test_any_glb_bytes_read_or_are_a_format_error(tmp_path, tail, declared, chunk):
+    path = tmp_path / "fuzz.glb"
+    path.write_bytes(b"glTF" + struct.pack("<III", 2, declared, chunk) + b"JSON" + tail)
+    try:
+        read_gltf(path, buffers=True)
+    except FormatError as err:
+        assert str(err).startswith(f"{path}: ") and "\n" not in str(err)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.text(max_size=40))
+def test_resolve_inside_never_leaves_the_folder(reference):
+    folder = Path(__file__).resolve().parent
+    try:
+        target = references.resolve_inside(folder, reference, "m.gltf", "buffer 0")
+    except FormatError:
+        return
+    assert references.is_inside(target, folder)
+
+
+_GLTF_VALUES = st.recursive(st.none() | st.booleans() | st.integers(-3, 2**33) | st.text(alphabet="./a:%", max_size=6),
+                            lambda children: st.lists(children, max_size=3)
+                            | st.dictionaries(st.sampled_from(["uri", "byteLength", "buffer", "byteOffset", "asset", "version"]), children, max_size=3),
+                            max_leaves=10)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.dictionaries(st.sampled_from(["asset", "buffers", "images", "bufferViews", "meshes"]), _GLTF_VALUES, max_size=4))
+def test_any_gltf_document_reads_or_is_a_format_error(tmp_path, document):
+    path = tmp_path / "fuzz.gltf"
+    path.write_text(json.dumps(document))
+    try:
+        read_gltf(path, buffers=True)
+    except FormatError as err:
+        assert str(err).startswith(f"{path}: ") and "\n" not in str(err)

@@ -19,6 +19,8 @@ from fdtools.formats.documents import MAX_DOCUMENT_BYTES, parse_json
 from fdtools.formats.references import MAX_DATA_URI_BYTES, decode_data_uri, resolve_inside
 
 GLB_MAGIC = b"glTF"
+GLTF_ARRAYS = ("accessors", "animations", "buffers", "bufferViews", "cameras", "images", "materials", "meshes", "nodes",
+               "samplers", "scenes", "skins", "textures")
 JSON_CHUNK, BIN_CHUNK = 0x4E4F534A, 0x004E4942
 
 
@@ -58,6 +60,24 @@ def _read_glb(path: Path) -> tuple[bytes, bytes | None]:
         raise FormatError(path, "GLB without a JSON chunk first")
     binary = next((data for kind, data in chunks[1:] if kind == BIN_CHUNK), None)
     return chunks[0][1], binary
+
+
+def _natural(value: Any) -> bool:
+    return value is None or (isinstance(value, int) and not isinstance(value, bool) and value >= 0)
+
+
+def _check_structure(path: Path, document: dict) -> None:
+    """The parts of a glTF this module reads have the types the spec gives them."""
+    for key in GLTF_ARRAYS:
+        if key in document and (not isinstance(document[key], list) or not all(isinstance(v, dict) for v in document[key])):
+            raise FormatError(path, f"'{key}' is not a list of objects")
+    for i, buffer in enumerate(document.get("buffers", [])):
+        if not _natural(buffer.get("byteLength")):
+            raise FormatError(path, f"buffer {i}: byteLength {buffer.get('byteLength')!r} is not a count of bytes")
+    for i, view in enumerate(document.get("bufferViews", [])):
+        for field in ("buffer", "byteOffset", "byteLength", "byteStride"):
+            if not _natural(view.get(field)):
+                raise FormatError(path, f"bufferView {i}: {field} {view.get(field)!r} is not a non-negative integer")
 
 
 def _check_references(path: Path, doc: Any) -> None:
@@ -134,6 +154,7 @@ def read_gltf(path: str | Path, *, buffers: bool = False) -> Any:
     document = parse_json(text, path)
     if not isinstance(document, dict):
         raise FormatError(path, "not a glTF document (the JSON is not an object)")
+    _check_structure(path, document)
     try:
         doc = g.GLTF2.from_json(text, infer_missing=True)  # text already parsed within bounds above
     except Exception as err:  # dataclasses_json raises whatever a wrong field type gives
