@@ -20,7 +20,6 @@ another vertex count, missing names, non-finite values).
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +27,7 @@ import numpy as np
 
 from fdtools.basis.model import BlendshapeBasis
 from fdtools.errors import FormatError, MissingDependencyError, SourceNotFoundError
+from fdtools.formats.documents import parse_json
 from fdtools.formats.meshes import MESH_SUFFIXES, read_mesh
 from fdtools.retarget.rigfiles import GLTF_SUFFIXES, USD_SUFFIXES
 
@@ -94,8 +94,8 @@ def _ict_regions(folder: Path, n_vertices: int) -> dict[str, np.ndarray]:
     if not path.is_file():
         return {}
     try:
-        doc = json.loads(path.read_text())
-    except (OSError, ValueError) as err:
+        doc = parse_json(path.read_text(), path)
+    except (OSError, UnicodeDecodeError) as err:
         raise FormatError(path, f"unreadable JSON ({err})") from err
     regions = {}
     for key, name in ICT_REGION_KEYS.items():
@@ -200,22 +200,10 @@ def _accessor(path: Path, doc: Any, blob: bytes, index: int) -> np.ndarray:
 
 def read_gltf_basis(path: str | Path) -> BlendshapeBasis:
     """The first glTF/GLB mesh with named morph targets as a basis (all its triangle primitives joined)."""
-    import warnings
-
-    from fdtools.retarget.rigfiles import read_gltf
+    from fdtools.formats.gltf_file import read_gltf
 
     path = Path(path)
-    doc = read_gltf(path)
-    try:
-        import pygltflib
-    except ImportError as err:  # pragma: no cover - read_gltf already checked
-        raise MissingDependencyError("reading glTF needs pygltflib (pip install 'fdtools[export]')") from err
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            doc.convert_buffers(pygltflib.BufferFormat.BINARYBLOB)
-        except Exception as err:  # a missing .bin beside a .gltf, a bad data URI
-            raise FormatError(path, f"buffers not readable ({type(err).__name__}: {err})") from err
+    doc = read_gltf(path, buffers=True)
     blob = bytes(doc.binary_blob() or b"")
     for mesh in doc.meshes:
         prims = [p for p in mesh.primitives if p.targets]

@@ -47,7 +47,8 @@ import numpy as np
 import yaml
 
 from fdtools._resources import validate_against
-from fdtools.errors import ConfigError
+from fdtools.errors import ConfigError, FormatError
+from fdtools.formats.documents import parse_json, parse_yaml
 from fdtools.retarget.matching import suggest
 from fdtools.retarget.namesets import get_name_set, is_name_set
 
@@ -184,7 +185,11 @@ class CompiledMap:
                 self.curves.append((j, np.asarray(xs, np.float64), np.asarray(ys, np.float64)))
         self.columns = columns
 
-    def apply(self, frames: np.ndarray) -> np.ndarray:
+    def apply(self, frames: np.ndarray, what: str = "retargeted frames") -> np.ndarray:
+        """The target channels of ``frames``; NonFiniteError naming ``what`` when the map makes NaN/Inf
+        (checked before the clamp, which would hide an overflow as the clamp's bound, and in float32)."""
+        from fdtools.finite import require_finite
+
         # float64 throughout: a weight-1 single-source target reproduces its float32 source bit-exactly
         x = np.asarray(frames, np.float64)
         y = x @ self.weights
@@ -194,6 +199,8 @@ class CompiledMap:
         y = y * self.gain + self.offset
         for j, xs, ys in self.curves:
             y[:, j] = np.interp(y[:, j], xs, ys)
+        with np.errstate(over="ignore"):
+            require_finite(what, y.astype(np.float32))
         y = np.clip(y, self.lo, self.hi)
         return y.astype(np.float32)
 
@@ -210,9 +217,9 @@ def read_map_document(path: str | Path) -> dict[str, Any]:
     except (OSError, UnicodeDecodeError) as err:
         raise ConfigError(f"{path}: unreadable retarget map ({err})") from err
     try:
-        doc = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
-    except (json.JSONDecodeError, yaml.YAMLError) as err:
-        raise RetargetMapError(path, [f"not valid {'JSON' if path.suffix.lower() == '.json' else 'YAML'}: {err}".replace("\n", " ")]) from err
+        doc = parse_json(text, path) if path.suffix.lower() == ".json" else parse_yaml(text, path)
+    except FormatError as err:
+        raise RetargetMapError(path, [err.problem]) from None
     return doc
 
 

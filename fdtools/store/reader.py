@@ -21,6 +21,8 @@ import numpy as np
 import zarr
 
 from fdtools.errors import StaleStoreError, StoreError, StoreVersionError
+from fdtools.formats.archives import zip_problems
+from fdtools.formats.references import links_leading_out
 from fdtools.store import layout as L
 from fdtools.store._json import to_jsonable, update_zarr_attrs
 from fdtools.store._lock import metadata_lock
@@ -87,10 +89,16 @@ class Store:
         elif self.is_zip:
             if mode != "r":
                 raise StoreError(f"{self.path}: a packed store is read-only")
+            problems = zip_problems(self.path)
+            if problems:  # checked before zarr reads a member
+                raise StoreError(problems[0] + (f" (and {len(problems) - 1} more problem(s); see fdtools validate)" if len(problems) > 1 else ""))
             self._zstore = zarr.storage.ZipStore(str(self.path), mode="r")
         else:
             if not (self.path / "zarr.json").is_file():
                 raise StoreError(f"{self.path}: not a zarr store (no zarr.json)")
+            outside = links_leading_out(self.path)
+            if outside:  # a store never reads (nor the viewer serves) a file from elsewhere on disk
+                raise StoreError(f"{outside[0]}: a symlink leading out of the store (stores hold their own files; copy it in)")
             self._zstore = zarr.storage.LocalStore(str(self.path), read_only=(mode == "r"))
         try:
             # local readers read each node's own metadata (always current); a URL uses the consolidated
