@@ -10,11 +10,13 @@ rotations (``headYaw`` ... ``rightEyeRoll``, group ``head_eye_rotation``; option
 leaves them out). The dataset keeps the channels present in *every* CSV of the tree; any channel
 missing from some take is dropped for all and listed in ``extra["dropped_channels"]``.
 
-Timecodes ``HH:MM:SS:FF.mmm`` become seconds as ``h*3600 + m*60 + s + FF.mmm / timecode_fps``
-(option ``timecode_fps``, default 60), taken relative to the first row; the absolute start is kept in
-the notes. The frame rate is inferred from the median timecode step (snapped to a standard rate when
-within 0.5 %) unless option ``fps`` is given: the sample capture steps ``FF`` by 2 on a 60 base, i.e.
-30 fps. A ``.wav`` with the CSV's stem beside it is loaded as the take's audio.
+Rows are placed by their full timecode ``HH:MM:SS:FF.mmm`` (sub-frame part included) on the grid of
+the rate the take itself shows (:mod:`fdtools.formats.timecode_grid`): 59.94, 60, 29.97, 30 or another
+standard rate, against a 60/30/50/25/24 fps timecode, plain or drop-frame, each row allowed
+``jitter`` (default 0.25) frames off its grid position. Frames no row holds (dropped rows) are filled
+and marked invalid, so a take has as many frames as rows plus its dropped rows. A take no rate fits is
+refused, naming what each rate missed by. Option ``fps`` skips all that: rows are consecutive frames.
+A ``.wav`` with the CSV's stem beside it is loaded as the take's audio.
 
 The subject is the name of the folder holding the CSV (or option ``subject``); the sequence name is
 the CSV stem (``S07-001``), or the relative path joined by ``_`` when a stem repeats in the tree.
@@ -41,12 +43,24 @@ from fdtools.formats.base import (
     sha256_file,
 )
 from fdtools.formats.common import place_frames
+from fdtools.formats.timecode_grid import (
+    DEFAULT_JITTER,
+    DROP_FRAME_BASES,
+    MAX_JITTER,
+    STANDARD_RATES,
+    TIMECODE_BASES,
+    GridFit,
+    NoRateFits,
+    TimecodeLabels,
+    label_seconds,
+    parse_labels,
+    place_rows,
+    timecode_problem,
+)
 from fdtools.rigs.arkit import ARKIT_52, HEAD_EYE_ROTATIONS, arkit_channel_groups, canonicalize_names
 
 TIMECODE = re.compile(r"^(?P<h>\d+):(?P<m>\d{1,2}):(?P<s>\d{1,2})[:;](?P<ff>\d+(?:\.\d*)?)$")
-STANDARD_RATES = (23.976, 24.0, 25.0, 29.97, 30.0, 48.0, 50.0, 59.94, 60.0, 90.0, 100.0, 120.0, 240.0)
 _COUNT_COLUMNS = ("blendshapecount",)
-_SECONDS_PER_DAY = 86_400.0
 
 
 def parse_timecode(text: str, timecode_fps: float) -> float:
@@ -102,8 +116,9 @@ class LiveLinkReader(FormatReader):
     kind = "rig"
     description = "Live Link Face CSV takes (Timecode, BlendShapeCount, ARKit blendshapes, head/eye rotations)"
     options = (
-        FormatOption("fps", float, None, "frame rate of the rows; default: inferred from the timecodes"),
-        FormatOption("timecode_fps", float, 60.0, "frame base of the FF timecode field"),
+        FormatOption("fps", float, None, "frame rate of the rows, which are then taken as consecutive frames; default: found from the timecodes"),
+        FormatOption("timecode_fps", float, None, f"frame base of the FF timecode field, one of {TIMECODE_BASES}; default: found from the take"),
+        FormatOption("jitter", float, DEFAULT_JITTER, f"how far (in frames, 0 to {MAX_JITTER}) a row's timecode may sit off its frame"),
         FormatOption("rotations", str, "include", "keep the 9 head/eye rotation channels", choices=("include", "drop")),
         FormatOption("subject", str, None, "subject name for every take; default: the folder holding the CSV"),
         FormatOption("missing_channels", str, "fail", "a channel some takes lack: fail on those takes, or drop it from every take",
@@ -114,12 +129,14 @@ class LiveLinkReader(FormatReader):
         super().__init__(root, **options)
         if self.opts["rotations"] not in ("include", "drop"):
             raise ConfigError(f"livelink: rotations must be include or drop, got {self.opts['rotations']!r}")
-        if not float(self.opts["timecode_fps"]) > 0:
-            raise ConfigError(f"livelink: timecode_fps must be positive, got {self.opts['timecode_fps']}")
+        if self.opts["timecode_fps"] is not None and float(self.opts["timecode_fps"]) not in TIMECODE_BASES:
+            raise ConfigError(f"livelink: timecode_fps must be one of {', '.join(map(str, TIMECODE_BASES))}, got {self.opts['timecode_fps']}")
+        if not 0.0 < float(self.opts["jitter"]) <= MAX_JITTER:
+            raise ConfigError(f"livelink: jitter must be in (0, {MAX_JITTER}] frames, got {self.opts['jitter']}")
         if self.opts["missing_channels"] not in ("fail", "drop"):
             raise ConfigError(f"livelink: missing_channels must be fail or drop, got {self.opts['missing_channels']!r}")
-        if self.opts["fps"] is not None and not float(self.opts["fps"]) > 0:
-            raise ConfigError(f"livelink: fps must be positive, got {self.opts['fps']}")
+        if self.opts["fps"] is not None and not 0.0 < float(self.opts["fps"]) <= 1000.0:
+            raise ConfigError(f"livelink: fps must be in (0, 1000], got {self.opts['fps']}")
         self._channels: list[str] | None = None
         self._dropped: list[str] = []
 
@@ -170,8 +187,9 @@ class LiveLinkReader(FormatReader):
         takes, ignored = self._scan()
         fps = self.opts["fps"]
         if fps is None:
-            _, times, _ = self._read_rows(takes[0], names, max_rows=300)
-            fps = self._infer_fps(times) or 0.0
+            _, labels, _ = self._read_rows(takes[0], names, max_rows=300)
+            fit = self._fit(takes[0], labels) if len(labels.frame) > 1 else None
+            fps = fit.rate if fit is not None else 0.0
         return DatasetDescription(
             kind="rig",
             fps=float(fps),
@@ -216,7 +234,7 @@ class LiveLinkReader(FormatReader):
             raise FormatError(self.root, f"several CSVs map to the same sequence name: {duplicates[:5]}")
         return sorted(items, key=lambda it: it.name)
 
-    def _read_rows(self, path: Path, names: list[str], max_rows: int | None = None) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+    def _read_rows(self, path: Path, names: list[str], max_rows: int | None = None) -> tuple[np.ndarray, TimecodeLabels, dict[str, Any]]:
         header = _read_header(path)
         columns, count_column = header_channels(path, header)
         absent = [n for n in names if n not in columns]
@@ -224,9 +242,8 @@ class LiveLinkReader(FormatReader):
             raise FormatError(path, f"take lacks channel(s) {absent[:8]}{' ...' if len(absent) > 8 else ''} that other takes have; "
                                     "ingest with --missing-channels drop to keep only the channels every take has")
         index = [columns[n] for n in names]
-        tc_fps = float(self.opts["timecode_fps"])
         values: list[list[float]] = []
-        times: list[float] = []
+        times: list[str] = []
         info: dict[str, Any] = {}
         counts: set[str] = set()
         lost: list[bool] = []  # tracking-loss rows: a timecode and a zero count, no values
@@ -241,10 +258,10 @@ class LiveLinkReader(FormatReader):
                                      and all(not c.strip() for c in row[count_column + 1:]))
                     if len(row) != len(header) and not tracking_lost:
                         raise FormatError(path, f"line {number}: {len(row)} columns, expected {len(header)}")
-                    try:
-                        times.append(parse_timecode(row[0], tc_fps))
-                    except ValueError as err:
-                        raise FormatError(path, f"line {number}: {err}") from None
+                    problem = timecode_problem(row[0])
+                    if problem:
+                        raise FormatError(path, f"line {number}: {problem}")
+                    times.append(row[0])
                     lost.append(tracking_lost)
                     if tracking_lost:
                         values.append([np.nan] * len(index))
@@ -270,24 +287,16 @@ class LiveLinkReader(FormatReader):
             raise FormatError(path, f"all {len(lost_rows)} rows are tracking-loss rows (no values)")
         check_finite(path, data[~lost_rows], "channel values")
         info["lost_rows"] = lost_rows
-        t = np.asarray(times, dtype=np.float64)
-        rolled = np.flatnonzero(np.diff(t) < -_SECONDS_PER_DAY / 2)
-        for i in rolled:  # the take ran past midnight
-            t[i + 1 :] += _SECONDS_PER_DAY
         info["blendshape_count"] = sorted(counts)
         info["value_columns"] = len(columns)
-        return data, t, info
+        return data, parse_labels(times), info
 
-    @staticmethod
-    def _infer_fps(times: np.ndarray) -> float | None:
-        steps = np.diff(times)
-        steps = steps[steps > 0]
-        if not steps.size:
-            return None
-        # mean of the typical steps: robust to dropped frames, and averages out the millisecond rounding
-        median = float(np.median(steps))
-        typical = steps[(steps > 0.5 * median) & (steps < 1.5 * median)]
-        return snap_fps(1.0 / float(typical.mean()))
+    def _fit(self, path: Path, labels: TimecodeLabels) -> GridFit:
+        base = self.opts["timecode_fps"]
+        try:
+            return place_rows(labels, None if base is None else float(base), float(self.opts["jitter"]))
+        except NoRateFits as err:
+            raise FormatError(path, f"{err}; give --fps to take the rows as consecutive frames") from None
 
     def load(self, item: SourceItem) -> SourceSequence:
         names = self._resolve_channels()
@@ -296,25 +305,20 @@ class LiveLinkReader(FormatReader):
         frames, times, info = self._read_rows(path, names)
         notes: dict[str, Any] = {
             "timecode_start": _first_timecode(path),
-            "timecode_start_s": float(times[0]),
             "value_columns": info["value_columns"],
         }
         if info["blendshape_count"] and info["blendshape_count"] != [str(info["value_columns"])]:
             notes["blendshape_count_column"] = info["blendshape_count"]
-        relative = times - times[0]
-        steps = np.diff(relative)
-        if steps.size and (steps <= 0).any():
-            notes["timecode_not_increasing_at"] = np.flatnonzero(steps <= 0)[:20].tolist()  # an error below, once fps is known
-        estimate = self._infer_fps(times)
-        notes["fps_from_timecode"] = estimate
-        if self.opts["fps"] is not None:
-            fps = float(self.opts["fps"])
-        elif estimate is not None:
-            fps = estimate
-        else:
-            raise FormatError(path, "cannot infer the frame rate from the timecodes; give --fps")
+        lost = info["lost_rows"]
         if self.opts["fps"] is not None:  # the user's rate: rows are consecutive frames, whatever the timecodes say
-            lost = info["lost_rows"]
+            fps = float(self.opts["fps"])
+            tc_base = int(self.opts["timecode_fps"] or 60)
+            relative = label_seconds(times, tc_base, times.drop_frame_marked and tc_base in DROP_FRAME_BASES)
+            if len(relative) > 1:
+                try:
+                    notes["fps_from_timecode"] = round(self._fit(path, times).measured_rate, 4)
+                except FormatError:
+                    notes["fps_from_timecode"] = None
             deviation = float(np.abs(relative - np.arange(len(relative)) / fps).max())
             notes["timecode_max_deviation_s"] = deviation
             if deviation > 0.5 / fps:
@@ -323,8 +327,13 @@ class LiveLinkReader(FormatReader):
             if lost.any():
                 notes["tracking_loss_rows"] = int(lost.sum())
                 notes["fill"] = "linear interpolation between the nearest tracked frames (held at the ends)"
+        elif len(times.frame) < 2:
+            raise FormatError(path, "one data row: cannot find the frame rate from its timecode; give --fps")
         else:
-            frames, valid, relative = self._place_on_grid(path, frames, relative, info["lost_rows"], fps, notes)
+            fit = self._fit(path, times)
+            fps, tc_base = fit.rate, fit.base
+            frames, valid, relative = self._place_on_grid(frames, label_seconds(times, fit.base, fit.drop_frame), lost, fit, notes)
+        notes["timecode_start_s"] = float(times.seconds_of_day[0] + (times.frame[0] + times.subframe[0]) / tc_base)
         audio = rate = None
         audio_file = item.paths[1] if len(item.paths) > 1 else None
         if audio_file is not None:
@@ -349,20 +358,19 @@ class LiveLinkReader(FormatReader):
         )
 
     @staticmethod
-    def _place_on_grid(path: Path, frames: np.ndarray, relative: np.ndarray, lost: np.ndarray, fps: float,
+    def _place_on_grid(frames: np.ndarray, seconds: np.ndarray, lost: np.ndarray, fit: GridFit,
                        notes: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Put each row at frame round(t * fps) of its timecode; frames no row holds (dropped rows,
-        tracking-loss rows) are interpolated and marked invalid, so later frames never shift."""
-        position = np.round(relative * fps).astype(np.int64)
-        residual = np.abs(relative * fps - position)
-        if residual.size and float(residual.max()) > 0.35:
-            raise FormatError(path, f"timecodes do not fit a {fps:g} fps frame grid (a row is {float(residual.max()):.2f} frames off); give --fps")
-        notes["timecode_max_deviation_s"] = float(residual.max() / fps) if residual.size else 0.0
+        """Put each row at its fitted frame; frames no row holds (dropped rows, tracking-loss rows)
+        are interpolated and marked invalid, so later frames never shift."""
+        position = fit.positions
+        notes["fps_from_timecode"] = round(fit.measured_rate, 4)
+        notes["timecode_base"] = fit.base
+        notes["drop_frame"] = fit.drop_frame
+        notes["clock_drift_ppm"] = round(1e6 * fit.drift, 1)
+        notes["timecode_max_deviation_frames"] = round(fit.max_offgrid, 4)
+        notes["timecode_max_deviation_s"] = fit.max_offgrid / fit.measured_rate
         keep = ~lost
-        if (np.diff(position[keep]) <= 0).any():
-            bad = int(np.flatnonzero(np.diff(position[keep]) <= 0)[0])
-            raise FormatError(path, f"two rows fall on the same {fps:g} fps frame or go back in time (data row {bad + 2}); give --fps")
-        length = int(position.max()) + 1
+        length = fit.n_frames
         placed, valid = place_frames(frames[keep], position[keep], length)
         n_lost, n_dropped = int(lost.sum()), int(length - len(position))
         if n_lost:
@@ -371,8 +379,8 @@ class LiveLinkReader(FormatReader):
             notes["dropped_rows"] = n_dropped  # frames the timecodes skip: no row at all
         if n_lost or n_dropped:
             notes["fill"] = "linear interpolation between the nearest tracked frames (held at the ends)"
-        stamps = np.arange(length, dtype=np.float64) / fps
-        stamps[position[keep]] = relative[keep]
+        stamps = fit.offset_s + np.arange(length, dtype=np.float64) / fit.measured_rate  # the fitted grid for fills
+        stamps[position] = seconds
         return placed, valid, stamps
 
 
