@@ -11,6 +11,7 @@ again. ``load_pipeline`` returns a :class:`Pipeline`; ``Pipeline.to_dict()`` is 
 from __future__ import annotations
 
 import copy
+import math
 import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -243,9 +244,22 @@ def load_pipeline_document(path: str | Path) -> dict[str, Any]:
 
 
 def validate_document(doc: dict[str, Any], where: str) -> None:
-    problems = validate_against(SCHEMA, doc)
+    """Schema check of a pipeline document; every number must also be finite (the schema's ranges
+    cannot catch NaN: it compares false with every bound)."""
+    problems = [f"{key}: {value!r} is not a finite number" for key, value in _non_finite(doc)]
+    problems += validate_against(SCHEMA, doc)
     if problems:
         raise ConfigError(f"{where}: " + "; ".join(problems))
+
+
+def _non_finite(node: Any, path: str = "") -> list[tuple[str, float]]:
+    if isinstance(node, float) and not math.isfinite(node):
+        return [(path or "<root>", node)]
+    if isinstance(node, dict):
+        return [hit for key, value in node.items() for hit in _non_finite(value, f"{path}.{key}" if path else str(key))]
+    if isinstance(node, list):
+        return [hit for i, value in enumerate(node) for hit in _non_finite(value, f"{path}[{i}]")]
+    return []
 
 
 def load_pipeline(path: str | Path, overrides: list[str] | None = None) -> Pipeline:

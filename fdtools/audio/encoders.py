@@ -113,6 +113,8 @@ class LogMelEncoder(AudioEncoder):
         super().__init__(spec)
         import librosa
 
+        for option, value, low, high in (("n_mels", n_mels, 8, 256), ("dim", dim, 1, 8192), ("kernel_size", kernel_size, 1, 63), ("layers", layers, 1, 32)):
+            _check_whole_number(f"audio encoder {spec} option {option}", value, low, high)
         self.n_mels, self.frozen_dim, self.dim = int(n_mels), int(n_mels), int(dim)
         self.n_fft = 512
         mel = librosa.filters.mel(sr=16000, n_fft=self.n_fft, n_mels=self.n_mels, fmin=0.0, fmax=8000.0)
@@ -325,6 +327,11 @@ def parse_encoder_spec(spec: str) -> tuple[str, str | None]:
     if family == "logmel" and source:
         raise ConfigError(f"the logmel encoder takes no source, got {spec!r}")
     return family, (source or None)
+
+
+def _check_whole_number(what: str, value: Any, low: int, high: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or value != value or int(value) != value or not low <= value <= high:
+        raise ConfigError(f"{what} must be a whole number from {low} to {high}, got {value!r}")
 
 
 def get_encoder(spec: str, **options: Any) -> AudioEncoder:

@@ -13,6 +13,7 @@ import sys
 import typer
 
 from fdtools._version import __version__
+from fdtools.cli._checks import check_all_options
 from fdtools.errors import FdtoolsError
 
 app = typer.Typer(
@@ -54,6 +55,7 @@ def _register_all() -> None:
 
 
 _register_all()
+check_all_options(app)
 
 
 def main() -> None:

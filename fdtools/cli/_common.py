@@ -12,6 +12,10 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 
 
+SEED_MAX = 2**32 - 1  # numpy and torch seeds are 32-bit
+MAX_SAMPLES = 64  # -k: different samples of each clip and condition
+
+
 def _is_terminal(stream: Any) -> bool:
     try:
         return bool(stream.isatty())

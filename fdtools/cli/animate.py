@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from fdtools.cli._common import err_console, out_console, print_json, progress
+from fdtools.cli._common import MAX_SAMPLES, SEED_MAX, err_console, out_console, print_json, progress
 
 
 def animate_command(
@@ -17,9 +17,9 @@ def animate_command(
     rig: Optional[str] = typer.Option(None, "--rig", "-r", help="Name set (default arkit52), retarget map file or bundled map, or a rig file (glTF/GLB, USD, text list) matched by name."),
     fmt: str = typer.Option("livelink", "--format", "-f", help="livelink | glb | gltf | usd | maya | maya-csv | npy (obj | ply for vertex models)."),
     subject: Optional[str] = typer.Option(None, "--subject", "-s", help="Training subject (speaking style) to condition on (default: the model's)."),
-    num_samples: int = typer.Option(1, "--num-samples", "-k", help="Different takes of each clip (1-64)."),
+    num_samples: int = typer.Option(1, "--num-samples", "-k", min=1, max=MAX_SAMPLES, help="Different takes of each clip."),
     blinks: Optional[bool] = typer.Option(None, "--blinks/--no-blinks", help="Seeded blinks and eye darts where the model leaves the eyes still (default: on for ARKit output)."),
-    seed: Optional[int] = typer.Option(None, "--seed", help="Base seed of sampling and blinks (default: the model's)."),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, max=SEED_MAX, help="Base seed of sampling and blinks (default: the model's)."),
     keep_store: bool = typer.Option(False, "--keep-store", help="Keep the intermediate stores in OUT/stores/."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace OUT if it holds anything (only once everything is written)."),
     head: Optional[str] = typer.Option(None, "--head", help="Joint models: the head (dataset) to animate."),

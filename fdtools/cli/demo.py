@@ -12,7 +12,7 @@ from fdtools.cli._common import err_console, print_json
 def demo(
     out: Path = typer.Option(Path("demo"), "--out", "-o", help="Folder for the sources, the store and the runs."),
     train: bool = typer.Option(True, "--train/--no-train", help="Also train the demo pipelines (a few minutes on a CPU)."),
-    epochs: int = typer.Option(None, "--epochs", min=1, help="Override the demo pipelines' epoch count."),
+    epochs: int = typer.Option(None, "--epochs", min=1, max=100_000, help="Override the demo pipelines' epoch count."),
     joint: bool = typer.Option(False, "--joint/--no-joint", help="Also train joint-demo (one trunk, a BIWI and a BEAT head; about a minute more), score each head next to its single-dataset run and sample the real speech with every head."),
     json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:

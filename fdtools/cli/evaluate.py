@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from fdtools.cli._common import fail, out_console, print_json, progress
+from fdtools.cli._common import MAX_SAMPLES, SEED_MAX, fail, out_console, print_json, progress
 
 
 def evaluate_command(
@@ -17,10 +17,10 @@ def evaluate_command(
     split: Optional[str] = typer.Option(None, "--split", help="Split name in the run's scheme (default: test_a / test_b when the scheme has them, else the run's test split)."),
     protocol: str = typer.Option("test-a", "--protocol", help="test-a: seen subjects under their own condition; test-b: unseen subjects under every training condition, averaged."),
     pred: Optional[Path] = typer.Option(None, "--pred", exists=True, help="Score this prediction store (written by `fdtools sample`) instead of sampling."),
-    num_samples: int = typer.Option(1, "--num-samples", "-k", min=1, help="Samples (seeds) per sequence and condition; K > 1 adds sample diversity."),
+    num_samples: int = typer.Option(1, "--num-samples", "-k", min=1, max=MAX_SAMPLES, help="Samples (seeds) per sequence and condition; K > 1 adds sample diversity."),
     sampler: Optional[str] = typer.Option(None, "--sampler", help="ddpm or ddim (default: the run's pipeline sample.scheduler)."),
-    steps: Optional[int] = typer.Option(None, "--steps", min=1, help="Reverse diffusion steps (default: the pipeline's sample.steps)."),
-    seed: Optional[int] = typer.Option(None, "--seed", help="Seed of sample 0; sample k uses seed + k, or seed + c*K + k under the c-th condition with sample.condition_noise: per_condition (default: the pipeline's)."),
+    steps: Optional[int] = typer.Option(None, "--steps", min=1, max=10_000, help="Reverse diffusion steps (default: the pipeline's sample.steps)."),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, max=SEED_MAX, help="Seed of sample 0; sample k uses seed + k, or seed + c*K + k under the c-th condition with sample.condition_noise: per_condition (default: the pipeline's)."),
     checkpoint: Optional[str] = typer.Option(None, "--checkpoint", help="best or last (default: the pipeline's choice, best)."),
     compare: Optional[list[Path]] = typer.Option(None, "--compare", help="Another run to sample and score the same way (repeatable); one table row each."),
     regions: str = typer.Option("default", "--regions", help="Region set for lip/upper-face metrics: default (fdtools' regions and name-based channel groups) or reference (FaceDiffuser's masks, comparable with the paper)."),

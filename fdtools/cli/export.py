@@ -16,7 +16,7 @@ def export_command(
     out: Path = typer.Option(..., "--out", "-o", help="Output folder (created); one file set per sequence."),
     dataset: Optional[str] = typer.Option(None, "--dataset", "-d", help="Dataset to export (may be left out when there is one)."),
     sequence: Optional[list[str]] = typer.Option(None, "--sequence", "-s", help="Sequence to export (repeatable; default: all)."),
-    timecode_fps: int = typer.Option(60, "--timecode-fps", help="livelink: frame base of the FF timecode field (the app uses 60)."),
+    timecode_fps: int = typer.Option(60, "--timecode-fps", min=1, max=240, help="livelink: frame base of the FF timecode field (the app uses 60)."),
     timing: str = typer.Option("auto", "--timing", help="livelink: auto (a capture's stored timestamps when kept, else i/fps) or uniform (i/fps)."),
     model: Optional[Path] = typer.Option(None, "--model", help="gltf/glb: animate this glTF/GLB rig's own morph targets (matched by name) instead of a placeholder."),
     basis: Optional[Path] = typer.Option(None, "--basis", "-b", help="gltf/glb/usd, rig data: write this blendshape basis's mesh with its shapes, driven by the channels of their names."),

@@ -63,11 +63,11 @@ def _make_command(format_name: str) -> None:
         P("source", P.KEYWORD_ONLY, annotation=Path, default=typer.Argument(..., help=f"Root of the {format_name} source tree.")),
         P("out", P.KEYWORD_ONLY, annotation=Path, default=typer.Option(..., "--out", "-o", help="Store to write (created when missing).")),
         P("name", P.KEYWORD_ONLY, annotation=str, default=typer.Option(None, "--name", help=f"Dataset name in the store (default: {format_name}).")),
-        P("workers", P.KEYWORD_ONLY, annotation=int, default=typer.Option(1, "--workers", "-j", min=1, help="Parallel reader processes.")),
+        P("workers", P.KEYWORD_ONLY, annotation=int, default=typer.Option(1, "--workers", "-j", min=1, max=256, help="Parallel reader processes.")),
         P("skip_bad", P.KEYWORD_ONLY, annotation=bool, default=typer.Option(False, "--skip-bad", help="Skip unreadable items (recorded in the store's provenance) instead of failing.")),
         P("regions", P.KEYWORD_ONLY, annotation=Path, default=typer.Option(None, "--regions", help="Folder of region files (lve.txt, fdd.txt, MeshTalk masks) to attach.")),
         P("overwrite", P.KEYWORD_ONLY, annotation=bool, default=typer.Option(False, "--overwrite", help="Replace a dataset of the same name.")),
-        P("max_mismatch", P.KEYWORD_ONLY, annotation=float, default=typer.Option(0.5, "--max-mismatch", help="Warn when audio and frames differ by more than this many seconds.")),
+        P("max_mismatch", P.KEYWORD_ONLY, annotation=float, default=typer.Option(0.5, "--max-mismatch", min=0.0, max=3600.0, help="Warn when audio and frames differ by more than this many seconds.")),
         P("json_out", P.KEYWORD_ONLY, annotation=bool, default=typer.Option(False, "--json", help="Print the ingest report as JSON.")),
         P("follow_symlinks", P.KEYWORD_ONLY, annotation=bool, default=typer.Option(False, "--follow-symlinks", help="Read source files that are symlinks to outside the source tree (refused by default).")),
     ]
@@ -80,6 +80,8 @@ def _make_command(format_name: str) -> None:
             default_value = annotation(opt.default) if opt.default is not None else None
         if opt.type is bool:
             default = typer.Option(opt.default, f"{flag}/--no-{opt.name.replace('_', '-')}", help=opt.help)
+        elif opt.bounds is not None:
+            default = typer.Option(default_value, flag, min=opt.bounds[0], max=opt.bounds[1], help=opt.help)
         else:
             default = typer.Option(default_value, flag, help=opt.help)
         params.append(P(opt.name, P.KEYWORD_ONLY, annotation=annotation, default=default))

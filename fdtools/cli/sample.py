@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from fdtools.cli._common import out_console, print_json, progress
+from fdtools.cli._common import MAX_SAMPLES, SEED_MAX, out_console, print_json, progress
 
 
 def sample_command(
@@ -17,18 +17,18 @@ def sample_command(
     subject: Optional[list[str]] = typer.Option(None, "--subject", "-s", help="Training subject to condition on (repeatable; default: the run's)."),
     all_subjects: bool = typer.Option(False, "--all-subjects", help="Condition on every training subject in turn (the paper's Test-B)."),
     template: Optional[Path] = typer.Option(None, "--template", help="OBJ/PLY neutral face to animate (vertex runs; default: the condition's)."),
-    num_samples: int = typer.Option(1, "--num-samples", "-k", min=1, help="Different samples of each audio and condition."),
+    num_samples: int = typer.Option(1, "--num-samples", "-k", min=1, max=MAX_SAMPLES, help="Different samples of each audio and condition."),
     sampler: Optional[str] = typer.Option(None, "--sampler", help="ddpm (ancestral; all steps = the reference), ddim or dpmpp (DPM-Solver++; default: the pipeline's)."),
-    steps: Optional[int] = typer.Option(None, "--steps", min=1, help="Denoising steps (default: the pipeline's; ddpm with fewer steps is respaced)."),
-    eta: Optional[float] = typer.Option(None, "--eta", min=0.0, help="DDIM noise (0 = deterministic)."),
-    seed: Optional[int] = typer.Option(None, "--seed", help="Base seed; sample k uses seed + k (seed + c*K + k under the c-th condition with sample.condition_noise: per_condition)."),
+    steps: Optional[int] = typer.Option(None, "--steps", min=1, max=10_000, help="Denoising steps (default: the pipeline's; ddpm with fewer steps is respaced)."),
+    eta: Optional[float] = typer.Option(None, "--eta", min=0.0, max=1.0, help="DDIM noise (0 = deterministic)."),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, max=SEED_MAX, help="Base seed; sample k uses seed + k (seed + c*K + k under the c-th condition with sample.condition_noise: per_condition)."),
     head: Optional[str] = typer.Option(None, "--head", "--dataset", help="Joint runs: the head (dataset) to animate; its output goes to that dataset in OUT."),
     all_heads: bool = typer.Option(False, "--all-heads", help="Joint runs: animate every head; each head's output goes to its own dataset in OUT."),
     checkpoint: Optional[str] = typer.Option(None, "--checkpoint", help="best, last or a .pt file (default: the pipeline's sample.checkpoint)."),
     device: str = typer.Option("cpu", "--device", help="cpu or cuda."),
     precision: Optional[str] = typer.Option(None, "--precision", help="fp32 or bf16 (autocast matrix products; default: the pipeline's sample.precision)."),
     dataset: Optional[str] = typer.Option(None, "--dataset-name", help="Dataset name in OUT (default: the run's dataset)."),
-    window: Optional[float] = typer.Option(None, "--window-seconds", help="Audio per denoising window for long clips (results do not depend on it)."),
+    window: Optional[float] = typer.Option(None, "--window-seconds", min=0.5, max=600.0, help="Audio per denoising window for long clips (results do not depend on it)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace the dataset if OUT already holds it."),
     append: bool = typer.Option(False, "--append", help="Add the new sequences to the dataset OUT already holds."),
     blinks: bool = typer.Option(False, "--blinks/--no-blinks", help="Rig runs with ARKit names: add seeded blinks and eye darts where the model leaves the eyes still."),

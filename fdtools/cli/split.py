@@ -10,7 +10,7 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from fdtools.cli._common import err_console, fail, out_console, print_json
+from fdtools.cli._common import SEED_MAX, err_console, fail, out_console, print_json
 
 
 def _parse_params(pairs: list[str]) -> dict[str, str]:
@@ -83,7 +83,7 @@ def split(
     store: Optional[Path] = typer.Argument(None, help="Store directory (opened read-write)."),
     scheme: Optional[str] = typer.Option(None, "--scheme", "-s", help="Split scheme (see --list)."),
     dataset: Optional[str] = typer.Option(None, "--dataset", "-d", help="Dataset in the store (may be left out when there is one)."),
-    seed: Optional[int] = typer.Option(None, "--seed", help="Seed of a seeded scheme (random, beat-take: default 0; beat-clip: default 42, the reference)."),
+    seed: Optional[int] = typer.Option(None, "--seed", min=0, max=SEED_MAX, help="Seed of a seeded scheme (random, beat-take: default 0; beat-clip: default 42, the reference)."),
     ratios: Optional[str] = typer.Option(None, "--ratios", help="train,val,test fractions, e.g. 0.8,0.1,0.1 (random, beat-take)."),
     by: Optional[str] = typer.Option(None, "--by", help="Unit kept whole in one split: subject, sequence or take (random)."),
     strict: bool = typer.Option(

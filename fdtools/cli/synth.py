@@ -13,7 +13,7 @@ from typing import Any, Optional
 
 import typer
 
-from fdtools.cli._common import err_console, fail, out_console, print_json
+from fdtools.cli._common import SEED_MAX, err_console, fail, out_console, print_json
 
 synth_app = typer.Typer(help="Write byte-compatible synthetic source trees (audio-correlated lip motion, independent upper face).", no_args_is_help=True)
 
@@ -59,11 +59,11 @@ def _make_command(format_name: str) -> None:
     def command(
         out: Path = typer.Argument(..., help="Folder to write the source tree into."),
         full_size: bool = typer.Option(False, "--full", help="The release's size (prints a size estimate first; can be gigabytes)." if full else "Not available: this format has no released dataset to match."),
-        subjects: Optional[int] = typer.Option(None, "--subjects", min=1, help=f"Number of subjects (the first N of the dataset's real subject list; {shown('subjects')})."),
-        sentences: Optional[int] = typer.Option(None, "--sentences", min=1, help=f"Sentences (or takes) per subject ({shown('sentences')})."),
-        seconds: Optional[float] = typer.Option(None, "--seconds", min=0.5, help=f"Approximate length of each sequence in seconds ({shown('seconds')})."),
-        vertices: Optional[int] = typer.Option(None, "--vertices", min=0, help="Vertex count of a reduced procedural mesh (default: the real topology; ignored for rig formats)."),
-        seed: Optional[int] = typer.Option(None, "--seed", help="Random seed (default 0)."),
+        subjects: Optional[int] = typer.Option(None, "--subjects", min=1, max=1000, help=f"Number of subjects (the first N of the dataset's real subject list; {shown('subjects')})."),
+        sentences: Optional[int] = typer.Option(None, "--sentences", min=1, max=10_000, help=f"Sentences (or takes) per subject ({shown('sentences')})."),
+        seconds: Optional[float] = typer.Option(None, "--seconds", min=0.5, max=3600.0, help=f"Approximate length of each sequence in seconds ({shown('seconds')})."),
+        vertices: Optional[int] = typer.Option(None, "--vertices", min=0, max=1_000_000, help="Vertex count of a reduced procedural mesh (default: the real topology; ignored for rig formats)."),
+        seed: Optional[int] = typer.Option(None, "--seed", min=0, max=SEED_MAX, help="Random seed (default 0)."),
         json_out: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
     ) -> None:
         from fdtools.synth.sizing import estimate_tree_bytes, human_bytes, tree_bytes

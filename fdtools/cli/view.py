@@ -13,7 +13,7 @@ from fdtools.cli._common import fail, out_console
 def view(
     store: Path = typer.Argument(..., help="Store directory (or packed .zip)."),
     compare: List[Path] = typer.Option([], "--compare", "-c", help="Another store (e.g. sampled predictions) whose sequences can play beside STORE's. Repeatable."),
-    port: int = typer.Option(8765, "--port", "-p", help="Port on 127.0.0.1 (0 picks a free one)."),
+    port: int = typer.Option(8765, "--port", "-p", min=0, max=65535, help="Port on 127.0.0.1 (0 picks a free one)."),
     verbose: bool = typer.Option(False, "--verbose", help="Log every request."),
     basis: Optional[Path] = typer.Option(None, "--basis", "-b", help="Rig data: blendshape head to pose ARKit-named channels on (default: $FDTOOLS_BASIS, else the ICT head of the shared data when present)."),
     head: bool = typer.Option(True, "--head/--no-head", help="Rig data: pose a blendshape head beside the curves (--no-head: the schematic face)."),

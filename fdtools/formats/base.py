@@ -43,6 +43,7 @@ class FormatOption:
     default: Any
     help: str
     choices: tuple[str, ...] | None = None
+    bounds: tuple[float, float] | None = None  # valid range of a numeric option, checked at the command line
 
 
 @dataclass

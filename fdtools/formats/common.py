@@ -117,6 +117,7 @@ def vertices_option(default: int, topology: str) -> FormatOption:
         int,
         default,
         f"expected vertex count per frame ({default} for {topology}; smaller only for reduced test meshes)",
+        bounds=(1, 1_000_000),
     )
 
 

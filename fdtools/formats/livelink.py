@@ -116,9 +116,11 @@ class LiveLinkReader(FormatReader):
     kind = "rig"
     description = "Live Link Face CSV takes (Timecode, BlendShapeCount, ARKit blendshapes, head/eye rotations)"
     options = (
-        FormatOption("fps", float, None, "frame rate of the rows, which are then taken as consecutive frames; default: found from the timecodes"),
-        FormatOption("timecode_fps", float, None, f"frame base of the FF timecode field, one of {TIMECODE_BASES}; default: found from the take"),
-        FormatOption("jitter", float, DEFAULT_JITTER, f"how far (in frames, 0 to {MAX_JITTER}) a row's timecode may sit off its frame"),
+        FormatOption("fps", float, None, "frame rate of the rows, which are then taken as consecutive frames; default: found from the timecodes",
+                     bounds=(1.0, 1000.0)),
+        FormatOption("timecode_fps", float, None, f"frame base of the FF timecode field, one of {TIMECODE_BASES}; default: found from the take",
+                     bounds=(24.0, 60.0)),
+        FormatOption("jitter", float, DEFAULT_JITTER, "how far (in frames) a row's timecode may sit off its frame", bounds=(0.01, MAX_JITTER)),
         FormatOption("rotations", str, "include", "keep the 9 head/eye rotation channels", choices=("include", "drop")),
         FormatOption("subject", str, None, "subject name for every take; default: the folder holding the CSV"),
         FormatOption("missing_channels", str, "fail", "a channel some takes lack: fail on those takes, or drop it from every take",

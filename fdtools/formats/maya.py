@@ -127,7 +127,7 @@ class MayaRigReader(FormatReader):
     options = (
         FormatOption("controls", Path, None, "RayControls.txt (control list); default: the one at the tree root"),
         FormatOption("attributes", Path, None, "RayControls2.txt (attributes per control); default: at the tree root"),
-        FormatOption("fps", float, MAYA_FPS, "frame rate of the CSV rows"),
+        FormatOption("fps", float, MAYA_FPS, "frame rate of the CSV rows", bounds=(1.0, 1000.0)),
         fill_gaps_option(),
     )
 

@@ -59,7 +59,7 @@ class MeshSequenceReader(FormatReader):
     kind = "vertex"
     description = "generic mesh sequences: <root>/<sequence>/<frame>.obj|ply + <sequence>.wav + template.obj|ply"
     options = (
-        FormatOption("fps", float, 30.0, "frame rate of the mesh sequences"),
+        FormatOption("fps", float, 30.0, "frame rate of the mesh sequences", bounds=(1.0, 1000.0)),
         FormatOption(
             "subject_pattern",
             str,
