@@ -58,6 +58,15 @@ _register_all()
 check_all_options(app)
 
 
+def describe_os_error(err: OSError) -> str:
+    """``PATH: permission denied`` rather than ``PermissionError: [Errno 13] Permission denied: 'PATH'``."""
+    reasons = {FileExistsError: "already exists", PermissionError: "permission denied", NotADirectoryError: "a file where a folder is needed",
+               IsADirectoryError: "a folder where a file is needed", FileNotFoundError: "no such file or folder"}
+    reason = next((text for kind, text in reasons.items() if isinstance(err, kind)), err.strerror or str(err))
+    where = err.filename if err.filename is not None else "?"
+    return f"{where}: {reason}" + (f" (-> {err.filename2})" if err.filename2 else "")
+
+
 def main() -> None:
     """Console entry point: run the app, turning fdtools errors into a one-line message and exit 1."""
     try:
@@ -67,6 +76,9 @@ def main() -> None:
         sys.exit(1)
     except typer.Exit as ex:
         sys.exit(ex.exit_code)
+    except OSError as err:
+        typer.echo(f"error: {describe_os_error(err)}", err=True)
+        sys.exit(1)
     except (typer.Abort, KeyboardInterrupt):
         typer.echo("aborted", err=True)
         sys.exit(130)

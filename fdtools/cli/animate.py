@@ -28,7 +28,9 @@ def animate_command(
 ) -> None:
     """Animate speech for your rig in one command: e.g. a wav to a CSV Unreal's Live Link Face importer reads."""
     from fdtools.animate import plan_animate, run_animate
+    from fdtools.outputs import check_output_folder
 
+    check_output_folder(out)
     plan = plan_animate(audio, out, model=model, rig=rig, fmt=fmt, subject=subject, num_samples=num_samples, seed=seed, blinks=blinks,
                         keep_store=keep_store, overwrite=overwrite, device=device, head=head)
     if plan.rig is not None and plan.rig.unmatched and not json_out:

@@ -25,9 +25,11 @@ def export_command(
 ) -> None:
     """Export sequences of a dataset: Live Link Face CSV, glTF/GLB, USD, Maya .anim / control CSV, OBJ/PLY, npy (+ audio)."""
     from fdtools.export import plan_export, run_export
+    from fdtools.outputs import check_output_folder
     from fdtools.retarget.init import pick_dataset
     from fdtools.store.reader import open_store
 
+    check_output_folder(out)  # not a file, not inside a store (the one read included), writable
     handle = open_store(store)
     ds = handle[pick_dataset(handle, dataset)]
     plan = plan_export(ds, fmt, sequences=list(sequence or []), options={"timecode_fps": timecode_fps, "timing": timing, "maya_node": maya_node, "model": model, "basis": basis})

@@ -18,6 +18,9 @@ def export_run_command(
     """Export a run as safetensors weights + JSON config + model card; load_run and sampling accept the folder."""
     from fdtools.train.export import export_run
 
+    from fdtools.outputs import check_output_folder
+
+    check_output_folder(out)
     summary = export_run(run, out, which=checkpoint)
     if json_out:
         print_json(summary)
