@@ -315,3 +315,37 @@ def test_store_sources_are_sampled_at_the_run_fps(runs, tmp_path):
     row = pred.row(pred.sequences[0])
     assert row["frame_count"] == len(gt.sequence(name).frames[::2]) and row["fps"] == run.fps
     assert abs(row["frame_count"] / row["fps"] - row["audio_count"] / 16000) < 1 / run.fps
+
+
+def test_sampling_estimate_counts_the_work_exactly(runs, tmp_path):
+    from fdtools.sample import load_run
+    from fdtools.sample.estimate import estimate_sampling
+
+    run = load_run(runs["vertex"])
+    wav = _write_wav(tmp_path / "clip.wav", _audio(1.6, 3))
+    estimate = estimate_sampling([run], [wav], conditions="all", num_samples=2, sampler="ddim", steps=3, calibrate=False)
+    n_items, n_frames = len(run.train_subjects) * 2, int(1.6 * run.fps)
+    assert estimate.sequences == n_items and estimate.frames == n_items * n_frames and estimate.steps == 3
+    assert estimate.frame_steps == 3 * n_items * n_frames and estimate.seconds is None
+    assert estimate.output_bytes == n_items * (n_frames * run.n_channels * 4 + int(1.6 * 16000) * 4)
+    assert estimate.memory_bytes > sum(p.numel() * 4 for p in run.model.parameters())
+    assert estimate.describe().startswith("sampling 1 clip(s), 1.6 s of audio -> 4 sequence(s)")
+
+
+def test_a_long_sampling_job_is_timed_and_needs_yes(runs, tmp_path, monkeypatch):
+    from typer.testing import CliRunner
+
+    from fdtools.cli import app
+    from fdtools.sample import estimate as estimate_module
+
+    monkeypatch.setattr(estimate_module, "CALIBRATE_ABOVE", 0)  # time even this tiny job
+    monkeypatch.setattr(estimate_module, "CONFIRM_SECONDS", 0.0)  # and call it long
+    wav = _write_wav(tmp_path / "clip.wav", _audio(1.2, 4))
+    args = ["sample", str(runs["rig"]), "--audio", str(wav), "--out", str(tmp_path / "p.zarr"), "--sampler", "ddim", "--steps", "2", "-k", "2"]
+    refused = CliRunner().invoke(app, args)
+    assert refused.exit_code != 0 and "pass --yes to start it" in str(refused.exception) and "measured on this machine" in str(refused.exception)
+    assert not (tmp_path / "p.zarr").exists()
+    done = CliRunner().invoke(app, [*args, "--yes", "--json"])
+    assert done.exit_code == 0, done.output
+    estimate = json.loads(done.stdout)["estimate"]
+    assert estimate["sequences"] == 2 and estimate["seconds"] > 0 and estimate["seconds_per_frame_step"] > 0

@@ -11,7 +11,7 @@ give a number from 0 to 3600``), exit code 2. NaN and infinity never pass, whate
 A numeric option without both bounds is a programming error: :func:`unranged_options` lists them
 and the test suite fails on any. Text options refuse control characters (a newline in a
 ``--maya-node`` would land verbatim in the ``.anim``) and, unless declared ``allow_empty``, the
-empty string.
+empty string (an option whose default is the empty string is taken as allowing it).
 """
 
 from __future__ import annotations
@@ -138,7 +138,10 @@ def check_all_options(app: typer.Typer) -> None:
             if value.flag == "--device":
                 info.parser = device_parser(value.flag)
             else:
-                info.parser = text_parser(value.flag, bool(getattr(info, _ALLOW_EMPTY, False)))
+                # an option whose own default is empty means something by it (e.g. "derive the name")
+                empty_ok = bool(getattr(info, _ALLOW_EMPTY, False)) or info.default == ""
+                setattr(info, _ALLOW_EMPTY, empty_ok)
+                info.parser = text_parser(value.flag, empty_ok)
             info.metavar = info.metavar or "TEXT"
 
 

@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from fdtools.cli._common import MAX_SAMPLES, SEED_MAX, out_console, print_json, progress
+from fdtools.cli._common import MAX_SAMPLES, SEED_MAX, err_console, out_console, print_json, progress
 
 
 def sample_command(
@@ -32,10 +32,13 @@ def sample_command(
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace the dataset if OUT already holds it."),
     append: bool = typer.Option(False, "--append", help="Add the new sequences to the dataset OUT already holds."),
     blinks: bool = typer.Option(False, "--blinks/--no-blinks", help="Rig runs with ARKit names: add seeded blinks and eye darts where the model leaves the eyes still."),
-    json_out: bool = typer.Option(False, "--json", help="Print what was written as JSON."),
+    yes: bool = typer.Option(False, "--yes", "-y", help="Start a job estimated to take over 30 minutes or write over 8 GiB (refused without it)."),
+    json_out: bool = typer.Option(False, "--json", help="Print what was written (and the estimate) as JSON."),
 ) -> None:
     """Turn speech into animation with a trained run; writes one sequence per (audio, condition, sample)."""
     from fdtools.errors import ConfigError
+    from fdtools.cli._logging import quiet
+    from fdtools.sample.estimate import confirm_or_refuse, estimate_sampling
     from fdtools.sample.run import load_run, run_heads
     from fdtools.sample.sources import ClipSource, find_audio_files, load_template
     from fdtools.sample.to_store import sample_heads_to_store
@@ -68,6 +71,11 @@ def sample_command(
                                               SamplerSettings.resolve(r, sampler, steps, eta, seed).seed, f"{r.run_dir} ({r.kind} run)")
                        for r in runs]
     conditions = "all" if all_subjects else (list(subject) if subject else None)
+    estimate = estimate_sampling(runs, files, conditions=conditions, num_samples=num_samples, sampler=sampler, steps=steps, eta=eta,
+                                 seed=seed, window_seconds=window)
+    if not json_out and not quiet():
+        err_console.print(estimate.describe(), highlight=False, soft_wrap=True)
+    confirm_or_refuse(estimate, yes)
     with progress(transient=True) as bar:
         label = f" ({', '.join(r.head for r in runs)})" if first.head else ""
         task = bar.add_task(f"sampling {len(files)} clip(s){label}", total=len(files))
@@ -80,7 +88,8 @@ def sample_command(
     for summary, face in zip(summaries, upper_faces or []):
         summary["upper_face"] = face.report  # per sequence: blinks and darts written, eye channels left to the model
     if json_out:
-        print_json({"heads": {r.head: s for r, s in zip(runs, summaries)}} if all_heads else summaries[0])
+        document = {"heads": {r.head: s for r, s in zip(runs, summaries)}} if all_heads else summaries[0]
+        print_json({**document, "estimate": estimate.as_dict()})
         return
     for summary in summaries:
         s = summary["settings"]
