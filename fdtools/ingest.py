@@ -39,7 +39,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from fdtools.errors import FdtoolsDataWarning, FormatError, SourceNotFoundError
+from fdtools.errors import ConfigError, FdtoolsDataWarning, FormatError, SourceNotFoundError
 from fdtools.formats import get_reader
 from fdtools.formats.base import DatasetDescription, FormatReader, SourceItem, SourceSequence
 from fdtools.store.layout import AUDIO_SAMPLE_RATE
@@ -347,6 +347,8 @@ def ingest(
     source, store = Path(source), Path(store)
     if not source.exists():
         raise SourceNotFoundError(f"{source}: source folder not found")
+    if not 0.0 <= float(max_mismatch) <= 3600.0:  # NaN fails too: a NaN tolerance would switch the check off
+        raise ConfigError(f"max_mismatch must be a number of seconds from 0 to 3600, got {max_mismatch}")
     options = dict(options or {})
     reader = get_reader(format_name)(source, **options)
     name = name or format_name

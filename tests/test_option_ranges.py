@@ -154,3 +154,13 @@ def test_audio_encoder_options_are_checked():
     for bad in ("abc", 1e11, float("nan"), 0, 2.5):
         with pytest.raises(ConfigError, match="option dim must be a whole number from 1 to 8192"):
             get_encoder("logmel", dim=bad)
+
+
+def test_the_library_ingest_refuses_a_nan_tolerance_too(tmp_path):
+    from fdtools.ingest import ingest
+
+    (tmp_path / "src").mkdir()
+    for bad in (float("nan"), -1.0, float("inf")):
+        with pytest.raises(ConfigError, match="max_mismatch must be a number of seconds from 0 to 3600"):
+            ingest("livelink", tmp_path / "src", tmp_path / "s.zarr", max_mismatch=bad)
+    assert not (tmp_path / "s.zarr").exists()

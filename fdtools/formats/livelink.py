@@ -47,7 +47,6 @@ from fdtools.formats.timecode_grid import (
     DEFAULT_JITTER,
     DROP_FRAME_BASES,
     MAX_JITTER,
-    STANDARD_RATES,
     TIMECODE_BASES,
     GridFit,
     NoRateFits,
@@ -69,12 +68,6 @@ def parse_timecode(text: str, timecode_fps: float) -> float:
     if not match:
         raise ValueError(f"timecode {text!r} is not HH:MM:SS:FF.mmm")
     return int(match["h"]) * 3600.0 + int(match["m"]) * 60.0 + int(match["s"]) + float(match["ff"]) / timecode_fps
-
-
-def snap_fps(estimate: float) -> float:
-    """The standard frame rate nearest ``estimate`` if within 0.5 %, else ``estimate`` rounded to 3 decimals."""
-    nearest = min(STANDARD_RATES, key=lambda rate: abs(estimate - rate))
-    return nearest if abs(estimate - nearest) <= 0.005 * nearest else round(estimate, 3)
 
 
 def _read_header(path: Path) -> list[str]:
