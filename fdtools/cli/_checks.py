@@ -132,7 +132,7 @@ def check_all_options(app: typer.Typer) -> None:
             info.parser = number_parser(value.flag, value.kind, low, high)
             info.metavar = info.metavar or ("INTEGER" if value.kind is int else "FLOAT")
             if info.help and "Range:" not in info.help:
-                info.help = f"{info.help} Range: {_show(low)} to {_show(high)}."
+                info.help = f"{info.help.rstrip().rstrip('.')}. Range: {_show(low)} to {_show(high)}."
         elif value.kind is str:
             setattr(info, _CHECKED, (None, None))
             if value.flag == "--device":

@@ -193,7 +193,7 @@ class LiveLinkReader(FormatReader):
             source_format=self.name,
             channel_names=names,
             channel_groups=arkit_channel_groups(names),
-            channel_ranges={n: (0.0, 1.0) for n in names if n not in HEAD_EYE_ROTATIONS},
+            channel_ranges={n: _weight_range(n) for n in names if n not in HEAD_EYE_ROTATIONS},
             extra={
                 "annotation_type": "arkit_blendshape_weight",
                 "channel_order": "ARKit Apple order, then head/eye rotations",
@@ -377,6 +377,15 @@ class LiveLinkReader(FormatReader):
         stamps = fit.offset_s + np.arange(length, dtype=np.float64) / fit.measured_rate  # the fitted grid for fills
         stamps[position] = seconds
         return placed, valid, stamps
+
+
+# ARKit's eyeLook* weights pass 1 at extreme gaze: public takes reach 1.076 (csv/apfel.csv of
+# alexdjulin/LiveLinkFace-CSV-Retarget-For-Motionbuilder); every other weight stays in [0, 1].
+EYE_LOOK_MAX = 1.2
+
+
+def _weight_range(name: str) -> tuple[float, float]:
+    return (0.0, EYE_LOOK_MAX) if name.startswith("eyeLook") else (0.0, 1.0)
 
 
 def _is_float(text: str) -> bool:
