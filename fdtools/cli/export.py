@@ -18,7 +18,7 @@ def export_command(
     sequence: Optional[list[str]] = typer.Option(None, "--sequence", "-s", help="Sequence to export (repeatable; default: all)."),
     timecode_fps: int = typer.Option(60, "--timecode-fps", help="livelink: frame base of the FF timecode field (the app uses 60)."),
     timing: str = typer.Option("auto", "--timing", help="livelink: auto (a capture's stored timestamps when kept, else i/fps) or uniform (i/fps)."),
-    model: Optional[Path] = typer.Option(None, "--model", help="gltf/glb: animate this glTF/GLB rig's own morph targets (matched by name) instead of a placeholder."),
+    model: Optional[Path] = typer.Option(None, "--model", help="gltf/glb: animate this glTF/GLB rig's own morph targets (matched by name) instead of a placeholder; usd: bind the animation to this rig's mesh and blend shapes (.usd*, .glb/.gltf, a folder of OBJ/PLY shapes, .npz)."),
     basis: Optional[Path] = typer.Option(None, "--basis", "-b", help="gltf/glb/usd, rig data: write this blendshape basis's mesh with its shapes, driven by the channels of their names."),
     maya_node: str = typer.Option("blendShape1", "--maya-node", help="maya: blendShape node keyed for channels without a node name."),
     json_out: bool = typer.Option(False, "--json", help="Print the export report as JSON."),

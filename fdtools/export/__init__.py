@@ -58,7 +58,8 @@ def formats_for(kind: str) -> list[str]:
 def export_info(ds: Any) -> ExportInfo:
     names = ds.channel_names if ds.kind == "rig" else None
     return ExportInfo(store=str(ds.store.path), dataset=ds.name, kind=ds.kind, fps=ds.fps,
-                      channel_names=tuple(names) if names else None, faces=ds.faces, extra=dict(ds.attrs.get("extra", {})))
+                      channel_names=tuple(names) if names else None, faces=ds.faces, extra=dict(ds.attrs.get("extra", {})),
+                      units=str(ds.units))
 
 
 @dataclass
@@ -99,6 +100,12 @@ def plan_export(ds: Any, fmt: str, *, sequences: list[str] | None = None, option
         _, missing = column_index(info)  # fails early for non-ARKit channels
         if missing:
             plan.notes.append(f"Live Link Face columns written as 0 (not in the dataset): {', '.join(missing)}")
+    if fmt == "usd" and plan.options.get("model") is not None:  # a USD stage carries the model's mesh as a basis
+        if plan.options.get("basis") is not None:
+            raise ConfigError(f"{ds.store.path}/{ds.name}: --model and --basis both name the mesh of a USD export; give one")
+        if ds.kind != "rig":
+            raise ConfigError(f"{ds.store.path}/{ds.name}: --model binds rig channels to a model's blend shapes; this dataset is {ds.kind}")
+        plan.options["basis"] = plan.options.pop("model")
     if plan.options.get("basis") is not None:
         from fdtools.basis import bind_channels, read_basis
 
@@ -112,6 +119,8 @@ def plan_export(ds: Any, fmt: str, *, sequences: list[str] | None = None, option
             plan.notes.append(f"shapes of {basis.source} held at 0 (no channel of their name): {', '.join(binding.unbound_shapes)}")
         if binding.unused_channels:
             plan.notes.append(f"channels no shape of {basis.source} takes: {', '.join(binding.unused_channels)}")
+    if fmt == "usd":
+        plan.notes += _usd_notes(plan)
     if fmt in ("gltf", "glb") and plan.options.get("model"):
         from fdtools.export.gltf import model_coverage
 
@@ -119,6 +128,26 @@ def plan_export(ds: Any, fmt: str, *, sequences: list[str] | None = None, option
             raise ConfigError(f"{ds.store.path}/{ds.name}: --model animates a model's morph targets; this dataset is {ds.kind}")
         plan.notes += model_coverage(info, Path(plan.options["model"]))
     return plan
+
+
+def _usd_notes(plan: ExportPlan) -> list[str]:
+    """Pick the mesh of a rig USD stage when none was given, and say what the stage's units rest on."""
+    from fdtools.export.usd import UNKNOWN_METERS_PER_UNIT, meters_per_unit, recorded_basis
+
+    notes = []
+    if plan.ds.kind == "rig" and plan.options.get("basis") is None:
+        basis = recorded_basis(plan.info)
+        if basis is not None:
+            plan.options["basis"] = basis
+            notes.append(f"mesh: the basis the dataset was solved on, {basis.source}")
+        else:
+            notes.append("no --model: the stage's mesh is a one-triangle placeholder whose blend shapes (one per channel, "
+                         "zero offsets) carry the names; give --model RIG (.usd, .glb/.gltf, OBJ folder) for the rig's own mesh")
+            return notes
+    units = plan.options["basis"].units if plan.ds.kind == "rig" else plan.info.units
+    if meters_per_unit(units) is None:
+        notes.append(f"units {units!r} are not a length: metersPerUnit written as {UNKNOWN_METERS_PER_UNIT:g} (USD's default), coordinates as stored")
+    return notes
 
 
 def run_export(plan: ExportPlan, out_dir: str | Path, *, on_sequence: Callable[[str], None] | None = None,

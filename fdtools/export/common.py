@@ -36,6 +36,7 @@ class ExportInfo:
     channel_names: tuple[str, ...] | None
     faces: np.ndarray | None = field(default=None, compare=False)
     extra: dict[str, Any] = field(default_factory=dict, compare=False)
+    units: str = "unknown"  # of the frames ("m", "mm", "unitless", ...), as the store records them
 
 
 def file_stem(name: str) -> str:
