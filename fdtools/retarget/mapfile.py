@@ -30,7 +30,8 @@ ends), then clamped to ``clamp = [lo, hi]``. A mapping with no sources is the co
 
 :func:`check_map_document` reports *every* problem at once (schema violations, unknown name sets,
 unknown or repeated source names, targets without a mapping, mappings of unknown targets, repeated
-targets, bad clamp ranges and curves); :func:`load_map` raises :class:`RetargetMapError` listing them.
+targets, bad clamp ranges and curves, a map whose every target is a constant); fewer than half of
+the targets mapped is a warning naming the unmapped ones. :func:`load_map` raises :class:`RetargetMapError` listing them.
 """
 
 from __future__ import annotations
@@ -361,7 +362,15 @@ def check_map_document(doc: Any, where: str = "<map>") -> tuple[RetargetMap | No
         mappings=sorted(mappings, key=lambda m: order[m.target]), source_name_set=source_set,
         target_name=doc["target"].get("name"), source_name=doc["source"].get("name"), description=str(doc.get("description", "")),
     )
-    rmap.warnings = [f"target {m.target!r} has no source: constant {m.offset:g}" for m in rmap.mappings if not m.sources]
+    constant = [m for m in rmap.mappings if not m.sources]
+    if targets and len(constant) == len(targets):  # drives nothing: the map would animate a still face
+        return None, [f"no target channel has a source: all {len(targets)} are constants (nothing is mapped; "
+                      "were the names matched? `fdtools retarget init` matches them)"]
+    if 2 * len(constant) > len(targets):
+        rmap.warnings = [f"only {len(targets) - len(constant)} of {len(targets)} target channels have a source; "
+                         f"constant (unmapped): {', '.join(m.target for m in constant)}"]
+    else:
+        rmap.warnings = [f"target {m.target!r} has no source: constant {m.offset:g}" for m in constant]
     return rmap, []
 
 

@@ -2,7 +2,9 @@
 
 Spelling families seen for the same shape: camelCase (``eyeBlinkLeft``), PascalCase
 (``EyeBlinkLeft``), UPPER_SNAKE (``EYE_BLINK_LEFT``) and side suffixes (``eyeBlink_L``). A name's
-*canonical key* erases the differences: the namespace (``ns:``) is dropped, the name is split into
+*canonical key* erases the differences: the namespace (``ns:``) is dropped, a ``node.attribute`` name
+(Maya's ``blendShape1.jawOpen``) stands for its attribute - except a transform attribute
+(``CTRL_jaw.translateY``: there the node names the control) -, the name is split into
 lower-case words at case changes, digits and separators, the first side word (``L``, ``Left``,
 ``lf``, ``R``, ``rt`` ..., or a misspelt ``Rigt``, which makes the key approximate: matched only
 by the fuzzy stage) is pulled out wherever it stands, and ARKit names with known typos
@@ -32,6 +34,8 @@ from fdtools.rigs.arkit import canonicalize_names
 
 DEFAULT_CUTOFF = 0.75
 _WORD = re.compile(r"[A-Z]+(?=[A-Z][a-z])|[A-Z]?[a-z]+|[A-Z]+|\d+")
+# Maya transform attributes: in ``control.translateY`` the node part is what names the channel
+_TRANSFORM_ATTRIBUTE = re.compile(r"(translate|rotate|scale)[XYZ]?|visibility")
 _SIDES = {"l": "left", "left": "left", "lf": "left", "lft": "left", "r": "right", "right": "right", "rt": "right", "rgt": "right"}
 
 
@@ -69,6 +73,9 @@ def _words(name: str) -> list[str]:
 def canonical_key(name: str) -> CanonicalKey:
     """The spelling-independent key of ``name`` (see the module docstring)."""
     leaf = name.rsplit(":", 1)[-1].strip()
+    node, dot, attribute = leaf.rpartition(".")
+    if dot and node and attribute and not _TRANSFORM_ATTRIBUTE.fullmatch(attribute):
+        leaf = attribute  # blendShape1.jawOpen is the jawOpen weight
     arkit, _ = canonicalize_names([leaf], rotations=True)
     if arkit[0]:
         leaf = arkit[0]  # known ARKit variant or typo: use the canonical spelling
