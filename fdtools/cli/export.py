@@ -20,6 +20,7 @@ def export_command(
     timing: str = typer.Option("auto", "--timing", help="livelink: auto (a capture's stored timestamps when kept, else i/fps) or uniform (i/fps)."),
     model: Optional[Path] = typer.Option(None, "--model", help="gltf/glb: animate this glTF/GLB rig's own morph targets (matched by name) instead of a placeholder; usd: bind the animation to this rig's mesh and blend shapes (.usd*, .glb/.gltf, a folder of OBJ/PLY shapes, .npz)."),
     basis: Optional[Path] = typer.Option(None, "--basis", "-b", help="gltf/glb/usd, rig data: write this blendshape basis's mesh with its shapes, driven by the channels of their names."),
+    clamp: bool = typer.Option(True, "--clamp/--no-clamp", help="livelink: clamp blendshape columns to [0, 1] as the app writes them (the count clamped is reported); rotations keep their range."),
     maya_node: str = typer.Option("blendShape1", "--maya-node", help="maya: blendShape node keyed for channels without a node name."),
     json_out: bool = typer.Option(False, "--json", help="Print the export report as JSON."),
 ) -> None:
@@ -30,7 +31,7 @@ def export_command(
 
     handle = open_store(store)
     ds = handle[pick_dataset(handle, dataset)]
-    plan = plan_export(ds, fmt, sequences=list(sequence or []), options={"timecode_fps": timecode_fps, "timing": timing, "maya_node": maya_node, "model": model, "basis": basis})
+    plan = plan_export(ds, fmt, sequences=list(sequence or []), options={"timecode_fps": timecode_fps, "timing": timing, "clamp": clamp, "maya_node": maya_node, "model": model, "basis": basis})
     with progress(transient=json_out) as bar:
         task = bar.add_task(f"export {ds.name} -> {fmt}", total=len(plan.names))
         report = run_export(plan, out, on_sequence=lambda _n: bar.advance(task))

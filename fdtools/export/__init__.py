@@ -166,15 +166,23 @@ def run_export(plan: ExportPlan, out_dir: str | Path, *, on_sequence: Callable[[
         files = plan.exporter(seq, plan.info, out_dir, plan.options)
         entries.append({"sequence": name, "subject": seq.subject, "frames": seq.n_frames, "fps": seq.fps,
                         "audio": any(Path(f).suffix == ".wav" for f in files),
-                        "files": [Path(f).relative_to(out_dir).as_posix() for f in files]})
+                        "files": [Path(f).relative_to(out_dir).as_posix() for f in files], **getattr(files, "report", {})})
         if on_sequence is not None:
             on_sequence(name)
+    clamped = [e["clamped"] for e in entries if "clamped" in e]
+    notes = list(plan.notes)
+    if clamped:
+        below, above = sum(c["below"] for c in clamped), sum(c["above"] for c in clamped)
+        notes.append(f"blendshape values clamped to [0, 1]: {below} below 0, {above} above 1" if below or above
+                     else "blendshape values all within [0, 1]: none clamped")
     info = plan.info
     store = info.store
     if final_dir is not None and Path(store).is_relative_to(out_dir):
         store = str(shown / Path(store).relative_to(out_dir))
     report = {"format": plan.fmt, "store": store, "dataset": info.dataset, "kind": info.kind, "out": str(shown),
-              "channels": list(info.channel_names) if info.channel_names else None, "sequences": entries, "notes": plan.notes}
+              "channels": list(info.channel_names) if info.channel_names else None, "sequences": entries, "notes": notes}
+    if clamped:
+        report["clamped"] = {"below": sum(c["below"] for c in clamped), "above": sum(c["above"] for c in clamped)}
     _update_manifest(out_dir, report)
     return report
 

@@ -39,6 +39,15 @@ class ExportInfo:
     units: str = "unknown"  # of the frames ("m", "mm", "unitless", ...), as the store records them
 
 
+class SequenceFiles(list):
+    """The files an exporter wrote for one sequence, plus facts for the sequence's report entry
+    (``report``: e.g. how many values were clamped); a plain list where no such facts exist."""
+
+    def __init__(self, files: list[Path], report: dict[str, Any] | None = None) -> None:
+        super().__init__(files)
+        self.report = dict(report or {})
+
+
 def file_stem(name: str) -> str:
     """A sequence name made safe as a file name (``F1_e01``, ``2_scott_0_1_1@0:30`` -> ``..._0_30``)."""
     stem = _UNSAFE.sub("_", name).strip("._") or "sequence"

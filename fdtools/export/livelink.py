@@ -1,7 +1,11 @@
 """Live Link Face CSV: the exact 63-column header and order the iPhone app writes.
 
 ``Timecode,BlendShapeCount,<52 PascalCase blendshapes in LLF order>,<9 rotations>``; one row per
-frame, ``BlendShapeCount`` = 61, values printed with 10 decimals as the app does. The timecode is
+frame, ``BlendShapeCount`` = 61, values printed with 10 decimals as the app does. A take ingested
+from a capture keeps the capture's spelling of that column (app versions write ``BlendShapeCount``
+or ``BlendshapeCount``). Blendshape columns are clamped to [0, 1], the range the app writes (option
+``clamp``, default on; predictions overshoot a little): the count of values clamped below 0 and
+above 1 goes into the sequence's report entry. The rotation columns keep their own range. The timecode is
 ``HH:MM:SS:FF.mmm`` where ``FF.mmm`` counts frames of a ``timecode_fps`` base (default 60, the app's
 timecode rate, so 30 fps rows step ``FF`` by 2 as in a real capture; the reader assumes the same
 base). Frame i gets the time ``start + i / fps``, or, with ``timing="auto"`` (the default) and a
@@ -25,10 +29,12 @@ from typing import Any
 import numpy as np
 
 from fdtools.errors import ConfigError
-from fdtools.export.common import ExportInfo, atomic_file, file_stem, require_kind, write_audio_beside
-from fdtools.rigs.arkit import LLF_VALUE_COLUMNS, canonicalize_names
+from fdtools.export.common import ExportInfo, SequenceFiles, atomic_file, file_stem, require_kind, write_audio_beside
+from fdtools.rigs.arkit import LLF_52, LLF_VALUE_COLUMNS, canonicalize_names
 
-HEADER = ("Timecode", "BlendShapeCount", *LLF_VALUE_COLUMNS)
+COUNT_HEADER = "BlendShapeCount"  # the current app's spelling
+HEADER = ("Timecode", COUNT_HEADER, *LLF_VALUE_COLUMNS)
+N_BLENDSHAPE_COLUMNS = len(LLF_52)  # the value columns before the rotations
 BLENDSHAPE_COUNT = len(LLF_VALUE_COLUMNS)  # 61
 ROWS_PER_BLOCK = 4096
 
@@ -57,6 +63,12 @@ def format_timecode(seconds: float, timecode_fps: int) -> str:
     return f"{hours:02d}:{minutes:02d}:{secs:02d}:{rest / 1000:06.3f}"
 
 
+def count_header_of(seq: Any) -> str:
+    """The BlendShapeCount column's spelling: the capture's own when the store kept it, else the app's current one."""
+    kept = seq.notes.get("blendshape_count_header")
+    return kept if isinstance(kept, str) and kept.lower() == COUNT_HEADER.lower() else COUNT_HEADER
+
+
 def export_livelink(seq: Any, info: ExportInfo, out_dir: Path, options: dict[str, Any]) -> list[Path]:
     require_kind(info, "rig", "livelink")
     timecode_fps = options.get("timecode_fps", 60)
@@ -75,13 +87,20 @@ def export_livelink(seq: Any, info: ExportInfo, out_dir: Path, options: dict[str
         stamps = np.arange(seq.n_frames, dtype=np.float64) / seq.fps
     # with the capture's own timecodes, frames ingest filled (dropped rows) are left out again
     keep = seq.valid.astype(bool) if captured else np.ones(seq.n_frames, bool)
+    clamp = bool(options.get("clamp", True))
+    below = above = 0
     path = out_dir / f"{file_stem(seq.name)}.csv"
     with atomic_file(path) as tmp:
         with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(",".join(HEADER) + "\n")
+            fh.write(",".join((HEADER[0], count_header_of(seq), *HEADER[2:])) + "\n")
             for block_start in range(0, seq.n_frames, ROWS_PER_BLOCK):
                 block = seq.read_frames(block_start, block_start + ROWS_PER_BLOCK).astype(np.float64)
                 values = np.where(index[None, :] >= 0, block[:, np.maximum(index, 0)], 0.0)
+                if clamp:  # only the blendshape columns: rotations keep their own range
+                    shapes = values[keep[block_start:block_start + len(values)], :N_BLENDSHAPE_COLUMNS]
+                    below += int((shapes < 0).sum())
+                    above += int((shapes > 1).sum())
+                    np.clip(values[:, :N_BLENDSHAPE_COLUMNS], 0.0, 1.0, out=values[:, :N_BLENDSHAPE_COLUMNS])
                 lines = []
                 for k, row in enumerate(values):
                     if not keep[block_start + k]:
@@ -89,6 +108,5 @@ def export_livelink(seq: Any, info: ExportInfo, out_dir: Path, options: dict[str
                     stamp = format_timecode(start + float(stamps[block_start + k]), timecode_fps)
                     lines.append(f"{stamp},{BLENDSHAPE_COUNT}," + ",".join(f"{v:.10f}" for v in row))
                 fh.write("".join(line + "\n" for line in lines))
-    files = [path]
     audio = write_audio_beside(seq, path.with_suffix(".wav"))
-    return files + ([audio] if audio else [])
+    return SequenceFiles([path] + ([audio] if audio else []), {"clamped": {"below": below, "above": above}} if clamp else None)

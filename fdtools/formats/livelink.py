@@ -299,6 +299,9 @@ class LiveLinkReader(FormatReader):
             "timecode_start_s": float(times[0]),
             "value_columns": info["value_columns"],
         }
+        count_header = next((h for h in _read_header(path) if h.lower() in _COUNT_COLUMNS), None)
+        if count_header is not None:
+            notes["blendshape_count_header"] = count_header  # the app's spelling (BlendShapeCount / BlendshapeCount), for export
         if info["blendshape_count"] and info["blendshape_count"] != [str(info["value_columns"])]:
             notes["blendshape_count_column"] = info["blendshape_count"]
         relative = times - times[0]
