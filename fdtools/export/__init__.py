@@ -94,6 +94,13 @@ def plan_export(ds: Any, fmt: str, *, sequences: list[str] | None = None, option
             raise ConfigError(f"{ds.store.path}/{ds.name}: sequences {other!r} and {name!r} would write the same file name {file_stem(name)!r}")
     info = export_info(ds)
     plan = ExportPlan(ds, fmt, exporter, info, names, dict(options or {}))
+    if fmt == "maya":
+        from fdtools.export.maya import anim_channels, resample_note
+
+        anim_channels(info, plan.options)  # every name checked before the output folder is made
+        note = resample_note(plan.options.get("fps") or ds.fps)
+        if note:
+            plan.notes.append(note)
     if fmt == "livelink":
         from fdtools.export.livelink import column_index
 
