@@ -12,10 +12,18 @@ The subject is taken from the sequence name with ``subject_pattern`` (a regex wh
 or group ``subject``, is the subject; default: everything before the last ``_``; a name that does
 not match is its own subject). Every frame must have the template's vertex count. fps and units
 are options because plain mesh files do not carry them.
+
+What ``fdtools export --format obj|ply`` writes reads back with no option: its manifest
+(``fdtools-export.json``) names each sequence folder's sequence (``test@F1``, written as folder
+``test_F1``), subject and fps, which then stand unless ``--subject-pattern`` / ``--fps`` are given;
+without a manifest, a sequence folder's ``fps.txt`` (also written by the export) gives its fps, else
+30 fps.
 """
 
 from __future__ import annotations
 
+import json
+import math
 import re
 from pathlib import Path
 from typing import Any
@@ -29,6 +37,9 @@ from fdtools.formats.h5seq import H5_SUFFIXES, read_h5_sequence
 from fdtools.formats.meshes import MESH_SUFFIXES, read_mesh
 
 DEFAULT_SUBJECT_PATTERN = r"^(.+)_[^_]+$"
+DEFAULT_FPS = 30.0
+EXPORT_MANIFEST = "fdtools-export.json"  # fdtools.export.MANIFEST (not imported: readers stay free of the exporters)
+MAX_MANIFEST_BYTES = 16 * 1024 * 1024
 _NUMBER_RE = re.compile(r"(\d+)(?!.*\d)")  # the last run of digits in the stem
 _RESERVED = {"templates", "regions"}
 
@@ -59,12 +70,13 @@ class MeshSequenceReader(FormatReader):
     kind = "vertex"
     description = "generic mesh sequences: <root>/<sequence>/<frame>.obj|ply + <sequence>.wav + template.obj|ply"
     options = (
-        FormatOption("fps", float, 30.0, "frame rate of the mesh sequences"),
+        FormatOption("fps", float, None, "frame rate of the mesh sequences; default: an fdtools export's own (its manifest or fps.txt), else 30"),
         FormatOption(
             "subject_pattern",
             str,
-            DEFAULT_SUBJECT_PATTERN,
-            "regex whose first group (or group 'subject') is the subject in a sequence name",
+            None,
+            "regex whose first group (or group 'subject') is the subject in a sequence name; "
+            "default: an fdtools export's own subjects, else everything before the last '_'",
         ),
         FormatOption("units", str, "unknown", "units of the vertex coordinates (m, mm, ...)"),
         FormatOption("topology_id", str, "", "name of the mesh topology (default meshseq_<V>)"),
@@ -75,12 +87,27 @@ class MeshSequenceReader(FormatReader):
         super().__init__(root, **options)
         if not self.root.is_dir():
             raise SourceNotFoundError(f"{self.root}: mesh-sequence root not found")
+        pattern = self.opts["subject_pattern"]
         try:
-            self._pattern = re.compile(self.opts["subject_pattern"])
+            self._pattern = re.compile(pattern if pattern is not None else DEFAULT_SUBJECT_PATTERN)
         except re.error as err:
-            raise ConfigError(f"subject_pattern {self.opts['subject_pattern']!r} is not a valid regex ({err})") from err
-        if float(self.opts["fps"]) <= 0:
-            raise ConfigError(f"fps must be positive, got {self.opts['fps']}")
+            raise ConfigError(f"subject_pattern {pattern!r} is not a valid regex ({err})") from err
+        if self.opts["fps"] is not None and not (math.isfinite(float(self.opts["fps"])) and float(self.opts["fps"]) > 0):
+            raise ConfigError(f"--fps must be a positive number of frames per second, got {self.opts['fps']}")
+        self._exported = read_export_manifest(self.root)
+
+    def _fps(self, folder: str | None = None) -> float:
+        """--fps, else the export's rate for ``folder`` (manifest, then its fps.txt), else the first sequence's, else 30."""
+        if self.opts["fps"] is not None:
+            return float(self.opts["fps"])
+        folders = [folder] if folder is not None else sorted(self._exported) + [p.name for p in sorted(self.root.iterdir()) if p.is_dir()]
+        for name in folders:
+            if name in self._exported and self._exported[name]["fps"] is not None:
+                return self._exported[name]["fps"]
+            fps_file = self.root / name / "fps.txt"
+            if fps_file.is_file():
+                return _read_fps_file(fps_file)
+        return DEFAULT_FPS
 
     @classmethod
     def detect(cls, root: Path) -> bool:
@@ -88,7 +115,9 @@ class MeshSequenceReader(FormatReader):
         has_template = any((root / f"template{s}").is_file() for s in MESH_SUFFIXES) or (root / "templates").is_dir()
         return has_template and any((p.is_dir() and p.name not in _RESERVED) or p.suffix.lower() in H5_SUFFIXES for p in root.iterdir())
 
-    def subject_of(self, sequence: str) -> str:
+    def subject_of(self, sequence: str, folder: str | None = None) -> str:
+        if self.opts["subject_pattern"] is None and folder in self._exported:
+            return self._exported[folder]["subject"]
         match = self._pattern.search(sequence)
         if not match:
             return sequence
@@ -118,14 +147,20 @@ class MeshSequenceReader(FormatReader):
             if not any(p.suffix.lower() in MESH_SUFFIXES for p in folder.iterdir()):
                 continue
             audio = folder / "audio.wav" if (folder / "audio.wav").is_file() else self.root / f"{folder.name}.wav"
+            exported = self._exported.get(folder.name)
+            name = exported["sequence"] if exported else folder.name
             items.append(
                 SourceItem(
-                    name=folder.name,
-                    subject=self.subject_of(folder.name),
+                    name=name,
+                    subject=self.subject_of(name, folder.name),
                     paths=(folder.relative_to(self.root).as_posix(), audio.relative_to(self.root).as_posix()),
                 )
             )
-        taken = {item.name for item in items}
+        names = [item.name for item in items]
+        repeated = sorted({n for n in names if names.count(n) > 1})
+        if repeated:
+            raise FormatError(self.root / EXPORT_MANIFEST, f"sequence name(s) {', '.join(repeated[:5])} given to several folders")
+        taken = set(names)
         for path in sorted(p for p in self.root.iterdir() if p.is_file() and p.suffix.lower() in H5_SUFFIXES):
             if path.stem in taken:
                 raise FormatError(path, f"sequence {path.stem!r} is also a folder of frames; keep one of them")
@@ -155,7 +190,7 @@ class MeshSequenceReader(FormatReader):
         assert n_vertices is not None
         return DatasetDescription(
             kind="vertex",
-            fps=float(self.opts["fps"]),
+            fps=self._fps(),
             units=str(self.opts["units"]),
             coordinates="as in the source meshes",
             source_format=self.name,
@@ -163,7 +198,8 @@ class MeshSequenceReader(FormatReader):
             faces=faces,
             topology_id=self.opts["topology_id"] or f"meshseq_{n_vertices}",
             templates=templates,
-            extra={"template_files": template_files, "subject_pattern": self.opts["subject_pattern"]},
+            extra={"template_files": template_files,
+                   "subject_pattern": self.opts["subject_pattern"] or ("from the export manifest" if self._exported else DEFAULT_SUBJECT_PATTERN)},
         )
 
     def load(self, item: SourceItem) -> SourceSequence:
@@ -189,7 +225,7 @@ class MeshSequenceReader(FormatReader):
             name=item.name,
             subject=item.subject,
             frames=frames.reshape(len(frames), -1),
-            fps=float(self.opts["fps"]),
+            fps=self._fps(Path(item.paths[0]).name),
             source_file=item.paths[0],
             source_sha256=sha256_files([p for _, p in numbered]),
             audio=audio,
@@ -206,8 +242,9 @@ class MeshSequenceReader(FormatReader):
         vertices, attrs = read_h5_sequence(path)
         if vertices.shape[1] != n_vertices:
             raise FormatError(path, f"frames have {vertices.shape[1]} vertices but the template {template_path.name} has {n_vertices}")
-        if "fps" in attrs and abs(float(attrs["fps"]) - float(self.opts["fps"])) > 1e-6:
-            raise FormatError(path, f"file says {float(attrs['fps']):g} fps but the ingest uses {float(self.opts['fps']):g}; pass --fps {float(attrs['fps']):g}")
+        fps = self._fps()
+        if "fps" in attrs and abs(float(attrs["fps"]) - fps) > 1e-6:
+            raise FormatError(path, f"file says {float(attrs['fps']):g} fps but the ingest uses {fps:g}; pass --fps {float(attrs['fps']):g}")
         if not len(vertices):
             raise FormatError(path, "sequence holds no frames")
         check_finite(path, vertices, "vertex coordinates")
@@ -216,7 +253,7 @@ class MeshSequenceReader(FormatReader):
             name=item.name,
             subject=item.subject,
             frames=vertices.reshape(len(vertices), -1),
-            fps=float(self.opts["fps"]),
+            fps=fps,
             source_file=item.paths[0],
             source_sha256=sha256_files([path]),
             audio=audio,
@@ -226,4 +263,46 @@ class MeshSequenceReader(FormatReader):
         )
 
 
-__all__ = ["MeshSequenceReader", "frame_files"]
+def _read_fps_file(path: Path) -> float:
+    try:
+        fps = float(path.read_text(encoding="utf-8", errors="replace")[:64].strip())
+    except ValueError:
+        raise FormatError(path, "not a frame rate (one number expected)") from None
+    if not (math.isfinite(fps) and fps > 0):
+        raise FormatError(path, f"frame rate must be positive, got {fps}")
+    return fps
+
+
+def read_export_manifest(root: Path) -> dict[str, dict[str, Any]]:
+    """Sequence folder -> {sequence, subject, fps} from the OBJ/PLY entries of an fdtools export manifest
+    at ``root`` ({} when there is none). JSON only: nothing in it is executed."""
+    from fdtools.export.common import file_stem
+
+    path = root / EXPORT_MANIFEST
+    if not path.is_file():
+        return {}
+    if path.stat().st_size > MAX_MANIFEST_BYTES:
+        raise FormatError(path, f"export manifest larger than {MAX_MANIFEST_BYTES // 2**20} MiB")
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise FormatError(path, f"not a readable export manifest ({err})") from None
+    exports = doc.get("exports") if isinstance(doc, dict) else None
+    folders: dict[str, dict[str, Any]] = {}
+    for fmt in ("obj", "ply"):
+        report = exports.get(fmt) if isinstance(exports, dict) else None
+        for entry in report.get("sequences", []) if isinstance(report, dict) and isinstance(report.get("sequences"), list) else []:
+            files = entry.get("files") if isinstance(entry, dict) else None
+            if not (files and isinstance(files, list) and isinstance(files[0], str) and isinstance(entry.get("sequence"), str)
+                    and isinstance(entry.get("subject"), str)):
+                raise FormatError(path, f"{fmt} entry {entry!r:.80} lacks its sequence, subject or files")
+            folder, name, subject = files[0], entry["sequence"], entry["subject"]
+            if folder != file_stem(name) or not subject.isprintable() or not name.isprintable() or len(name) > 256 or len(subject) > 256:
+                raise FormatError(path, f"{fmt} entry {name!r:.80}: its folder {folder!r:.80} is not the one the export writes for it")
+            fps = entry.get("fps")
+            fps = float(fps) if isinstance(fps, (int, float)) and not isinstance(fps, bool) and math.isfinite(fps) and fps > 0 else None
+            folders[folder] = {"sequence": entry["sequence"], "subject": entry["subject"], "fps": fps}
+    return folders
+
+
+__all__ = ["MeshSequenceReader", "frame_files", "read_export_manifest"]
