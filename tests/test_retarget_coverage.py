@@ -35,6 +35,10 @@ def test_a_map_of_constants_only_is_an_error(tmp_path):
     assert code == 1 and not report["valid"]
     assert report["problems"] == ["no target channel has a source: all 3 are constants (nothing is mapped; "
                                   "were the names matched? `fdtools retarget init` matches them)"]
+    (tmp_path / "rig.txt").write_text("foo\nbar\n")
+    init = runner.invoke(app, ["retarget", "init", "--source", "arkit52", "--target", str(tmp_path / "rig.txt"), "--out", str(tmp_path / "i.yaml")])
+    assert init.exit_code == 0 and "no target matched a source: `retarget check` refuses this map" in init.output
+    assert check(tmp_path / "i.yaml")[0] == 1
 
 
 def test_under_half_mapped_is_one_warning_listing_the_unmapped(tmp_path):

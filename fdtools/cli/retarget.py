@@ -120,6 +120,9 @@ def init_command(
     for m in summary["unmapped"]:
         hint = f" (closest: {', '.join(m['alternatives'])})" if m["alternatives"] else ""
         out_console.print(f"  unmapped {m['target']}: held at 0{hint}", highlight=False)
+    if rig.names and not any(m.source for m in matches):
+        err_console.print("  [yellow]warning:[/yellow] no target matched a source: `retarget check` refuses this map until its mappings are filled in",
+                          highlight=False, soft_wrap=True)
 
 
 @retarget_app.command("apply", no_args_is_help=True)

@@ -8,15 +8,18 @@ format         data         files per sequence
 ``livelink``   rig (ARKit)  ``<seq>.csv``: the 63-column Live Link Face CSV (:mod:`.livelink`)
 ``gltf``       rig, vertex  ``<seq>.gltf`` + ``<seq>.bin``: morph-target weight animation (:mod:`.gltf`)
 ``glb``        rig, vertex  ``<seq>.glb``: the same, one binary file
-``usd``        rig, vertex  ``<seq>.usda`` (SkelAnimation blendShapeWeights) / ``<seq>.usdc`` (points)
+``usd``        rig, vertex  ``<seq>.usda`` (a bound BlendShape mesh + SkelAnimation) / ``<seq>.usdc`` (points)
 ``maya``       rig          ``<seq>.anim``: keyed curves, Maya ASCII anim format (:mod:`.maya`)
-``maya-csv``   rig          ``<seq>.csv``: Ray-rig control CSV (+ RayControls lists)
+``maya-csv``   rig          ``<seq>.csv``: Ray-rig control CSV (+ RayControls lists, or channels.txt)
 ``obj``/``ply``  vertex     ``<seq>/frame_NNNNNN.obj|ply`` + ``templates/`` (the meshseq layout)
 ``npy``        rig, vertex  ``<seq>.npy`` + ``<seq>.json`` (fps, shape, channel names)
 =============  ===========  ==========================================================================
 
 Every format writes the sequence's audio as ``<seq>.wav`` (16 kHz, 16-bit) beside the animation,
-and ``fdtools-export.json`` in the output folder lists every file with fps, frame count and channels.
+and ``fdtools-export.json`` in the output folder lists every file with fps, frame count and channels
+(``ingest meshseq`` reads it back for an OBJ/PLY export). An exporter may return
+:class:`.common.SequenceFiles`, whose ``report`` facts (values clamped, a Maya resampling) join the
+sequence's entry.
 Sequences are read and written one at a time.
 """
 
