@@ -179,20 +179,20 @@ def run_export(plan: ExportPlan, out_dir: str | Path, *, on_sequence: Callable[[
                         "files": [Path(f).relative_to(out_dir).as_posix() for f in files], **getattr(files, "report", {})})
         if on_sequence is not None:
             on_sequence(name)
-    clamped = [e["clamped"] for e in entries if "clamped" in e]
+    clamped = [e["clamped"] for e in entries if "clamped" in e]  # livelink: values clamped into [0, 1]
+    clamped_total = {k: sum(c[k] for c in clamped) for k in ("below", "above")} if clamped else None
     notes = list(plan.notes)
-    if clamped:
-        below, above = sum(c["below"] for c in clamped), sum(c["above"] for c in clamped)
-        notes.append(f"blendshape values clamped to [0, 1]: {below} below 0, {above} above 1" if below or above
-                     else "blendshape values all within [0, 1]: none clamped")
+    if clamped_total:
+        notes.append(f"blendshape values clamped to [0, 1]: {clamped_total['below']} below 0, {clamped_total['above']} above 1"
+                     if any(clamped_total.values()) else "blendshape values all within [0, 1]: none clamped")
     info = plan.info
     store = info.store
     if final_dir is not None and Path(store).is_relative_to(out_dir):
         store = str(shown / Path(store).relative_to(out_dir))
     report = {"format": plan.fmt, "store": store, "dataset": info.dataset, "kind": info.kind, "out": str(shown),
               "channels": list(info.channel_names) if info.channel_names else None, "sequences": entries, "notes": notes}
-    if clamped:
-        report["clamped"] = {"below": sum(c["below"] for c in clamped), "above": sum(c["above"] for c in clamped)}
+    if clamped_total:
+        report["clamped"] = clamped_total
     _update_manifest(out_dir, report)
     return report
 
