@@ -136,7 +136,7 @@ def test_ict_head_from_the_cli_is_bound_and_posed_like_the_store(rig, tmp_path, 
     assert list(UsdSkel.BindingAPI(stage.GetPrimAtPath("/Root/Face")).GetBlendShapesAttr().Get()) == list(basis.names)
     expect = expected_points(basis, ds, seq)
     for k in (0, 7, seq.n_frames - 1):
-        np.testing.assert_allclose(skinned_points(stage, k), expect[k], atol=5e-5)  # cm-scale head, float32 sums (3.8e-6 measured)
+        np.testing.assert_allclose(skinned_points(stage, k), expect[k], atol=5e-5)  # cm-scale head: float32 sums of 53 shapes
 
 
 def test_rig_stage_without_model_uses_the_recorded_basis_else_a_bound_placeholder(tmp_path):
