@@ -22,7 +22,9 @@ mesh at time t as ``points + sum_s weight_s(t) * offsets_s``, exactly
 Vertex data (``<seq>.usdc``, binary because of the size): ``/Root/Face`` is a Mesh with the faces and
 ``points`` and ``extent`` time-sampled per frame.
 
-Both set ``upAxis`` Y (the heads of every reader are Y-up), ``metersPerUnit`` from the units of the
+Both set ``upAxis`` Y (VOCASET's FLAME frame and the ICT head are Y-up; coordinates are written as
+stored, so a head in another frame, BIWI's scanner or Multiface's capture frame, keeps its own
+orientation), ``metersPerUnit`` from the units of the
 geometry (``m``, ``cm``, ``mm``; any other units - normalised or unknown - get 0.01, USD's own
 default, and a note), ``timeCodesPerSecond`` and ``framesPerSecond`` to the animation's fps, start
 and end time codes, and record store, dataset and sequence in the layer's ``customLayerData``. The
