@@ -8,15 +8,18 @@ format         data         files per sequence
 ``livelink``   rig (ARKit)  ``<seq>.csv``: the 63-column Live Link Face CSV (:mod:`.livelink`)
 ``gltf``       rig, vertex  ``<seq>.gltf`` + ``<seq>.bin``: morph-target weight animation (:mod:`.gltf`)
 ``glb``        rig, vertex  ``<seq>.glb``: the same, one binary file
-``usd``        rig, vertex  ``<seq>.usda`` (SkelAnimation blendShapeWeights) / ``<seq>.usdc`` (points)
+``usd``        rig, vertex  ``<seq>.usda`` (a bound BlendShape mesh + SkelAnimation) / ``<seq>.usdc`` (points)
 ``maya``       rig          ``<seq>.anim``: keyed curves, Maya ASCII anim format (:mod:`.maya`)
-``maya-csv``   rig          ``<seq>.csv``: Ray-rig control CSV (+ RayControls lists)
+``maya-csv``   rig          ``<seq>.csv``: Ray-rig control CSV (+ RayControls lists, or channels.txt)
 ``obj``/``ply``  vertex     ``<seq>/frame_NNNNNN.obj|ply`` + ``templates/`` (the meshseq layout)
 ``npy``        rig, vertex  ``<seq>.npy`` + ``<seq>.json`` (fps, shape, channel names)
 =============  ===========  ==========================================================================
 
 Every format writes the sequence's audio as ``<seq>.wav`` (16 kHz, 16-bit) beside the animation,
-and ``fdtools-export.json`` in the output folder lists every file with fps, frame count and channels.
+and ``fdtools-export.json`` in the output folder lists every file with fps, frame count and channels
+(``ingest meshseq`` reads it back for an OBJ/PLY export). An exporter may return
+:class:`.common.SequenceFiles`, whose ``report`` facts (values clamped, a Maya resampling) join the
+sequence's entry.
 Sequences are read and written one at a time.
 """
 
@@ -59,7 +62,8 @@ def formats_for(kind: str) -> list[str]:
 def export_info(ds: Any) -> ExportInfo:
     names = ds.channel_names if ds.kind == "rig" else None
     return ExportInfo(store=str(ds.store.path), dataset=ds.name, kind=ds.kind, fps=ds.fps,
-                      channel_names=tuple(names) if names else None, faces=ds.faces, extra=dict(ds.attrs.get("extra", {})))
+                      channel_names=tuple(names) if names else None, faces=ds.faces, extra=dict(ds.attrs.get("extra", {})),
+                      units=str(ds.units))
 
 
 @dataclass
@@ -94,12 +98,25 @@ def plan_export(ds: Any, fmt: str, *, sequences: list[str] | None = None, option
             raise ConfigError(f"{ds.store.path}/{ds.name}: sequences {other!r} and {name!r} would write the same file name {file_stem(name)!r}")
     info = export_info(ds)
     plan = ExportPlan(ds, fmt, exporter, info, names, dict(options or {}))
+    if fmt == "maya":
+        from fdtools.export.maya import anim_channels, resample_note
+
+        anim_channels(info, plan.options)  # every name checked before the output folder is made
+        note = resample_note(plan.options.get("fps") or ds.fps)
+        if note:
+            plan.notes.append(note)
     if fmt == "livelink":
         from fdtools.export.livelink import column_index
 
         _, missing = column_index(info)  # fails early for non-ARKit channels
         if missing:
             plan.notes.append(f"Live Link Face columns written as 0 (not in the dataset): {', '.join(missing)}")
+    if fmt == "usd" and plan.options.get("model") is not None:  # a USD stage carries the model's mesh as a basis
+        if plan.options.get("basis") is not None:
+            raise ConfigError(f"{ds.store.path}/{ds.name}: --model and --basis both name the mesh of a USD export; give one")
+        if ds.kind != "rig":
+            raise ConfigError(f"{ds.store.path}/{ds.name}: --model binds rig channels to a model's blend shapes; this dataset is {ds.kind}")
+        plan.options["basis"] = plan.options.pop("model")
     if plan.options.get("basis") is not None:
         from fdtools.basis import bind_channels, read_basis
 
@@ -113,6 +130,8 @@ def plan_export(ds: Any, fmt: str, *, sequences: list[str] | None = None, option
             plan.notes.append(f"shapes of {basis.source} held at 0 (no channel of their name): {', '.join(binding.unbound_shapes)}")
         if binding.unused_channels:
             plan.notes.append(f"channels no shape of {basis.source} takes: {', '.join(binding.unused_channels)}")
+    if fmt == "usd":
+        plan.notes += _usd_notes(plan)
     if fmt in ("gltf", "glb") and plan.options.get("model"):
         from fdtools.export.gltf import model_coverage
 
@@ -120,6 +139,26 @@ def plan_export(ds: Any, fmt: str, *, sequences: list[str] | None = None, option
             raise ConfigError(f"{ds.store.path}/{ds.name}: --model animates a model's morph targets; this dataset is {ds.kind}")
         plan.notes += model_coverage(info, Path(plan.options["model"]))
     return plan
+
+
+def _usd_notes(plan: ExportPlan) -> list[str]:
+    """Pick the mesh of a rig USD stage when none was given, and say what the stage's units rest on."""
+    from fdtools.export.usd import UNKNOWN_METERS_PER_UNIT, meters_per_unit, recorded_basis
+
+    notes = []
+    if plan.ds.kind == "rig" and plan.options.get("basis") is None:
+        basis = recorded_basis(plan.info)
+        if basis is not None:
+            plan.options["basis"] = basis
+            notes.append(f"mesh: the basis the dataset was solved on, {basis.source}")
+        else:
+            notes.append("no --model: the stage's mesh is a one-triangle placeholder whose blend shapes (one per channel, "
+                         "zero offsets) carry the names; give --model RIG (.usd, .glb/.gltf, OBJ folder) for the rig's own mesh")
+            return notes
+    units = plan.options["basis"].units if plan.ds.kind == "rig" else plan.info.units
+    if meters_per_unit(units) is None:
+        notes.append(f"units {units!r} are not a length: metersPerUnit written as {UNKNOWN_METERS_PER_UNIT:g} (USD's default), coordinates as stored")
+    return notes
 
 
 def run_export(plan: ExportPlan, out_dir: str | Path, *, on_sequence: Callable[[str], None] | None = None,
@@ -140,15 +179,23 @@ def run_export(plan: ExportPlan, out_dir: str | Path, *, on_sequence: Callable[[
         files = plan.exporter(seq, plan.info, out_dir, plan.options)
         entries.append({"sequence": name, "subject": seq.subject, "frames": seq.n_frames, "fps": seq.fps,
                         "audio": any(Path(f).suffix == ".wav" for f in files),
-                        "files": [Path(f).relative_to(out_dir).as_posix() for f in files]})
+                        "files": [Path(f).relative_to(out_dir).as_posix() for f in files], **getattr(files, "report", {})})
         if on_sequence is not None:
             on_sequence(name)
+    clamped = [e["clamped"] for e in entries if "clamped" in e]  # livelink: values clamped into [0, 1]
+    clamped_total = {k: sum(c[k] for c in clamped) for k in ("below", "above")} if clamped else None
+    notes = list(plan.notes)
+    if clamped_total:
+        notes.append(f"blendshape values clamped to [0, 1]: {clamped_total['below']} below 0, {clamped_total['above']} above 1"
+                     if any(clamped_total.values()) else "blendshape values all within [0, 1]: none clamped")
     info = plan.info
     store = info.store
     if final_dir is not None and Path(store).is_relative_to(out_dir):
         store = str(shown / Path(store).relative_to(out_dir))
     report = {"format": plan.fmt, "store": store, "dataset": info.dataset, "kind": info.kind, "out": str(shown),
-              "channels": list(info.channel_names) if info.channel_names else None, "sequences": entries, "notes": plan.notes}
+              "channels": list(info.channel_names) if info.channel_names else None, "sequences": entries, "notes": notes}
+    if clamped_total:
+        report["clamped"] = clamped_total
     _update_manifest(out_dir, report)
     return report
 

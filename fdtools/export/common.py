@@ -36,6 +36,16 @@ class ExportInfo:
     channel_names: tuple[str, ...] | None
     faces: np.ndarray | None = field(default=None, compare=False)
     extra: dict[str, Any] = field(default_factory=dict, compare=False)
+    units: str = "unknown"  # of the frames ("m", "mm", "unitless", ...), as the store records them
+
+
+class SequenceFiles(list):
+    """The files an exporter wrote for one sequence, plus facts for the sequence's report entry
+    (``report``: e.g. how many values were clamped); a plain list where no such facts exist."""
+
+    def __init__(self, files: list[Path], report: dict[str, Any] | None = None) -> None:
+        super().__init__(files)
+        self.report = dict(report or {})
 
 
 def file_stem(name: str) -> str:
