@@ -80,17 +80,47 @@ def test_gltf_rig_animation_has_frames_times_targets_weights(rig_store, tmp_path
     check_audio(tmp_path / f"{seq.name}.wav", seq)
 
 
-def test_gltf_vertex_animation_is_one_morph_target_per_frame(vertex_store, tmp_path):
+def test_gltf_vertex_animation_is_a_motion_basis_within_its_tolerance(vertex_store, tmp_path):
     ds, seq = first(vertex_store)
-    export_dataset(ds, "glb", tmp_path, sequences=[seq.name])
+    export_dataset(ds, "glb", tmp_path, sequences=[seq.name], options={"vertex_tolerance": 1e-5})
     doc, read = gltf_arrays(tmp_path / f"{seq.name}.glb")
     prim = doc.meshes[0].primitives[0]
     assert np.array_equal(read(prim.attributes.POSITION).reshape(-1, 3), seq.template)
     assert np.array_equal(read(prim.indices).reshape(-1, 3), ds.faces)
-    k = seq.n_frames // 2
-    assert np.allclose(read(prim.targets[k]["POSITION"]).reshape(-1, 3) + seq.template, seq.vertices[k], atol=1e-6)
+    normals = read(prim.attributes.NORMAL).reshape(-1, 3)
+    assert np.allclose(np.linalg.norm(normals, axis=1), 1, atol=1e-5)
     sampler = doc.animations[0].samplers[0]
-    assert sampler.interpolation == "STEP" and doc.accessors[sampler.output].count == seq.n_frames * seq.n_frames
+    n_targets = len(prim.targets)
+    assert sampler.interpolation == "LINEAR" and 0 < n_targets <= min(seq.n_frames, 3 * len(seq.template))
+    assert np.allclose(read(sampler.input), np.arange(seq.n_frames) / ds.fps)
+    weights = read(sampler.output).reshape(seq.n_frames, n_targets)
+    targets = np.stack([read(t["POSITION"]).reshape(-1, 3) for t in prim.targets])
+    assert all(t["NORMAL"] is not None for t in prim.targets)
+    rebuilt = seq.template + np.einsum("tk,kvd->tvd", weights, targets)
+    diagonal = np.linalg.norm(np.ptp(seq.template, axis=0))
+    error = np.linalg.norm(rebuilt - seq.vertices, axis=2).max()
+    record = doc.animations[0].extras
+    assert error <= 1e-5 * diagonal * 1.01 and record["max_error"] <= record["tolerance"] == pytest.approx(1e-5 * diagonal)
+    assert record["morph_targets"] == n_targets and doc.meshes[0].extras["targetNames"][0] == "motion_000"
+
+
+def test_gltf_vertex_basis_is_small_for_a_low_rank_clip_and_refused_past_its_target_limit(tmp_path):
+    from fdtools.export.motion_basis import motion_basis
+
+    rng = np.random.default_rng(3)
+    template = rng.normal(size=(300, 3)).astype(np.float32)
+    modes = rng.normal(size=(4, 300, 3)).astype(np.float32) * 0.05
+    t = np.arange(1500) / 30.0
+    clip = template + np.einsum("tk,kvd->tvd", np.stack([np.sin(t * (k + 1)) for k in range(4)], 1), modes).astype(np.float32)
+    basis = motion_basis(clip, template, None)
+    assert basis.targets.shape == (4, 300, 3) and basis.weights.shape == (1500, 4) and basis.max_error <= basis.tolerance
+    noisy = clip + rng.normal(scale=0.01, size=clip.shape).astype(np.float32)  # full rank: no small basis exists
+    with pytest.raises(ConfigError, match=r"clip.glb: 1500 frames need more than 16 morph targets .* raise --vertex-tolerance"):
+        motion_basis(noisy, template, None, max_targets=16, where="clip.glb")
+    with pytest.raises(ConfigError, match=r"--max-morph-targets must be in \[1, 2048\]"):
+        motion_basis(clip, template, None, max_targets=4096)
+    with pytest.raises(ConfigError, match="--vertex-tolerance must be in"):
+        motion_basis(clip, template, None, tolerance=0)
 
 
 def test_usd_rig_reopens_with_one_time_sample_per_frame(rig_store, tmp_path):
@@ -332,21 +362,29 @@ def test_demo_step_retargets_to_the_shipped_rig_and_exports_every_format(tmp_pat
     assert any(m.startswith("retarget init") for m in messages)
 
 
-def write_two_mesh_model(path: Path) -> Path:
-    """A GLB rig: a head mesh with three named morph targets and a teeth mesh with one."""
+def write_two_mesh_model(path: Path, own_animations: tuple[str, ...] = ()) -> Path:
+    """A GLB rig: a head mesh with three named morph targets and a teeth mesh with one; optionally
+    animations of its own (each a 2-key weights animation of the head, as a rig's idle/blink takes)."""
     import pygltflib as g
 
     base = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32)
-    blob = base.tobytes() + np.full_like(base, 0.1).tobytes()
+    times, weights = np.array([0, 1], np.float32), np.array([0, 1, 0, 1, 0, 1], np.float32)
+    blob = base.tobytes() + np.full_like(base, 0.1).tobytes() + times.tobytes() + weights.tobytes()
     accessors = [g.Accessor(bufferView=0, componentType=5126, count=3, type="VEC3", min=[0, 0, 0], max=[1, 1, 0]),
-                 g.Accessor(bufferView=1, componentType=5126, count=3, type="VEC3", min=[0.1] * 3, max=[0.1] * 3)]
+                 g.Accessor(bufferView=1, componentType=5126, count=3, type="VEC3", min=[0.1] * 3, max=[0.1] * 3),
+                 g.Accessor(bufferView=2, componentType=5126, count=2, type="SCALAR", min=[0], max=[1]),
+                 g.Accessor(bufferView=3, componentType=5126, count=6, type="SCALAR")]
     def mesh(names):
         return g.Mesh(primitives=[g.Primitive(attributes=g.Attributes(POSITION=0), targets=[g.Attributes(POSITION=1)] * len(names))],
                       weights=[0.0] * len(names), extras={"targetNames": names})
+    animations = [g.Animation(name=name, samplers=[g.AnimationSampler(input=2, output=3)],
+                              channels=[g.AnimationChannel(sampler=0, target=g.AnimationChannelTarget(node=0, path="weights"))])
+                  for name in own_animations]
     doc = g.GLTF2(scene=0, scenes=[g.Scene(nodes=[0, 1])], nodes=[g.Node(mesh=0, name="Head"), g.Node(mesh=1, name="Teeth")],
                   meshes=[mesh(["Jaw_Open", "EyeBlink_L", "Tongue_Curl"]), mesh(["jawOpen"])], accessors=accessors,
-                  bufferViews=[g.BufferView(buffer=0, byteOffset=0, byteLength=36), g.BufferView(buffer=0, byteOffset=36, byteLength=36)],
-                  buffers=[g.Buffer(byteLength=len(blob))])
+                  bufferViews=[g.BufferView(buffer=0, byteOffset=0, byteLength=36), g.BufferView(buffer=0, byteOffset=36, byteLength=36),
+                               g.BufferView(buffer=0, byteOffset=72, byteLength=8), g.BufferView(buffer=0, byteOffset=80, byteLength=24)],
+                  buffers=[g.Buffer(byteLength=len(blob))], animations=animations)
     doc.set_binary_blob(blob)
     doc.save_binary(str(path))
     return path
@@ -360,7 +398,7 @@ def test_glb_export_onto_a_users_model_drives_its_targets_by_name(rig_store, tmp
     assert report["notes"][2] == "channels no morph target of avatar.glb takes: mouthClose, browInnerUp"
     doc, read = gltf_arrays(tmp_path / "out" / f"{seq.name}.glb")
     assert [n.name for n in doc.nodes] == ["Head", "Teeth"] and len(doc.meshes) == 2  # the model itself is kept
-    animation = doc.animations[-1]
+    animation = doc.animations[0]
     assert [c.target.node for c in animation.channels] == [0, 1] and animation.extras["fps"] == ds.fps
     head = read(animation.samplers[0].output).reshape(seq.n_frames, 3)
     teeth = read(animation.samplers[1].output).reshape(seq.n_frames, 1)
@@ -371,3 +409,52 @@ def test_glb_export_onto_a_users_model_drives_its_targets_by_name(rig_store, tmp
     (tmp_path / "plain.glb").write_bytes((tmp_path / "out" / f"{seq.name}.glb").read_bytes()[:20])
     with pytest.raises(FormatError, match="plain.glb"):
         export_dataset(ds, "glb", tmp_path / "bad", options={"model": tmp_path / "plain.glb"})
+
+
+def test_glb_onto_a_model_with_its_own_animations_puts_ours_first_or_replaces_them(rig_store, tmp_path):
+    ds, seq = first(rig_store)
+    model = write_two_mesh_model(tmp_path / "avatar.glb", own_animations=("Idle", "Blink"))
+    report = export_dataset(ds, "glb", tmp_path / "kept", sequences=[seq.name], options={"model": model})
+    doc, _ = gltf_arrays(tmp_path / "kept" / f"{seq.name}.glb")
+    assert [a.name for a in doc.animations] == [seq.name, "Idle", "Blink"]
+    assert doc.animations[1].samplers[0].output == 3  # the model's own takes still read their own keys
+    assert doc.asset.extras["fps"] == ds.fps and doc.asset.extras["sequence"] == seq.name
+    assert "avatar.glb: its own animations kept after ours (ours is the first): Idle, Blink" in report["notes"]
+    manifest = json.loads((tmp_path / "kept" / "fdtools-export.json").read_text())
+    entry = manifest["exports"]["glb"]["sequences"][0]
+    assert entry["animation"] == {"name": seq.name, "index": 0, "model_animations": ["Idle", "Blink"]}
+
+    report = export_dataset(ds, "glb", tmp_path / "replaced", sequences=[seq.name], options={"model": model, "replace_animations": True})
+    doc, _ = gltf_arrays(tmp_path / "replaced" / f"{seq.name}.glb")
+    assert [a.name for a in doc.animations] == [seq.name]
+    assert "avatar.glb: its own animations dropped (--replace-animations): Idle, Blink" in report["notes"]
+    entry = json.loads((tmp_path / "replaced" / "fdtools-export.json").read_text())["exports"]["glb"]["sequences"][0]
+    assert entry["animation"] == {"name": seq.name, "index": 0, "dropped_model_animations": ["Idle", "Blink"]}
+    with pytest.raises(ConfigError, match="--replace-animations drops the animations of a --model"):
+        export_dataset(ds, "glb", tmp_path / "bad", options={"replace_animations": True})
+
+
+@pytest.mark.parametrize("fmt", ["glb", "npy"])
+def test_export_fps_resamples_so_keys_land_on_the_target_rate(rig_store, tmp_path, fmt):
+    ds, seq = first(rig_store)  # 60 fps, to a 24 fps scene
+    report = export_dataset(ds, fmt, tmp_path, sequences=[seq.name], options={"fps": 24})
+    expected_count = round(seq.n_frames * 24 / ds.fps)
+    entry = report["sequences"][0]
+    assert (entry["fps"], entry["frames"], entry["source_fps"], entry["source_frames"]) == (24.0, expected_count, 60.0, seq.n_frames)
+    assert "resampled from 60 to 24 fps" in report["notes"][-1]
+    if fmt == "glb":
+        doc, read = gltf_arrays(tmp_path / f"{seq.name}.glb")
+        assert doc.asset.extras["fps"] == 24.0 and doc.animations[0].extras["fps"] == 24.0
+        times = read(doc.animations[0].samplers[0].input)
+        assert np.allclose(times * 24, np.arange(expected_count), atol=1e-4)  # one key on every 24 fps frame
+        values = read(doc.animations[0].samplers[0].output).reshape(expected_count, -1)
+    else:
+        values = np.load(tmp_path / f"{seq.name}.npy")
+        assert json.loads((tmp_path / f"{seq.name}.json").read_text())["fps"] == 24.0
+    stored = seq.frames
+    source_time = np.minimum(np.arange(expected_count) / 24.0, (seq.n_frames - 1) / ds.fps)
+    for c in range(stored.shape[1]):  # independent check: numpy's linear interpolation of the stored curve
+        assert np.allclose(values[:, c], np.interp(source_time, np.arange(seq.n_frames) / ds.fps, stored[:, c]), atol=1e-6)
+    assert np.array_equal(values[::2], stored[::5][:len(values[::2])])  # every 5th stored frame is a 24 fps frame, exactly
+    with pytest.raises(ConfigError, match=r"--fps must be in \(0, 1000\]"):
+        export_dataset(ds, fmt, tmp_path / "bad", options={"fps": 0})

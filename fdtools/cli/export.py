@@ -8,6 +8,7 @@ from typing import Optional
 import typer
 
 from fdtools.cli._common import err_console, out_console, print_json, progress
+from fdtools.export.motion_basis import DEFAULT_MAX_TARGETS, DEFAULT_TOLERANCE, THREEJS_MAX_MORPH_TARGETS
 
 
 def export_command(
@@ -20,6 +21,10 @@ def export_command(
     timing: str = typer.Option("auto", "--timing", help="livelink: auto (a capture's stored timestamps when kept, else i/fps) or uniform (i/fps)."),
     model: Optional[Path] = typer.Option(None, "--model", help="gltf/glb: animate this glTF/GLB rig's own morph targets (matched by name) instead of a placeholder."),
     basis: Optional[Path] = typer.Option(None, "--basis", "-b", help="gltf/glb/usd, rig data: write this blendshape basis's mesh with its shapes, driven by the channels of their names."),
+    replace_animations: bool = typer.Option(False, "--replace-animations", help="gltf/glb with --model: drop the model's own animations (by default they are kept after ours, which is the first)."),
+    fps: Optional[float] = typer.Option(None, "--fps", help="Resample every sequence to this frame rate (linear), so keys land on the frames of a scene at that rate (e.g. Blender's 24); default: as stored."),
+    vertex_tolerance: float = typer.Option(DEFAULT_TOLERANCE, "--vertex-tolerance", help="gltf/glb, vertex data: largest vertex error allowed of the compact motion basis, as a fraction of the mesh's bounding-box diagonal (1e-4: 25 µm on a 25 cm head)."),
+    max_morph_targets: int = typer.Option(DEFAULT_MAX_TARGETS, "--max-morph-targets", help=f"gltf/glb, vertex data: most basis morph targets per mesh (three.js plays at most {THREEJS_MAX_MORPH_TARGETS})."),
     maya_node: str = typer.Option("blendShape1", "--maya-node", help="maya: blendShape node keyed for channels without a node name."),
     json_out: bool = typer.Option(False, "--json", help="Print the export report as JSON."),
 ) -> None:
@@ -30,7 +35,9 @@ def export_command(
 
     handle = open_store(store)
     ds = handle[pick_dataset(handle, dataset)]
-    plan = plan_export(ds, fmt, sequences=list(sequence or []), options={"timecode_fps": timecode_fps, "timing": timing, "maya_node": maya_node, "model": model, "basis": basis})
+    plan = plan_export(ds, fmt, sequences=list(sequence or []), options={"timecode_fps": timecode_fps, "timing": timing, "maya_node": maya_node, "model": model, "basis": basis,
+                                     "replace_animations": replace_animations, "fps": fps, "vertex_tolerance": vertex_tolerance,
+                                     "max_morph_targets": max_morph_targets})
     with progress(transient=json_out) as bar:
         task = bar.add_task(f"export {ds.name} -> {fmt}", total=len(plan.names))
         report = run_export(plan, out, on_sequence=lambda _n: bar.advance(task))
@@ -40,7 +47,7 @@ def export_command(
     for note in report["notes"]:
         err_console.print(f"  [yellow]note:[/yellow] {note}", highlight=False, soft_wrap=True)
     n_files = sum(len(e["files"]) for e in report["sequences"])
-    out_console.print(f"{store}/{ds.name} -> {out}: {len(report['sequences'])} sequences as {fmt} ({n_files} files, fps {ds.fps:g})", highlight=False)
+    out_console.print(f"{store}/{ds.name} -> {out}: {len(report['sequences'])} sequences as {fmt} ({n_files} files, fps {plan.options.get('fps') or ds.fps:g})", highlight=False)
 
 
 def register(app: typer.Typer) -> None:

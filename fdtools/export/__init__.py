@@ -33,6 +33,7 @@ from fdtools.export.common import ExportInfo, atomic_file, file_stem
 from fdtools.export.gltf import export_glb, export_gltf
 from fdtools.export.livelink import export_livelink
 from fdtools.export.maya import export_maya_anim, export_maya_csv
+from fdtools.export.timing import ResampledSequence, check_export_fps, resample_sequence
 from fdtools.export.usd import export_usd
 
 Exporter = Callable[[Any, ExportInfo, Path, dict[str, Any]], list[Path]]
@@ -72,6 +73,7 @@ class ExportPlan:
     names: list[str]
     options: dict[str, Any]
     notes: list[str] = field(default_factory=list)
+    entry_fields: dict[str, Any] = field(default_factory=dict)  # format-specific facts for every manifest entry
 
 
 def plan_export(ds: Any, fmt: str, *, sequences: list[str] | None = None, options: dict[str, Any] | None = None) -> ExportPlan:
@@ -93,6 +95,12 @@ def plan_export(ds: Any, fmt: str, *, sequences: list[str] | None = None, option
             raise ConfigError(f"{ds.store.path}/{ds.name}: sequences {other!r} and {name!r} would write the same file name {file_stem(name)!r}")
     info = export_info(ds)
     plan = ExportPlan(ds, fmt, exporter, info, names, dict(options or {}))
+    if plan.options.get("fps") is not None:
+        plan.options["fps"] = check_export_fps(plan.options["fps"])
+        if plan.options["fps"] != ds.fps:
+            plan.notes.append(f"resampled from {ds.fps:g} to {plan.options['fps']:g} fps (linear interpolation of the frames; audio as it is)")
+        else:
+            plan.options["fps"] = None  # already at that rate: the frames as stored
     if fmt == "livelink":
         from fdtools.export.livelink import column_index
 
@@ -112,12 +120,29 @@ def plan_export(ds: Any, fmt: str, *, sequences: list[str] | None = None, option
             plan.notes.append(f"shapes of {basis.source} held at 0 (no channel of their name): {', '.join(binding.unbound_shapes)}")
         if binding.unused_channels:
             plan.notes.append(f"channels no shape of {basis.source} takes: {', '.join(binding.unused_channels)}")
+    if fmt in ("gltf", "glb") and ds.kind == "vertex":
+        from fdtools.export.motion_basis import DEFAULT_MAX_TARGETS, DEFAULT_TOLERANCE, check_basis_options
+
+        check_basis_options(float(plan.options.get("vertex_tolerance") or DEFAULT_TOLERANCE),
+                            int(plan.options.get("max_morph_targets") or DEFAULT_MAX_TARGETS))
+    if fmt in ("gltf", "glb"):
+        plan.entry_fields["animation"] = {"index": 0}  # the clip's name is the sequence's, filled per entry
     if fmt in ("gltf", "glb") and plan.options.get("model"):
-        from fdtools.export.gltf import model_coverage
+        from fdtools.export.gltf import model_animation_names, model_coverage
 
         if ds.kind != "rig":
             raise ConfigError(f"{ds.store.path}/{ds.name}: --model animates a model's morph targets; this dataset is {ds.kind}")
-        plan.notes += model_coverage(info, Path(plan.options["model"]))
+        model = Path(plan.options["model"])
+        plan.notes += model_coverage(info, model)
+        own = model_animation_names(model)
+        if own and plan.options.get("replace_animations"):
+            plan.notes.append(f"{model.name}: its own animations dropped (--replace-animations): {', '.join(own)}")
+            plan.entry_fields["animation"]["dropped_model_animations"] = own
+        elif own:
+            plan.notes.append(f"{model.name}: its own animations kept after ours (ours is the first): {', '.join(own)}")
+            plan.entry_fields["animation"]["model_animations"] = own
+    elif plan.options.get("replace_animations"):
+        raise ConfigError("--replace-animations drops the animations of a --model glTF/GLB; give --model (formats gltf, glb)")
     return plan
 
 
@@ -134,10 +159,17 @@ def run_export(plan: ExportPlan, out_dir: str | Path, *, on_sequence: Callable[[
     entries = []
     for name in plan.names:
         seq = plan.ds.sequence(name)
+        if plan.options.get("fps"):
+            seq = resample_sequence(seq, float(plan.options["fps"]))
         files = plan.exporter(seq, plan.info, out_dir, plan.options)
-        entries.append({"sequence": name, "subject": seq.subject, "frames": seq.n_frames, "fps": seq.fps,
-                        "audio": any(Path(f).suffix == ".wav" for f in files),
-                        "files": [Path(f).relative_to(out_dir).as_posix() for f in files]})
+        entry = {"sequence": name, "subject": seq.subject, "frames": seq.n_frames, "fps": seq.fps,
+                 "audio": any(Path(f).suffix == ".wav" for f in files),
+                 "files": [Path(f).relative_to(out_dir).as_posix() for f in files]}
+        if isinstance(seq, ResampledSequence):
+            entry["source_fps"], entry["source_frames"] = seq.source.fps, seq.source.n_frames
+        for key, value in plan.entry_fields.items():
+            entry[key] = {"name": name, **value} if key == "animation" else value
+        entries.append(entry)
         if on_sequence is not None:
             on_sequence(name)
     info = plan.info

@@ -11,14 +11,18 @@ basis's neutral mesh with one morph target per shape, animated the same way (``b
 ``browInnerUp_L`` and ``_R``).
 
 With option ``model`` (a glTF/GLB file of the rig itself, e.g. a VRM or Ready Player Me avatar), the
-output is that model plus one animation: every node whose mesh has named morph targets gets a
+output is that model plus our animation, first in ``animations`` (three.js, engines and Blender's
+importer play or make active the first one): every node whose mesh has named morph targets gets a
 ``weights`` channel, each target driven by the dataset channel of the same name (exact, else the same
-canonical spelling) and held at 0 when no channel has its name.
+canonical spelling) and held at 0 when no channel has its name. The model's own animations follow
+ours, or are dropped with option ``replace_animations``.
 
 Vertex data: the subject's template mesh (or the first frame when the store has no template) with
-one morph target per frame (its offsets from the template) and a STEP animation that shows frame k
-at time ``k / fps``; output T x T weights. ``asset.extras`` and ``animations[0].extras`` record fps,
-frame count, store, dataset and sequence.
+a compact motion basis of the clip (:mod:`fdtools.export.motion_basis`): K morph targets (position
+and normal offsets) and a LINEAR weights animation with one key per frame at ``k / fps``, so size
+grows linearly with frames and every vertex is within the stated tolerance of the store at every key.
+``asset.extras`` and ``animations[0].extras`` record fps, frame count, store, dataset and sequence
+(and, for vertex data, the number of targets, the tolerance and the largest error).
 """
 
 from __future__ import annotations
@@ -68,11 +72,15 @@ class _Builder:
         return len(self.accessors) - 1
 
 
-def build_gltf(seq: Any, info: ExportInfo) -> tuple[Any, bytes]:
+def build_gltf(seq: Any, info: ExportInfo, options: dict[str, Any] | None = None) -> tuple[Any, bytes]:
     """The glTF document and its binary buffer for one sequence."""
     g = _gltf()
     b = _Builder(g)
+    options = options or {}
     times = frame_times(seq.n_frames, seq.fps)
+    record = {"fps": float(seq.fps), "frames": int(seq.n_frames), "store": info.store, "dataset": info.dataset, "sequence": seq.name,
+              "kind": info.kind}
+    normal = None
     if info.kind == "rig":
         names = list(info.channel_names or [])
         base = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32)
@@ -81,36 +89,49 @@ def build_gltf(seq: Any, info: ExportInfo) -> tuple[Any, bytes]:
         zero = b.add(np.zeros_like(base), "VEC3", FLOAT, target=ARRAY_BUFFER, bounds=True)
         targets = [g.Attributes(POSITION=zero) for _ in names]
         weights = seq.frames
-        interpolation = "LINEAR"
     else:
+        from fdtools.export.motion_basis import DEFAULT_MAX_TARGETS, DEFAULT_TOLERANCE, motion_basis
+
         frames = vertex_frames(seq)
-        template = seq.template if seq.template is not None else frames[0]
-        template = np.asarray(template, np.float32)
-        position = b.add(template, "VEC3", FLOAT, target=ARRAY_BUFFER, bounds=True)
+        template = np.asarray(seq.template if seq.template is not None else frames[0], np.float32)
         faces = info.faces if info.faces is not None else np.zeros((0, 3), np.int64)
+        motion = motion_basis(frames, template, faces, tolerance=float(options.get("vertex_tolerance") or DEFAULT_TOLERANCE),
+                              max_targets=int(options.get("max_morph_targets") or DEFAULT_MAX_TARGETS),
+                              where=f"{info.store}/{info.dataset}/{seq.name}")
+        position = b.add(template, "VEC3", FLOAT, target=ARRAY_BUFFER, bounds=True)
+        if motion.template_normals is not None:
+            normal = b.add(motion.template_normals, "VEC3", FLOAT, target=ARRAY_BUFFER)
         indices = b.add(faces.reshape(-1), "SCALAR", UINT32, target=ELEMENT_ARRAY_BUFFER) if len(faces) else None
-        names = [f"frame_{k:06d}" for k in range(seq.n_frames)]
-        targets = [g.Attributes(POSITION=b.add(frames[k] - template, "VEC3", FLOAT, target=ARRAY_BUFFER, bounds=True))
-                   for k in range(seq.n_frames)]
-        weights = np.eye(seq.n_frames, dtype=np.float32)
-        interpolation = "STEP"
+        names = [f"motion_{k:03d}" for k in range(len(motion.targets))]
+        targets = []
+        for k, offset in enumerate(motion.targets):
+            target = g.Attributes(POSITION=b.add(offset, "VEC3", FLOAT, target=ARRAY_BUFFER, bounds=True))
+            if motion.normal_targets is not None:
+                target.NORMAL = b.add(motion.normal_targets[k], "VEC3", FLOAT, target=ARRAY_BUFFER)
+            targets.append(target)
+        weights = motion.weights
+        record.update({"vertex_encoding": "motion basis", "morph_targets": len(names), "max_error": motion.max_error,
+                       "tolerance": motion.tolerance})
     t_in = b.add(times, "SCALAR", FLOAT, bounds=True)
     t_out = b.add(np.asarray(weights, np.float32).reshape(-1), "SCALAR", FLOAT)
-    record = {"fps": float(seq.fps), "frames": int(seq.n_frames), "store": info.store, "dataset": info.dataset, "sequence": seq.name,
-              "kind": info.kind}
-    mesh = g.Mesh(name=file_stem(seq.name),
-                  primitives=[g.Primitive(attributes=g.Attributes(POSITION=position), indices=indices, targets=targets, mode=4)],
-                  weights=[0.0] * len(names), extras={"targetNames": names})
+    attributes = g.Attributes(POSITION=position)
+    if normal is not None:
+        attributes.NORMAL = normal
+    primitive = g.Primitive(attributes=attributes, indices=indices, targets=targets or None, mode=4)
+    mesh = g.Mesh(name=file_stem(seq.name), primitives=[primitive], weights=[0.0] * len(names) or None,
+                  extras={"targetNames": names} if names else None)
+    # LINEAR: between frames the weights, and so every vertex, move in a straight line (the store's frames at every key)
     animation = g.Animation(
         name=seq.name,
-        samplers=[g.AnimationSampler(input=t_in, output=t_out, interpolation=interpolation)],
+        samplers=[g.AnimationSampler(input=t_in, output=t_out, interpolation="LINEAR")],
         channels=[g.AnimationChannel(sampler=0, target=g.AnimationChannelTarget(node=0, path="weights"))],
         extras=record,
     )
     doc = g.GLTF2(
         asset=g.Asset(version="2.0", generator="fdtools export", extras=record),
         scene=0, scenes=[g.Scene(nodes=[0])], nodes=[g.Node(mesh=0, name=file_stem(seq.name))], meshes=[mesh],
-        accessors=b.accessors, bufferViews=b.views, buffers=[g.Buffer(byteLength=len(b.blob))], animations=[animation],
+        accessors=b.accessors, bufferViews=b.views, buffers=[g.Buffer(byteLength=len(b.blob))],
+        animations=[animation] if names else [],
     )
     return doc, bytes(b.blob)
 
@@ -155,10 +176,20 @@ def load_model(path: Path) -> tuple[Any, bytearray]:
     return doc, bytearray(doc.binary_blob() or b"")
 
 
-def build_on_model(seq: Any, info: ExportInfo, model: Path) -> tuple[Any, bytes]:
-    """The model with one more animation driving its morph targets by name from the sequence's channels."""
+def build_on_model(seq: Any, info: ExportInfo, model: Path, *, replace_animations: bool = False) -> tuple[Any, bytes]:
+    """The model with our animation first, driving its morph targets by name from the sequence's channels.
+
+    The model's own animations follow ours, or are dropped with ``replace_animations`` (their keyframe
+    data then stays in the buffer, unreferenced: the model's accessors keep their indices).
+    """
     doc, blob = load_model(model)
-    return _animate(doc, blob, seq, info, str(model))
+    return _animate(doc, blob, seq, info, str(model), replace_animations=replace_animations)
+
+
+def model_animation_names(model: Path) -> list[str]:
+    """Names of a model's own animations (``animation_<i>`` where unnamed), in file order."""
+    doc, _ = load_model(model)
+    return [a.name or f"animation_{i}" for i, a in enumerate(doc.animations or [])]
 
 
 def basis_document(basis: Any) -> tuple[Any, bytearray]:
@@ -184,7 +215,7 @@ def build_on_basis(seq: Any, info: ExportInfo, basis: Any) -> tuple[Any, bytes]:
     return _animate(doc, blob, seq, info, basis.source)
 
 
-def _animate(doc: Any, blob: bytearray, seq: Any, info: ExportInfo, model: str) -> tuple[Any, bytes]:
+def _animate(doc: Any, blob: bytearray, seq: Any, info: ExportInfo, model: str, *, replace_animations: bool = False) -> tuple[Any, bytes]:
     g = _gltf()
     b = _Builder(g)
     b.blob, b.views, b.accessors = blob, list(doc.bufferViews), list(doc.accessors)
@@ -201,7 +232,11 @@ def _animate(doc: Any, blob: bytearray, seq: Any, info: ExportInfo, model: str) 
     doc.buffers[0].uri = None
     record = {"fps": float(seq.fps), "frames": int(seq.n_frames), "store": info.store, "dataset": info.dataset, "sequence": seq.name,
               "model": model}
-    doc.animations = list(doc.animations or []) + [g.Animation(name=seq.name, samplers=samplers, channels=channels, extras=record)]
+    ours = g.Animation(name=seq.name, samplers=samplers, channels=channels, extras=record)
+    # ours first: three.js, engines and Blender's importer play (or make active) the first animation
+    doc.animations = [ours] + ([] if replace_animations else list(doc.animations or []))
+    # the frame rate where every reader of the file finds it (glTF itself has none)
+    doc.asset.extras = {**(doc.asset.extras if isinstance(doc.asset.extras, dict) else {}), **record}
     return doc, bytes(b.blob)
 
 
@@ -223,15 +258,16 @@ def model_coverage(info: ExportInfo, model: Path) -> list[str]:
     return notes
 
 
-def _export(seq: Any, info: ExportInfo, out_dir: Path, binary: bool, model: Path | None = None, basis: Any = None) -> list[Path]:
+def _export(seq: Any, info: ExportInfo, out_dir: Path, binary: bool, options: dict[str, Any]) -> list[Path]:
+    model, basis = _model(options), options.get("basis")
     if basis is not None:
         doc, blob = build_on_basis(seq, info, basis)
     elif model is not None:
         if info.kind != "rig":
             raise ConfigError(f"{info.store}/{info.dataset}: --model animates a model's morph targets; this dataset is {info.kind}")
-        doc, blob = build_on_model(seq, info, model)
+        doc, blob = build_on_model(seq, info, model, replace_animations=bool(options.get("replace_animations")))
     else:
-        doc, blob = build_gltf(seq, info)
+        doc, blob = build_gltf(seq, info, options)
     stem = file_stem(seq.name)
     files = []
     if binary:
@@ -253,11 +289,11 @@ def _export(seq: Any, info: ExportInfo, out_dir: Path, binary: bool, model: Path
 
 
 def export_gltf(seq: Any, info: ExportInfo, out_dir: Path, options: dict[str, Any]) -> list[Path]:
-    return _export(seq, info, out_dir, binary=False, model=_model(options), basis=options.get("basis"))
+    return _export(seq, info, out_dir, binary=False, options=options)
 
 
 def export_glb(seq: Any, info: ExportInfo, out_dir: Path, options: dict[str, Any]) -> list[Path]:
-    return _export(seq, info, out_dir, binary=True, model=_model(options), basis=options.get("basis"))
+    return _export(seq, info, out_dir, binary=True, options=options)
 
 
 def _model(options: dict[str, Any]) -> Path | None:
