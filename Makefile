@@ -41,14 +41,15 @@ system-deps: node-deps
 	      chromium libegl1 libgl1-mesa-dri >/dev/null; } || echo "system-deps: apt-get failed; the render/browser tests will skip"; \
 	else echo "system-deps: no apt-get; install chromium and Mesa EGL yourself (the render/browser tests skip)"; fi
 
-# The Khronos glTF validator (npm gltf-validator) for the animate end-to-end test, into .node/.
-# Never fatal: without node or npm that check skips.
+# The Khronos glTF validator (npm gltf-validator) and three.js's GLTFLoader (npm three, the version
+# the viewer vendors) for the export checks in real consumers, into .node/.
+# Never fatal: without node or npm those checks skip.
 node-deps:
-	@if [ -d .node/node_modules/gltf-validator ]; then exit 0; fi; \
+	@if [ -d .node/node_modules/gltf-validator ] && [ -f .node/node_modules/three/examples/jsm/loaders/GLTFLoader.js ]; then exit 0; fi; \
 	if command -v npm >/dev/null 2>&1; then \
-	  npm install --prefix .node --no-audit --no-fund --silent gltf-validator@2.0.0-dev.3.10 >/dev/null \
-	    || echo "node-deps: npm install failed; the glTF validator check will skip"; \
-	else echo "node-deps: no npm; the glTF validator check skips"; fi
+	  npm install --prefix .node --no-audit --no-fund --silent gltf-validator@2.0.0-dev.3.10 three@0.187.0 >/dev/null \
+	    || echo "node-deps: npm install failed; the glTF validator and three.js checks will skip"; \
+	else echo "node-deps: no npm; the glTF validator and three.js checks skip"; fi
 
 clean:
 	rm -rf $(DEMO) .pytest_cache

@@ -5,7 +5,6 @@ a Live Link Face CSV that ingest reads back, and to a .glb the Khronos glTF vali
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -15,6 +14,7 @@ from typer.testing import CliRunner
 
 from fdtools.cli import app
 from fdtools.rigs.arkit import ARKIT_52, LLF_VALUE_COLUMNS
+from tests.consumers import gltf_validator
 from tests.test_retarget import write_glb_rig
 from tests.test_sample import _audio, _write_wav
 from tests.test_train import TINY
@@ -261,24 +261,7 @@ def test_bad_input_is_one_line_and_writes_nothing(runs, tmp_path, monkeypatch):
 
 # ---- end to end: real speech -> Live Link Face CSV -> ingest; -> .glb -> Khronos validator ----------
 
-def _gltf_validator() -> list[str] | None:
-    """A node command running the Khronos glTF validator (npm ``gltf-validator``) on argv[1], or None."""
-    node = shutil.which("node")
-    if node is None:
-        return None
-    script = ("const v=require('gltf-validator');const fs=require('fs');"
-              "v.validateBytes(new Uint8Array(fs.readFileSync(process.argv[1]))).then(r=>{console.log(JSON.stringify(r))})"
-              ".catch(e=>{console.error(String(e));process.exit(2)});")
-    for root in (REPO_ROOT / ".node" / "node_modules", *(Path(p) for p in _node_path())):
-        if (root / "gltf-validator").is_dir():
-            return [node, "-e", f"module.paths.unshift({json.dumps(str(root))});" + script]
-    return None
-
-
-def _node_path() -> list[str]:
-    import os
-
-    return [p for p in os.environ.get("NODE_PATH", "").split(os.pathsep) if p]
+_gltf_validator = gltf_validator  # tests.consumers: the Khronos validator under .node/ or NODE_PATH
 
 
 def test_real_speech_to_live_link_csv_that_ingest_reads_back_and_a_valid_glb(runs, tmp_path, shared_data):

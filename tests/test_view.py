@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import io
 import json
-import shutil
 import socket
 import tempfile
 import urllib.error
@@ -15,12 +14,9 @@ import pytest
 
 from fdtools import open_store
 from fdtools.view.server import MAX_WINDOW_FRAMES, start_viewer
+from tests.consumers import CHROMIUM, CHROMIUM_FLAGS
 from tests.viz_data import build_ground_truth, build_predictions
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
-                  "--disable-component-update", "--disable-sync", "--autoplay-policy=no-user-gesture-required",
-                  "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
 
 
 @pytest.fixture(scope="module")

@@ -29,7 +29,7 @@ from typing import Any, Callable
 
 from fdtools.errors import ConfigError
 from fdtools.export.arrays import export_npy, export_obj, export_ply
-from fdtools.export.common import ExportInfo, atomic_file, file_stem
+from fdtools.export.common import ExportInfo, atomic_file, file_stem, option_or
 from fdtools.export.gltf import export_glb, export_gltf
 from fdtools.export.livelink import export_livelink
 from fdtools.export.maya import export_maya_anim, export_maya_csv
@@ -123,8 +123,8 @@ def plan_export(ds: Any, fmt: str, *, sequences: list[str] | None = None, option
     if fmt in ("gltf", "glb") and ds.kind == "vertex":
         from fdtools.export.motion_basis import DEFAULT_MAX_TARGETS, DEFAULT_TOLERANCE, check_basis_options
 
-        check_basis_options(float(plan.options.get("vertex_tolerance") or DEFAULT_TOLERANCE),
-                            int(plan.options.get("max_morph_targets") or DEFAULT_MAX_TARGETS))
+        check_basis_options(float(option_or(plan.options, "vertex_tolerance", DEFAULT_TOLERANCE)),
+                            int(option_or(plan.options, "max_morph_targets", DEFAULT_MAX_TARGETS)))
     if fmt in ("gltf", "glb"):
         plan.entry_fields["animation"] = {"index": 0}  # the clip's name is the sequence's, filled per entry
     if fmt in ("gltf", "glb") and plan.options.get("model"):

@@ -108,6 +108,12 @@ def vertex_frames(seq: Any) -> np.ndarray:
     return seq.frames.reshape(seq.n_frames, -1, 3)
 
 
+def option_or(options: dict[str, Any], key: str, default: Any) -> Any:
+    """``options[key]``, or ``default`` when it is missing or None (0 stays 0, to be range-checked)."""
+    value = options.get(key)
+    return default if value is None else value
+
+
 def require_kind(info: ExportInfo, kind: str, fmt: str) -> None:
     if info.kind != kind:
         raise ConfigError(f"{info.store}/{info.dataset}: export format {fmt!r} needs a {kind} dataset; this one is {info.kind}")

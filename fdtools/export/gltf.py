@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from fdtools.errors import ConfigError, FormatError, MissingDependencyError
-from fdtools.export.common import ExportInfo, atomic_file, file_stem, frame_times, vertex_frames, write_audio_beside
+from fdtools.export.common import ExportInfo, atomic_file, file_stem, frame_times, option_or, vertex_frames, write_audio_beside
 
 FLOAT, UINT32 = 5126, 5125
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
@@ -95,8 +95,8 @@ def build_gltf(seq: Any, info: ExportInfo, options: dict[str, Any] | None = None
         frames = vertex_frames(seq)
         template = np.asarray(seq.template if seq.template is not None else frames[0], np.float32)
         faces = info.faces if info.faces is not None else np.zeros((0, 3), np.int64)
-        motion = motion_basis(frames, template, faces, tolerance=float(options.get("vertex_tolerance") or DEFAULT_TOLERANCE),
-                              max_targets=int(options.get("max_morph_targets") or DEFAULT_MAX_TARGETS),
+        motion = motion_basis(frames, template, faces, tolerance=float(option_or(options, "vertex_tolerance", DEFAULT_TOLERANCE)),
+                              max_targets=int(option_or(options, "max_morph_targets", DEFAULT_MAX_TARGETS)),
                               where=f"{info.store}/{info.dataset}/{seq.name}")
         position = b.add(template, "VEC3", FLOAT, target=ARRAY_BUFFER, bounds=True)
         if motion.template_normals is not None:
