@@ -69,6 +69,7 @@ def validate(path: Path) -> dict:
     return json.loads(result.stdout)["issues"]
 
 
+@pytest.mark.slow
 def test_3000_frame_vertex_glb_is_linear_in_size_valid_and_deforms_in_threejs_as_stored(long_clip_store, tmp_path):
     ds = open_store(long_clip_store)["sheet"]
     seq = ds.sequence("S1_long")
@@ -101,6 +102,7 @@ def test_3000_frame_vertex_glb_is_linear_in_size_valid_and_deforms_in_threejs_as
     assert result["changedPixels"] > 0.01 * result["coveredPixels"], result  # the GPU draws the deformation (past 2048 targets three.js drew none)
 
 
+@pytest.mark.slow
 def test_glb_on_a_model_plays_our_clip_first_in_threejs_and_validates(tmp_path):
     store = tmp_path / "rig.zarr"
     write_toy(store, "toy", rig_description(names=("jawOpen", "eyeBlinkLeft")), n=1)

@@ -1,0 +1,1 @@
+"""Scripts that run inside other tools (not imported by fdtools itself): ``blender_import`` for Blender."""
