@@ -32,14 +32,15 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_store.py
 	$(BIN)/python benchmarks/bench_ingest.py
 
-# System packages for `fdtools render` (Mesa EGL for offscreen OpenGL) and the viewer's browser test
-# (Debian's chromium). Idempotent and never fatal: without them those tests skip.
+# System packages for `fdtools render` (Mesa EGL for offscreen OpenGL), the viewer's and the glTF
+# exports' browser tests (Debian's chromium) and the Blender import test (Debian's blender; its glTF
+# importer needs python3-numpy). Idempotent and never fatal: without them those tests skip.
 system-deps: node-deps
-	@if command -v chromium >/dev/null 2>&1 && ldconfig -p 2>/dev/null | grep -q 'libEGL.so.1'; then exit 0; fi; \
+	@if command -v chromium >/dev/null 2>&1 && command -v blender >/dev/null 2>&1 && ldconfig -p 2>/dev/null | grep -q 'libEGL.so.1'; then exit 0; fi; \
 	if command -v apt-get >/dev/null 2>&1; then \
 	  { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
-	      chromium libegl1 libgl1-mesa-dri >/dev/null; } || echo "system-deps: apt-get failed; the render/browser tests will skip"; \
-	else echo "system-deps: no apt-get; install chromium and Mesa EGL yourself (the render/browser tests skip)"; fi
+	      chromium libegl1 libgl1-mesa-dri blender python3-numpy >/dev/null; } || echo "system-deps: apt-get failed; the render/browser/Blender tests will skip"; \
+	else echo "system-deps: no apt-get; install chromium, Mesa EGL and blender yourself (the render/browser/Blender tests skip)"; fi
 
 # The Khronos glTF validator (npm gltf-validator) and three.js's GLTFLoader (npm three, the version
 # the viewer vendors) for the export checks in real consumers, into .node/.
