@@ -12,7 +12,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --upgrade pip
 	# the local CPU wheel; an unpinned torch would pull a multi-GB CUDA build
 	$(BIN)/python -m pip install torch==2.13.0
-	$(BIN)/python -m pip install -e '.[dev,hf,tensorboard,remote,mesh,h5,export]'
+	$(BIN)/python -m pip install -e '.[dev,hf,tensorboard,remote,mesh,h5,export,dask]'
 	touch $(STAMP)
 
 install: $(STAMP)

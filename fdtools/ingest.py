@@ -39,7 +39,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from fdtools.errors import FdtoolsDataWarning, FormatError, SourceNotFoundError
+from fdtools.errors import ConfigError, FdtoolsDataWarning, FormatError, SourceNotFoundError
 from fdtools.formats import get_reader
 from fdtools.formats.base import DatasetDescription, FormatReader, SourceItem, SourceSequence
 from fdtools.store.layout import AUDIO_SAMPLE_RATE
@@ -219,6 +219,40 @@ def _load(reader: FormatReader, item: SourceItem, max_mismatch: float, checks: D
     return LoadedSequence(seq, warning, stats, fill_warning)
 
 
+@dataclass
+class WrittenSequence:
+    """What a Dask worker hands back after writing a sequence's whole chunks itself (``--executor dask``)."""
+
+    sequence: SourceSequence  # metadata only: frames, audio, timestamps and mask were written or are in ``regions``
+    regions: dict[str, Any]  # bulk array -> RegionRows (the rows of the chunks shared with neighbours)
+    filled: int
+    warning: str | None
+    stats: RunningStats
+    fill_warning: str | None = None
+    plans: dict[str, Any] = field(default_factory=dict)  # set by the client: where the regions were planned
+
+
+def _loaded_counts(loaded: LoadedSequence | FormatError) -> tuple[int, int] | FormatError:
+    """(frames, samples) of a loaded sequence, so the client can plan its regions; the error otherwise."""
+    if isinstance(loaded, FormatError):
+        return loaded
+    seq = loaded.sequence
+    return int(len(seq.frames)), 0 if seq.audio is None else int(len(seq.audio))
+
+
+def _write_loaded(loaded: LoadedSequence, plans: dict[str, Any], n_channels: int) -> WrittenSequence:
+    """Worker side of ``--executor dask``: write the whole chunks of a loaded sequence, return the rest."""
+    from fdtools.store import layout as L
+    from fdtools.store.writer import sequence_arrays, write_region
+
+    seq = loaded.sequence
+    arrays = dict(zip(L.CHECKSUMMED, sequence_arrays(seq, n_channels)))
+    regions = {name: write_region(plans[name], rows) for name, rows in arrays.items()}
+    filled = int(len(arrays[L.VALID]) - int(arrays[L.VALID].sum()))
+    meta = replace(seq, frames=np.zeros((0, n_channels), np.float32), audio=None, timestamps=None, valid=None)
+    return WrittenSequence(meta, regions, filled, loaded.warning, loaded.stats, loaded.fill_warning)
+
+
 def _fill_reason(notes: dict[str, Any]) -> str:
     parts = [f"{notes[k]} {label}" for k, label in (("tracking_loss_rows", "tracking-loss rows"), ("dropped_rows", "dropped rows"),
                                                     ("interpolated_frames", "missing frames")) if notes.get(k)]
@@ -317,6 +351,38 @@ def _size_on_disk(path: Path) -> int:
     return sum(p.stat().st_size for p in path.rglob("*") if p.is_file()) if path.is_dir() else 0
 
 
+EXECUTORS = ("local", "processes", "dask")
+
+
+def resolve_executor(executor: str | None, workers: int, scheduler: str | None) -> str:
+    """The executor to run (``None``: ``local`` for one worker, ``processes`` for more); ConfigError on a bad combination."""
+    if workers < 1:
+        raise ConfigError(f"--workers {workers}: must be at least 1")
+    if executor is None:
+        executor = "dask" if scheduler else ("processes" if workers > 1 else "local")
+    if executor not in EXECUTORS:
+        raise ConfigError(f"--executor {executor!r}: expected one of {', '.join(EXECUTORS)}")
+    if scheduler and executor != "dask":
+        raise ConfigError(f"--scheduler {scheduler}: only --executor dask uses a scheduler")
+    if scheduler and workers > 1:
+        raise ConfigError(f"--workers {workers} with --scheduler: the cluster at {scheduler} brings its own workers")
+    return executor
+
+
+def local_path(where: str | Path, option: str) -> Path:
+    """A path, or a ``file://`` URL (a filesystem every Dask worker mounts at the same place), as a Path."""
+    text = str(where)
+    if "://" not in text:
+        return Path(where)
+    from urllib.parse import unquote, urlparse
+
+    url = urlparse(text)
+    if url.scheme != "file" or url.netloc not in ("", "localhost"):
+        raise ConfigError(f"{option} {text}: ingest reads sources and writes stores on a filesystem every worker mounts "
+                          "(a path or a file:// URL); object-store URLs are not supported")
+    return Path(unquote(url.path))
+
+
 def _resume_key(format_name: str, root: Path, options: dict[str, Any], regions: Path | None, name: str, max_mismatch: float) -> str:
     doc = {"format": format_name, "root": str(root.resolve()), "options": {k: str(v) for k, v in sorted(options.items())}, "regions": str(regions), "name": name,
            "max_mismatch": max_mismatch, "alignment_rule": ALIGNMENT_RULE}
@@ -332,6 +398,8 @@ def ingest(
     options: dict[str, Any] | None = None,
     regions: str | Path | None = None,
     workers: int = 1,
+    executor: str | None = None,
+    scheduler: str | None = None,
     skip_bad: bool = False,
     overwrite: bool = False,
     max_mismatch: float = DEFAULT_MAX_MISMATCH,
@@ -341,10 +409,17 @@ def ingest(
 ) -> IngestReport:
     """Convert the source tree ``source`` of ``format_name`` into dataset ``name`` of ``store``.
 
+    ``executor``: ``local`` (this process), ``processes`` (a pool of ``workers`` reader processes; the
+    default when ``workers`` > 1) or ``dask`` (dask.distributed tasks on a ``LocalCluster`` of ``workers``
+    processes, or on the cluster at ``scheduler``; each worker writes the whole chunks of the sequences
+    it loads, this process the chunks shared by neighbours, the tables, statistics and checksums).
+    Every executor writes the same bytes.
+
     Raises FormatError (naming the file) on bad input unless ``skip_bad``; nothing is committed to the
     store unless the whole ingest succeeds. Re-running an interrupted ingest resumes it.
     """
-    source, store = Path(source), Path(store)
+    executor = resolve_executor(executor, workers, scheduler)
+    source, store = local_path(source, "source"), local_path(store, "--out")
     if not source.exists():
         raise SourceNotFoundError(f"{source}: source folder not found")
     options = dict(options or {})
@@ -402,20 +477,28 @@ def ingest(
                 if message:
                     report.warnings.append(message)
                     warnings.warn(message, FdtoolsDataWarning, stacklevel=2)
-            if result.sequence.valid is not None:
-                report.n_filled_frames += int(len(result.sequence.valid) - np.count_nonzero(result.sequence.valid))
-            writer.add(result.sequence, stats=result.stats, source_stamp=stamp)
+            if isinstance(result, WrittenSequence):
+                report.n_filled_frames += result.filled
+                writer.add_regions(result.sequence, result.plans, result.regions, filled=result.filled, stats=result.stats, source_stamp=stamp)
+            else:
+                if result.sequence.valid is not None:
+                    report.n_filled_frames += int(len(result.sequence.valid) - np.count_nonzero(result.sequence.valid))
+                writer.add(result.sequence, stats=result.stats, source_stamp=stamp)
         report.source_bytes += sum(_size_on_disk(source / p) for p in item.paths)
         completed += 1
         if on_progress:
             on_progress(completed, total)
 
     try:
-        if workers <= 1:
+        if executor == "dask":
+            from fdtools._dask import dask_ingest
+
+            dask_ingest(reader, todo, max_mismatch, checks, writer, handle, workers=workers, scheduler=scheduler)
+        elif executor == "processes":
+            _parallel_load(reader, todo, workers, max_mismatch, checks, handle)
+        else:
             for item in todo:
                 handle(item, _load(reader, item, max_mismatch, checks))
-        else:
-            _parallel_load(reader, todo, workers, max_mismatch, checks, handle)
         writer.provenance["warnings"] = report.warnings
         writer.commit()
     except BaseException:

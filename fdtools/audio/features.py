@@ -46,10 +46,13 @@ def compute_features(
     *,
     key: str | None = None,
     on_sequence: Callable[[str], None] | None = None,
+    encode_all: Callable[[list[str]], Iterator[np.ndarray]] | None = None,
 ) -> str:
     """Encode every sequence of ``ds`` (a Dataset opened with mode "r+") and cache the features.
 
-    Streams one sequence at a time (constant memory). Returns the feature key.
+    Streams one sequence at a time (constant memory). Returns the feature key. ``encode_all``: the
+    features of the named sequences, in order, computed elsewhere (worker processes, a Dask cluster;
+    see :func:`parallel_encoder`); this process checks and writes them.
     """
     if not getattr(encoder, "cacheable", False):
         raise ConfigError(f"encoder {encoder.spec!r} is fine-tuned end to end (audio.options.freeze = 'none'); there is nothing to cache")
@@ -58,12 +61,13 @@ def compute_features(
     was_training = encoder.training
     encoder.eval()
 
+    names = list(ds.sequences)
+    encoded = encode_all(names) if encode_all is not None else (encoder.frozen_features(ds.sequence(name).audio) for name in names)
+
     def items() -> Iterator[tuple[str, np.ndarray]]:
-        for name in ds.sequences:
-            seq = ds.sequence(name)
-            feats = encoder.frozen_features(seq.audio)
+        for name, feats in zip(names, encoded):
             if feats.shape[0] == 0:
-                raise StoreError(f"{ds.name}/{name}: audio too short to encode ({seq.n_samples} samples)")
+                raise StoreError(f"{ds.name}/{name}: audio too short to encode ({ds.sequence(name).n_samples} samples)")
             if not np.isfinite(feats).all():
                 raise StoreError(f"{ds.name}/{name}: encoder {encoder.spec!r} produced NaN/Inf features")
             if on_sequence is not None:
@@ -95,3 +99,44 @@ def ensure_features(store_path: str, dataset: str, encoder: Any, *, compute_miss
     store.close()
     writable = open_store(store_path, mode="r+")
     return compute_features(writable[dataset], encoder, on_sequence=on_sequence)
+
+
+_WORKER_ENCODERS: dict[str, Any] = {}  # one encoder per spec and options in each worker process
+
+
+def encode_stored_sequence(store_path: str, dataset: str, name: str, spec: str, options: dict[str, Any]) -> np.ndarray:
+    """Worker side of ``fdtools features --executor processes|dask``: the frozen features of one stored sequence (CPU)."""
+    import torch
+
+    from fdtools.audio.encoders import get_encoder
+    from fdtools.store import open_store
+
+    cache_key = json.dumps([spec, options], sort_keys=True, default=str)
+    encoder = _WORKER_ENCODERS.get(cache_key)
+    if encoder is None:
+        torch.set_num_threads(1)  # one process per core
+        encoder = _WORKER_ENCODERS[cache_key] = get_encoder(spec, **options).eval()
+    audio = open_store(store_path, mode="r")[dataset].sequence(name).audio
+    with torch.no_grad():
+        return np.asarray(encoder.frozen_features(audio), dtype=np.float32)
+
+
+def parallel_encoder(store_path: str, dataset: str, spec: str, options: dict[str, Any], *, executor: str, workers: int,
+                     scheduler: str | None = None) -> Callable[[list[str]], Iterator[np.ndarray]]:
+    """An ``encode_all`` for :func:`compute_features` running on ``workers`` processes or on Dask (results in order)."""
+    def arguments(names: list[str]) -> list[tuple]:
+        return [(store_path, dataset, name, spec, options) for name in names]
+
+    if executor == "dask":
+        from fdtools._dask import dask_map_ordered
+
+        return lambda names: dask_map_ordered(encode_stored_sequence, arguments(names), workers=workers, scheduler=scheduler)
+
+    def in_processes(names: list[str]) -> Iterator[np.ndarray]:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("forkserver")) as pool:
+            yield from pool.map(encode_stored_sequence, *zip(*arguments(names)))
+
+    return in_processes

@@ -10,7 +10,7 @@ import inspect
 import shlex
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, Optional
 
 import enum
 
@@ -18,10 +18,17 @@ import typer
 
 from fdtools.cli._common import err_console, out_console, print_json, progress
 
+class Executor(str, enum.Enum):
+    local = "local"
+    processes = "processes"
+    dask = "dask"
+
+
 ingest_app = typer.Typer(help="Convert a source dataset, in its released on-disk format, into a store.", no_args_is_help=True)
 
 
-def _run(format_name: str, source: Path, out: Path, name: str | None, workers: int, skip_bad: bool, regions: Path | None, overwrite: bool, max_mismatch: float, json_out: bool, options: dict[str, Any], follow_symlinks: bool = False) -> None:
+def _run(format_name: str, source: str, out: str, name: str | None, workers: int, skip_bad: bool, regions: Path | None, overwrite: bool, max_mismatch: float, json_out: bool, options: dict[str, Any], follow_symlinks: bool = False,
+         executor: str | None = None, scheduler: str | None = None) -> None:
     from fdtools.ingest import ingest
 
     with progress() as bar:
@@ -31,7 +38,7 @@ def _run(format_name: str, source: Path, out: Path, name: str | None, workers: i
             bar.update(task, completed=done, total=total)
 
         report = ingest(
-            format_name, source, out, name=name, options=options, regions=regions, workers=workers, skip_bad=skip_bad,
+            format_name, source, out, name=name, options=options, regions=regions, workers=workers, executor=executor, scheduler=scheduler, skip_bad=skip_bad,
             overwrite=overwrite, max_mismatch=max_mismatch, follow_symlinks=follow_symlinks, command=shlex.join(["fdtools"] + sys.argv[1:]), on_progress=on_progress,
         )
     result = report.as_dict()
@@ -60,10 +67,12 @@ def _make_command(format_name: str) -> None:
     reader = get_reader(format_name)
     P = inspect.Parameter
     params = [
-        P("source", P.KEYWORD_ONLY, annotation=Path, default=typer.Argument(..., help=f"Root of the {format_name} source tree.")),
-        P("out", P.KEYWORD_ONLY, annotation=Path, default=typer.Option(..., "--out", "-o", help="Store to write (created when missing).")),
+        P("source", P.KEYWORD_ONLY, annotation=str, default=typer.Argument(..., help=f"Root of the {format_name} source tree (a path or a file:// URL).")),
+        P("out", P.KEYWORD_ONLY, annotation=str, default=typer.Option(..., "--out", "-o", help="Store to write (created when missing; a path or a file:// URL).")),
         P("name", P.KEYWORD_ONLY, annotation=str, default=typer.Option(None, "--name", help=f"Dataset name in the store (default: {format_name}).")),
-        P("workers", P.KEYWORD_ONLY, annotation=int, default=typer.Option(1, "--workers", "-j", min=1, help="Parallel reader processes.")),
+        P("workers", P.KEYWORD_ONLY, annotation=int, default=typer.Option(1, "--workers", "-j", min=1, help="Parallel reader processes (the process pool, or the local Dask cluster's workers).")),
+        P("executor", P.KEYWORD_ONLY, annotation=Optional[Executor], default=typer.Option(None, "--executor", help="local | processes | dask (default: local for one worker, processes for more, dask with --scheduler).")),
+        P("scheduler", P.KEYWORD_ONLY, annotation=Optional[str], default=typer.Option(None, "--scheduler", help="Address of a running Dask scheduler (tcp://host:8786); source and store must be on a filesystem all its workers mount.")),
         P("skip_bad", P.KEYWORD_ONLY, annotation=bool, default=typer.Option(False, "--skip-bad", help="Skip unreadable items (recorded in the store's provenance) instead of failing.")),
         P("regions", P.KEYWORD_ONLY, annotation=Path, default=typer.Option(None, "--regions", help="Folder of region files (lve.txt, fdd.txt, MeshTalk masks) to attach.")),
         P("overwrite", P.KEYWORD_ONLY, annotation=bool, default=typer.Option(False, "--overwrite", help="Replace a dataset of the same name.")),
@@ -87,7 +96,8 @@ def _make_command(format_name: str) -> None:
 
     def command(**kwargs: Any) -> None:
         options = {k: (v.value if isinstance(v, enum.Enum) else v) for k, v in ((k, kwargs.pop(k)) for k in option_names)}
-        _run(format_name, kwargs["source"], kwargs["out"], kwargs["name"], kwargs["workers"], kwargs["skip_bad"], kwargs["regions"], kwargs["overwrite"], kwargs["max_mismatch"], kwargs["json_out"], options, kwargs["follow_symlinks"])
+        _run(format_name, kwargs["source"], kwargs["out"], kwargs["name"], kwargs["workers"], kwargs["skip_bad"], kwargs["regions"], kwargs["overwrite"], kwargs["max_mismatch"], kwargs["json_out"], options, kwargs["follow_symlinks"],
+             kwargs["executor"].value if kwargs["executor"] else None, kwargs["scheduler"])
 
     command.__signature__ = inspect.Signature(params)  # type: ignore[attr-defined]
     command.__doc__ = f"{reader.description}"

@@ -42,6 +42,12 @@ class ChunkDigests:
                 self.digests.append(self._crc)
                 self._crc, self._rows = 0, 0
 
+    def extend_chunks(self, digests: list[int]) -> None:
+        """Record whole chunks whose digests were taken elsewhere (by the worker that wrote them)."""
+        if self._rows:
+            raise ValueError("whole chunks can only follow a chunk boundary")
+        self.digests.extend(digests)
+
     def final(self) -> list[int]:
         """Digests of every chunk, the partial last one included."""
         return self.digests + ([self._crc] if self._rows else [])

@@ -20,6 +20,7 @@ import sys
 import time
 import uuid
 from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Iterable
@@ -77,11 +78,15 @@ class _AppendBuffer:
             raise StoreError(f"{where}: cannot write ({err.strerror or err}); the partial dataset keeps its last checkpoint, "
                              "re-run the ingest after freeing space") from None
 
-    def _write_rows(self, rows: np.ndarray) -> None:
-        end = self.written + len(rows)
-        if self.array.shape[0] < end:  # grow geometrically: each resize rewrites the array metadata
+    def reserve(self, end: int) -> None:
+        """Make the array at least ``end`` rows long (geometric growth: each resize rewrites the array metadata)."""
+        if self.array.shape[0] < end:
             capacity = max(end, 2 * self.array.shape[0], 8 * self.chunk_rows)
             self.array.resize((capacity,) + self.array.shape[1:])
+
+    def _write_rows(self, rows: np.ndarray) -> None:
+        end = self.written + len(rows)
+        self.reserve(end)
         if self.raw is not None:
             self.raw.write(self.written, rows)
         else:
@@ -112,6 +117,31 @@ class _AppendBuffer:
         rest = rows[aligned:]
         self.tail = np.array(rest) if len(rest) else None
 
+    def plan(self, offset: int, count: int) -> "RegionPlan":
+        """Where ``count`` rows starting at row ``offset`` go, and the whole chunks among them a worker writes itself."""
+        if self.raw is None:
+            raise StoreError(f"{self.array.path}: only the default uncompressed local layout can be written by several workers")
+        start = -(-offset // self.chunk_rows) * self.chunk_rows
+        stop = (offset + count) // self.chunk_rows * self.chunk_rows
+        if stop <= start:  # no whole chunk inside: every row comes back to this process
+            start = stop = offset + count
+        else:
+            self.reserve(stop)  # before the worker writes, so the rows lie inside the array
+        raw = self.raw
+        return RegionPlan(ChunkFiles(raw.directory.resolve(), raw.chunk_rows, raw.row_shape, raw.dtype, raw.fill_value), offset, count, start, stop)
+
+    def append_region(self, plan: "RegionPlan", region: "RegionRows") -> None:
+        """Append rows whose chunk-aligned middle a worker already wrote (``region.head`` and ``.tail`` are written here)."""
+        if self.total != plan.offset:
+            raise StoreError(f"{self.array.path}: a worker's rows were planned at row {plan.offset} but the array ends at {self.total}")
+        self.append(region.head)
+        if plan.stop > plan.start:
+            if self.tail is not None or self.written != plan.start:
+                raise StoreError(f"{self.array.path}: rows before row {plan.start} are not all written")
+            self.written = plan.stop
+            self.checksums.extend_chunks(region.chunk_crcs)
+        self.append(region.tail)
+
     def flush(self) -> None:
         """Write the partial tail chunk too (at a checkpoint or the end)."""
         if self.tail is not None:
@@ -131,6 +161,60 @@ class _AppendBuffer:
     def journal_digests(self, rows: int) -> list[int]:
         """Checksums of the chunks entirely below row ``rows`` (what a resumed run keeps)."""
         return self.checksums.digests[: rows // self.chunk_rows]
+
+
+@dataclass(frozen=True)
+class RegionPlan:
+    """One sequence's rows ``[offset, offset + count)`` of one bulk array; ``[start, stop)`` are the
+    whole chunks among them, which the worker that loaded the sequence writes itself."""
+
+    chunks: ChunkFiles
+    offset: int
+    count: int
+    start: int
+    stop: int
+
+
+@dataclass
+class RegionRows:
+    """What a worker hands back for one array: the rows of the chunks it did not write, and the CRCs of those it did."""
+
+    head: np.ndarray  # rows [offset, start): they share a chunk with the previous sequence
+    tail: np.ndarray  # rows [stop, offset + count): they share a chunk with the next one
+    chunk_crcs: list[int]
+
+
+def write_region(plan: RegionPlan, rows: np.ndarray) -> RegionRows:
+    """Worker side: write the whole chunks ``[plan.start, plan.stop)`` of ``rows``; no other writer touches them."""
+    if len(rows) != plan.count:
+        raise StoreError(f"{plan.chunks.directory}: {len(rows)} rows for a region planned for {plan.count}")
+    first, last = plan.start - plan.offset, plan.stop - plan.offset
+    middle = rows[first:last]
+    if len(middle):
+        try:
+            plan.chunks.write(plan.start, middle)
+        except OSError as err:
+            raise StoreError(f"{err.filename or plan.chunks.directory}: cannot write ({err.strerror or err})") from None
+    step = plan.chunks.chunk_rows
+    crcs = [rows_crc(middle[i:i + step]) for i in range(0, len(middle), step)]
+    return RegionRows(np.array(rows[:first]), np.array(rows[last:]), crcs)
+
+
+def sequence_arrays(seq: SourceSequence, n_channels: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The frames, audio, timestamps and validity mask ``seq`` adds to the bulk arrays, checked; StoreError otherwise."""
+    frames = np.ascontiguousarray(seq.frames, dtype=np.float32)
+    if frames.ndim != 2 or frames.shape[1] != n_channels:
+        raise StoreError(f"{seq.name}: frames have shape {frames.shape}, expected (T, {n_channels})")
+    if frames.shape[0] == 0:
+        raise StoreError(f"{seq.name}: sequence has no frames")
+    audio = np.zeros(0, np.float32) if seq.audio is None else np.ascontiguousarray(seq.audio, dtype=np.float32)
+    stamps = np.full(frames.shape[0], np.nan) if seq.timestamps is None else np.asarray(seq.timestamps, np.float64)
+    if stamps.shape != (frames.shape[0],):
+        raise StoreError(f"{seq.name}: {stamps.shape[0]} timestamps for {frames.shape[0]} frames")
+    valid = np.ones(frames.shape[0], np.uint8) if seq.valid is None else np.asarray(seq.valid, dtype=bool).astype(np.uint8)
+    if valid.shape != (frames.shape[0],):
+        raise StoreError(f"{seq.name}: validity mask of {valid.shape[0]} entries for {frames.shape[0]} frames")
+    return frames, audio, stamps, valid
 
 
 class DatasetWriter:
@@ -171,6 +255,7 @@ class DatasetWriter:
         self._last_checkpoint = time.monotonic()
         self._stats_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="fdtools-stats")
         self._stats_job: Future | None = None
+        self._planned: dict[str, int] | None = None  # end of the rows planned for workers, per bulk array
         if restart and self.path.exists():
             shutil.rmtree(self.path)  # e.g. a source written before the interruption has changed since
         self._open_partial()
@@ -267,25 +352,14 @@ class DatasetWriter:
         ``stats``: the sequence's statistics when the caller already computed them (ingest workers
         do, so the writer's process only writes); otherwise they are computed here.
         """
-        frames = np.ascontiguousarray(seq.frames, dtype=np.float32)
-        if frames.ndim != 2 or frames.shape[1] != self.n_channels:
-            raise StoreError(f"{seq.name}: frames have shape {frames.shape}, expected (T, {self.n_channels})")
-        if frames.shape[0] == 0:
-            raise StoreError(f"{seq.name}: sequence has no frames")
         if seq.name in self._names:
             raise StoreError(f"{seq.name}: duplicate sequence name in dataset {self.name!r}")
-        audio = np.zeros(0, np.float32) if seq.audio is None else np.ascontiguousarray(seq.audio, dtype=np.float32)
+        frames, audio, stamps, valid = sequence_arrays(seq, self.n_channels)
+        if self.desc.kind == "vertex" and seq.subject not in self.desc.templates:
+            raise StoreError(f"{seq.name}: no template for subject {seq.subject!r}")
         row = self._row(seq, notes, self._frames.total, int(frames.shape[0]), int(audio.shape[0]))
         if source_stamp:
             row["source_stamp"] = source_stamp  # journal only; not a table column
-        if self.desc.kind == "vertex" and seq.subject not in self.desc.templates:
-            raise StoreError(f"{seq.name}: no template for subject {seq.subject!r}")
-        stamps = np.full(frames.shape[0], np.nan) if seq.timestamps is None else np.asarray(seq.timestamps, np.float64)
-        if stamps.shape != (frames.shape[0],):
-            raise StoreError(f"{seq.name}: {stamps.shape[0]} timestamps for {frames.shape[0]} frames")
-        valid = np.ones(frames.shape[0], np.uint8) if seq.valid is None else np.asarray(seq.valid, dtype=bool).astype(np.uint8)
-        if valid.shape != (frames.shape[0],):
-            raise StoreError(f"{seq.name}: validity mask of {valid.shape[0]} entries for {frames.shape[0]} frames")
         filled = int(frames.shape[0] - int(valid.sum()))
         if filled:
             row["notes"] = {**row["notes"], "filled_frames": filled}
@@ -301,6 +375,43 @@ class DatasetWriter:
         self._audio.append(audio)
         self._stamps.append(stamps)
         self._valid.append(valid)
+        self.rows.append(to_jsonable(row))
+        self._names.add(seq.name)
+        if time.monotonic() - self._last_checkpoint > self.checkpoint_seconds:
+            self.checkpoint()
+
+    def plan_regions(self, n_frames: int, n_samples: int) -> dict[str, RegionPlan]:
+        """Plan where the next sequence (in order) goes, before its worker writes it (``--executor dask``).
+
+        Plans run ahead of :meth:`add_regions`; they must be added in the order they were planned.
+        """
+        if self._planned is None:
+            self._planned = {name: buf.total for name, buf in zip(L.CHECKSUMMED, self._buffers())}
+        plans = {}
+        for name, buf, count in zip(L.CHECKSUMMED, self._buffers(), (n_frames, n_samples, n_frames, n_frames)):
+            plans[name] = buf.plan(self._planned[name], count)
+            self._planned[name] += count
+        return plans
+
+    def add_regions(self, seq: SourceSequence, plans: dict[str, RegionPlan], regions: dict[str, RegionRows], *, filled: int,
+                    stats: RunningStats, source_stamp: str | None = None) -> None:
+        """Add a sequence whose whole chunks a worker wrote (see :func:`write_region`); ``seq`` carries only its metadata."""
+        if seq.name in self._names:
+            raise StoreError(f"{seq.name}: duplicate sequence name in dataset {self.name!r}")
+        if self.desc.kind == "vertex" and seq.subject not in self.desc.templates:
+            raise StoreError(f"{seq.name}: no template for subject {seq.subject!r}")
+        n_frames, n_samples = plans[L.FRAMES].count, plans[L.AUDIO].count
+        if stats.count != n_frames or stats.n_channels != self.n_channels:
+            raise StoreError(f"{seq.name}: statistics cover {stats.count} x {stats.n_channels}, frames are ({n_frames}, {self.n_channels})")
+        row = self._row(seq, None, self._frames.total, n_frames, n_samples)
+        if source_stamp:
+            row["source_stamp"] = source_stamp
+        if filled:
+            row["notes"] = {**row["notes"], "filled_frames": filled}
+        self._wait_stats()
+        self.subject_stats.setdefault(seq.subject, RunningStats(self.n_channels)).merge(stats)
+        for name, buf in zip(L.CHECKSUMMED, self._buffers()):
+            buf.append_region(plans[name], regions[name])
         self.rows.append(to_jsonable(row))
         self._names.add(seq.name)
         if time.monotonic() - self._last_checkpoint > self.checkpoint_seconds:
