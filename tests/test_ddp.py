@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import socket
 from pathlib import Path
@@ -11,6 +12,13 @@ import torch
 import torch.multiprocessing as mp
 
 from tests.test_train import TINY, _build_store  # noqa: F401  (shared tiny-store builder)
+
+try:
+    from tests.test_remote_store import served_store  # noqa: F401  (a small store served over HTTP on 127.0.0.1)
+except pytest.skip.Exception:  # no fsspec HTTP support (aiohttp): only the URL test skips
+    @pytest.fixture
+    def served_store():
+        pytest.skip("reading a store over HTTP needs aiohttp (fdtools[remote])")
 
 
 def _free_port() -> int:
@@ -60,3 +68,47 @@ def test_two_gloo_ranks_hold_identical_weights(store, tmp_path):
         changed |= not torch.equal(value, r0["initial"][key])
     assert changed, "training did not update the weights"
     assert (tmp_path / "run" / "best.pt").is_file() and (tmp_path / "run" / "metrics.jsonl").read_text().count("\n") == 2
+
+
+def _url_worker(rank: int, world: int, port: int, url: str, out: str, result_dir: str, epochs: int, resume: bool) -> None:
+    os.environ.update(MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port), RANK=str(rank), WORLD_SIZE=str(world), LOCAL_RANK=str(rank))
+    torch.set_num_threads(1)
+    from fdtools.pipeline import load_pipeline
+    from fdtools.train.distributed import init_distributed, shutdown
+    from fdtools.train.loop import Trainer
+
+    info = init_distributed("cpu")
+    try:
+        pipe = load_pipeline("beat-demo", TINY + ["split.scheme=tiny", f"train.epochs={epochs}", "train.windows_per_take=one"])
+        trainer = Trainer(pipe, url, out, resume=resume, dist_info=info)
+        started = {k: v.clone() for k, v in trainer.model.state_dict().items()}
+        summary = trainer.fit()
+        torch.save({"final": trainer.model.state_dict(), "started": started, "steps": summary["global_step"]}, Path(result_dir) / f"rank{rank}.pt")
+    finally:
+        shutdown(info)
+
+
+def test_two_gloo_ranks_train_from_a_store_url_and_resume_from_the_rank0_checkpoint(served_store, tmp_path):
+    """Two ranks read one store over HTTP (fsspec), rank 0 checkpoints, a second launch resumes both ranks from it."""
+    if not torch.distributed.is_available() or not torch.distributed.is_gloo_available():
+        pytest.skip("torch.distributed with gloo is not available")
+    _, url = served_store
+    run = tmp_path / "run"
+    first, second = tmp_path / "first", tmp_path / "second"
+    for folder, epochs, resume in ((first, 1, False), (second, 2, True)):
+        folder.mkdir()
+        mp.spawn(_url_worker, args=(2, _free_port(), url, str(run), str(folder), epochs, resume), nprocs=2, join=True)
+    from fdtools.train.checkpoint import load_checkpoint
+
+    after_first = torch.load(first / "rank0.pt", weights_only=True)
+    r0, r1 = (torch.load(second / f"rank{r}.pt", weights_only=True) for r in (0, 1))
+    assert after_first["steps"] == 1 and r0["steps"] == r1["steps"] == 2  # 4 training sequences / 2 ranks / batch 2 per epoch
+    continued = False
+    for key, value in r0["final"].items():
+        torch.testing.assert_close(r1["final"][key], value, rtol=0, atol=0, msg=key)
+        # both ranks started the resumed launch from the weights rank 0 saved after the first epoch
+        torch.testing.assert_close(r1["started"][key], after_first["final"][key], rtol=0, atol=0, msg=key)
+        continued |= not torch.equal(value, after_first["final"][key])
+    assert continued, "the resumed epoch did not update the weights"
+    epochs = [json.loads(line)["epoch"] for line in (run / "metrics.jsonl").read_text().splitlines()]
+    assert epochs == [0, 1] and load_checkpoint(run / "last.pt")["data"]["store_path"] == url
