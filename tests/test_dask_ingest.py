@@ -162,7 +162,7 @@ def test_missing_dask_names_the_extra(monkeypatch, tmp_path):
         ingest("beat", src, tmp_path / "s.zarr", executor="dask")
 
 
-def test_features_on_dask_match_the_local_cache(beat_tree, cluster, tmp_path):
+def test_features_on_dask_match_the_local_cache(beat_tree, tmp_path):
     import shutil
 
     import numpy as np
@@ -172,12 +172,15 @@ def test_features_on_dask_match_the_local_cache(beat_tree, cluster, tmp_path):
     base = tmp_path / "base.zarr"
     ingest("beat", beat_tree, base)
     keys = {}
-    for label, args in (("local", []), ("dask", ["--executor", "dask", "--scheduler", cluster.scheduler_address])):
-        store = tmp_path / f"{label}.zarr"
-        shutil.copytree(base, store)
-        result = runner.invoke(app, ["features", str(store), "--encoder", "logmel", "--json", *args])
-        assert result.exit_code == 0, result.output
-        keys[label] = json.loads(result.stdout[result.stdout.index("{"):])["results"][0]["key"]
+    # worker threads of this process: they share its imported torch (worker processes would import it again)
+    threads = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None, silence_logs=50)
+    with threads:
+        for label, args in (("local", []), ("dask", ["--executor", "dask", "--scheduler", threads.scheduler_address])):
+            store = tmp_path / f"{label}.zarr"
+            shutil.copytree(base, store)
+            result = runner.invoke(app, ["features", str(store), "--encoder", "logmel", "--json", *args])
+            assert result.exit_code == 0, result.output
+            keys[label] = json.loads(result.stdout[result.stdout.index("{"):])["results"][0]["key"]
     assert keys["local"] == keys["dask"]
     local, on_dask = (fdtools.open_store(tmp_path / f"{k}.zarr")["beat"] for k in ("local", "dask"))
     for name in local.sequences:

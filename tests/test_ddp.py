@@ -70,7 +70,8 @@ def test_two_gloo_ranks_hold_identical_weights(store, tmp_path):
     assert (tmp_path / "run" / "best.pt").is_file() and (tmp_path / "run" / "metrics.jsonl").read_text().count("\n") == 2
 
 
-def _url_worker(rank: int, world: int, port: int, url: str, out: str, result_dir: str, epochs: int, resume: bool) -> None:
+def _url_worker(rank: int, world: int, port: int, url: str, out: str, result_dir: str) -> None:
+    """Train one epoch from the store URL, then resume in a second Trainer from rank 0's checkpoint to epoch 2."""
     os.environ.update(MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port), RANK=str(rank), WORLD_SIZE=str(world), LOCAL_RANK=str(rank))
     torch.set_num_threads(1)
     from fdtools.pipeline import load_pipeline
@@ -79,30 +80,31 @@ def _url_worker(rank: int, world: int, port: int, url: str, out: str, result_dir
 
     info = init_distributed("cpu")
     try:
-        pipe = load_pipeline("beat-demo", TINY + ["split.scheme=tiny", f"train.epochs={epochs}", "train.windows_per_take=one"])
-        trainer = Trainer(pipe, url, out, resume=resume, dist_info=info)
-        started = {k: v.clone() for k, v in trainer.model.state_dict().items()}
-        summary = trainer.fit()
-        torch.save({"final": trainer.model.state_dict(), "started": started, "steps": summary["global_step"]}, Path(result_dir) / f"rank{rank}.pt")
+        results = {}
+        for label, epochs, resume in (("first", 1, False), ("resumed", 2, True)):
+            pipe = load_pipeline("beat-demo", TINY + ["split.scheme=tiny", f"train.epochs={epochs}", "train.windows_per_take=one"])
+            trainer = Trainer(pipe, url, out, resume=resume, dist_info=info)
+            started = {k: v.clone() for k, v in trainer.model.state_dict().items()}
+            summary = trainer.fit()
+            results[label] = {"final": trainer.model.state_dict(), "started": started, "steps": summary["global_step"]}
+        torch.save(results, Path(result_dir) / f"rank{rank}.pt")
     finally:
         shutdown(info)
 
 
 def test_two_gloo_ranks_train_from_a_store_url_and_resume_from_the_rank0_checkpoint(served_store, tmp_path):
-    """Two ranks read one store over HTTP (fsspec), rank 0 checkpoints, a second launch resumes both ranks from it."""
+    """Two ranks read one store over HTTP (fsspec), rank 0 checkpoints, a second Trainer on both ranks resumes from it."""
     if not torch.distributed.is_available() or not torch.distributed.is_gloo_available():
         pytest.skip("torch.distributed with gloo is not available")
     _, url = served_store
     run = tmp_path / "run"
-    first, second = tmp_path / "first", tmp_path / "second"
-    for folder, epochs, resume in ((first, 1, False), (second, 2, True)):
-        folder.mkdir()
-        mp.spawn(_url_worker, args=(2, _free_port(), url, str(run), str(folder), epochs, resume), nprocs=2, join=True)
+    mp.spawn(_url_worker, args=(2, _free_port(), url, str(run), str(tmp_path)), nprocs=2, join=True)
     from fdtools.train.checkpoint import load_checkpoint
 
-    after_first = torch.load(first / "rank0.pt", weights_only=True)
-    r0, r1 = (torch.load(second / f"rank{r}.pt", weights_only=True) for r in (0, 1))
-    assert after_first["steps"] == 1 and r0["steps"] == r1["steps"] == 2  # 4 training sequences / 2 ranks / batch 2 per epoch
+    r0, r1 = (torch.load(tmp_path / f"rank{r}.pt", weights_only=True) for r in (0, 1))
+    after_first = r0["first"]
+    assert after_first["steps"] == 1 and r0["resumed"]["steps"] == r1["resumed"]["steps"] == 2  # 4 training sequences / 2 ranks / batch 2 per epoch
+    r0, r1 = r0["resumed"], r1["resumed"]
     continued = False
     for key, value in r0["final"].items():
         torch.testing.assert_close(r1["final"][key], value, rtol=0, atol=0, msg=key)
