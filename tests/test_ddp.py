@@ -92,6 +92,7 @@ def _url_worker(rank: int, world: int, port: int, url: str, out: str, result_dir
         shutdown(info)
 
 
+@pytest.mark.slow
 def test_two_gloo_ranks_train_from_a_store_url_and_resume_from_the_rank0_checkpoint(served_store, tmp_path):
     """Two ranks read one store over HTTP (fsspec), rank 0 checkpoints, a second Trainer on both ranks resumes from it."""
     if not torch.distributed.is_available() or not torch.distributed.is_gloo_available():
