@@ -26,11 +26,12 @@ from typing import Any, Callable, Iterator
 from fdtools.errors import ConfigError, FormatError
 
 try:
-    from distributed import Client, LocalCluster
+    from distributed import Client, LocalCluster, wait
 except ImportError as err:  # pragma: no cover - exercised only without the extra
     raise ConfigError("--executor dask needs dask.distributed: pip install 'fdtools[dask]'") from err
 
 CONNECT_TIMEOUT_S = 30
+WRITE_DRAIN_TIMEOUT_S = 300  # how long a failed or interrupted ingest waits for the writes already running
 
 
 @contextmanager
@@ -104,12 +105,18 @@ def dask_ingest(reader: Any, todo: list, max_mismatch: float, checks: Any, write
                     submit_next()
                 if writing and (len(writing) >= in_flight or not loading):
                     finish_oldest_write()
-        finally:
-            for group in (loading, writing):
-                for entry in group:
-                    for future in entry[1:]:
-                        if hasattr(future, "cancel"):
-                            future.cancel()
+        finally:  # on an error or an interrupt: nothing may still be writing when this returns
+            for _, loaded, counts_future in loading:
+                loaded.cancel()
+                counts_future.cancel()
+            # a running task cannot be stopped, and a write finishing after a resumed run truncated the
+            # partial dataset would leave debris: let the planned writes end (they are few) first
+            try:
+                wait([future for _, _, future in writing], timeout=WRITE_DRAIN_TIMEOUT_S)
+            except Exception:  # a lost scheduler or a timeout must not mask the error being raised
+                pass
+            for _, _, future in writing:
+                future.cancel()
             loading.clear()
             writing.clear()
 

@@ -5,7 +5,9 @@ The pipeline is the same for every format::
     reader.describe()  ->  reader.items()  ->  [load + align + stats] in a process pool  ->  write
 
 Workers parse, align and summarise sequences but never touch the store; the single writer in this
-process appends to it in order, so no two processes ever write the same chunk. At most ``workers + 1`` loaded sequences are in flight, so
+process appends to it in order, so no two processes ever write the same chunk. With ``--executor
+dask`` (:mod:`fdtools._dask`) workers also write the whole chunks inside their own sequences, at rows
+this process planned in order, and hand back only the rows of chunks shared with a neighbour. At most ``workers + 1`` loaded sequences are in flight, so
 memory does not grow with the dataset.
 
 Audio/frame alignment, the one rule for all formats (:func:`align_audio_and_frames`): frame i sits
@@ -362,6 +364,8 @@ def resolve_executor(executor: str | None, workers: int, scheduler: str | None) 
         executor = "dask" if scheduler else ("processes" if workers > 1 else "local")
     if executor not in EXECUTORS:
         raise ConfigError(f"--executor {executor!r}: expected one of {', '.join(EXECUTORS)}")
+    if executor == "local" and workers > 1:
+        raise ConfigError(f"--workers {workers} with --executor local: local runs in this process (use processes or dask)")
     if scheduler and executor != "dask":
         raise ConfigError(f"--scheduler {scheduler}: only --executor dask uses a scheduler")
     if scheduler and workers > 1:

@@ -142,6 +142,7 @@ def test_executor_options_are_checked(tmp_path):
     src = tmp_path / "missing"
     for args, needle in ((["--executor", "processes", "--scheduler", "tcp://127.0.0.1:1"], "only --executor dask"),
                          (["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "brings its own workers"),
+                         (["--executor", "local", "--workers", "2"], "local runs in this process"),
                          (["--executor", "threads"], "threads")):
         result = runner.invoke(app, ["ingest", "beat", str(src), "--out", str(tmp_path / "s.zarr"), *args])
         assert result.exit_code != 0 and needle in (str(result.exception) + result.output), args
