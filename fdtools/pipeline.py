@@ -69,7 +69,9 @@ class SampleConfig:
     # motion frames generated for N audio samples: "duration" = int(N / 16000 * fps) (fdtools default);
     # "reference" = that minus 1, as the reference predict.py
     frame_count: str = "duration"
-    precision: str = "fp32"  # or "bf16": autocast of the model's matrix products while sampling
+    # "fp32", "bf16" (autocast of the model's matrix products while sampling) or "auto" (bf16 only where
+    # a cached micro-benchmark of this machine measures it faster: fdtools.sample.precision)
+    precision: str = "fp32"
     window_seconds: float = 30.0  # audio per denoising window of long clips (results do not depend on it)
     context_seconds: float = 2.0  # audio context encoded either side of a window
     # noise of sample k when a clip is sampled under several conditions: "shared" = seed + k for every
@@ -78,8 +80,8 @@ class SampleConfig:
     condition_noise: str = "shared"
 
     def __post_init__(self) -> None:
-        if self.precision not in ("fp32", "bf16"):
-            raise ConfigError(f"sample.precision must be fp32 or bf16, got {self.precision!r}")
+        if self.precision not in ("fp32", "bf16", "auto"):
+            raise ConfigError(f"sample.precision must be fp32, bf16 or auto, got {self.precision!r}")
         if self.checkpoint not in SAMPLE_CHECKPOINTS:
             raise ConfigError(f"sample.checkpoint must be one of {', '.join(SAMPLE_CHECKPOINTS)}, got {self.checkpoint!r}")
         if self.frame_count not in FRAME_COUNTS:

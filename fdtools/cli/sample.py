@@ -26,7 +26,7 @@ def sample_command(
     all_heads: bool = typer.Option(False, "--all-heads", help="Joint runs: animate every head; each head's output goes to its own dataset in OUT."),
     checkpoint: Optional[str] = typer.Option(None, "--checkpoint", help="best, last or a .pt file (default: the pipeline's sample.checkpoint)."),
     device: str = typer.Option("cpu", "--device", help="cpu or cuda."),
-    precision: Optional[str] = typer.Option(None, "--precision", help="fp32 or bf16 (autocast matrix products; default: the pipeline's sample.precision)."),
+    precision: Optional[str] = typer.Option(None, "--precision", help="fp32, bf16 (autocast matrix products) or auto (bf16 only where measured faster on this machine); default: the pipeline's sample.precision."),
     dataset: Optional[str] = typer.Option(None, "--dataset-name", help="Dataset name in OUT (default: the run's dataset)."),
     window: Optional[float] = typer.Option(None, "--window-seconds", help="Audio per denoising window for long clips (results do not depend on it)."),
     overwrite: bool = typer.Option(False, "--overwrite", help="Replace the dataset if OUT already holds it."),

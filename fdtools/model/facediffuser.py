@@ -189,19 +189,25 @@ class FaceDiffuser(nn.Module):
             state: initial GRU hidden state ``(layers, B, gru_dim)`` or None (zeros).
             return_state: also return the final GRU hidden state.
         """
-        b, t, _ = x_t.shape
-        audio = self.audio_proj(audio_features[:, :t])
-        noise = self.noise_encoder(x_t)
-        time = self.time_embed(timesteps.to(x_t.device)).unsqueeze(1).expand(b, t, -1)
-        hidden, last_state = self.gru(self.fusion_norm(torch.cat([audio, noise, time], dim=-1)), state)
-        if self.style is not None:
-            if subject is None:
-                raise ValueError("this model is subject-conditioned: pass subject indices")
-            hidden = self.style(hidden, subject.to(x_t.device))
+        hidden, last_state = self.decode(self.noise_encoder(x_t), timesteps, audio_features, subject, state)
         out = self.output(hidden)
         if template is not None:
             out = out + template.to(out.dtype)[:, None]
         return (out, last_state) if return_state else out
+
+    def decode(self, noise: torch.Tensor, timesteps: torch.Tensor, audio_features: torch.Tensor, subject: torch.Tensor | None = None,
+               state: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`forward` from the noise encoder's output ``(B, T, ·)`` up to the output layer: the GRU's
+        (style-scaled) hidden states ``(B, T, gru_dim)`` and its final state."""
+        b, t = noise.shape[:2]
+        audio = self.audio_proj(audio_features[:, :t])
+        time = self.time_embed(timesteps.to(noise.device)).unsqueeze(1).expand(b, t, -1)
+        hidden, last_state = self.gru(self.fusion_norm(torch.cat([audio, noise, time], dim=-1)), state)
+        if self.style is not None:
+            if subject is None:
+                raise ValueError("this model is subject-conditioned: pass subject indices")
+            hidden = self.style(hidden, subject.to(noise.device))
+        return hidden, last_state
 
     # -- checkpoints -----------------------------------------------------------------------------
     def checkpoint_state(self) -> dict[str, torch.Tensor]:

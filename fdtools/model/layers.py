@@ -63,11 +63,18 @@ class ConvPoolNoiseEncoder(nn.Module):
         self.conv = nn.Conv1d(1, 1, kernel_size, padding=kernel_size // 2)
         self.pool = nn.MaxPool1d(2, 2)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        b, t, _ = x.shape
-        h = self.linear(x).reshape(b * t, 1, -1)
-        h = F.relu(self.pool(F.relu(self.conv(h))))
+    @property
+    def input_linear(self) -> nn.Linear:
+        """The first (full-width) layer; :meth:`after_input_linear` does the rest."""
+        return self.linear
+
+    def after_input_linear(self, h: torch.Tensor) -> torch.Tensor:
+        b, t, _ = h.shape
+        h = F.relu(self.pool(F.relu(self.conv(h.reshape(b * t, 1, -1)))))
         return h.reshape(b, t, -1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.after_input_linear(self.linear(x))
 
 
 class MLPNoiseEncoder(nn.Module):
@@ -77,8 +84,31 @@ class MLPNoiseEncoder(nn.Module):
         super().__init__()
         self.net = nn.Sequential(nn.Linear(n_channels, 2 * dim), nn.ReLU(), nn.Linear(2 * dim, dim))
 
+    @property
+    def input_linear(self) -> nn.Linear:
+        return self.net[0]
+
+    def after_input_linear(self, h: torch.Tensor) -> torch.Tensor:
+        return self.net[2](self.net[1](h))
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.net(x)
+
+
+def noise_input_linear(encoder: nn.Module) -> nn.Linear | None:
+    """The noise encoder's first layer when it is a Linear on x_t (conv_pool, mlp, linear), else None.
+
+    Sampling uses it to run a deterministic chain in that layer's low-dimensional output space
+    (:mod:`fdtools.sample.engine`), since a linear layer commutes with the samplers' linear steps.
+    """
+    if isinstance(encoder, nn.Linear):
+        return encoder
+    return getattr(encoder, "input_linear", None)
+
+
+def noise_after_input_linear(encoder: nn.Module, h: torch.Tensor) -> torch.Tensor:
+    """The rest of the noise encoder after :func:`noise_input_linear` (bias included in ``h``)."""
+    return h if isinstance(encoder, nn.Linear) else encoder.after_input_linear(h)
 
 
 def make_noise_encoder(kind: str, n_channels: int, dim: int, kernel_size: int = 9) -> tuple[nn.Module, int]:

@@ -31,6 +31,7 @@ import torch
 
 from fdtools.diffusion import SCHEDULERS, make_scheduler
 from fdtools.errors import ConfigError
+from fdtools.model.layers import noise_after_input_linear, noise_input_linear
 
 if TYPE_CHECKING:
     from fdtools.sample.run import Run
@@ -43,7 +44,7 @@ SILENCE_PEAK = 1e-4
 DEFAULT_WINDOW_SECONDS = 30.0
 DEFAULT_CONTEXT_SECONDS = 2.0
 FRAME_COUNT_RULES = ("duration", "reference")
-PRECISIONS = ("fp32", "bf16")
+PRECISIONS = ("fp32", "bf16", "auto")  # auto: bf16 where this machine measures it faster (fdtools.sample.precision)
 
 
 @dataclass(frozen=True)
@@ -138,9 +139,12 @@ class WindowDenoiser:
     """
 
     def __init__(self, run: "Run", subjects: list[str | None], templates: list[np.ndarray | None], seeds: list[int],
-                 settings: SamplerSettings, precision: str = "fp32") -> None:
+                 settings: SamplerSettings, precision: str = "fp32", chain: str = "auto") -> None:
         model, device = run.model, run.device
-        self.autocast = autocast(run, precision)
+        if chain not in CHAINS:
+            raise ConfigError(f"chain must be one of {', '.join(CHAINS)}, got {chain!r}")
+        self.chain = chain
+        self.autocast = autocast(run, resolve_auto_precision(run, precision))
         self.run, self.model, self.device, self.settings = run, model, device, settings
         self.n_items = len(subjects)
         self.seeds = [int(s) for s in seeds]
@@ -179,6 +183,29 @@ class WindowDenoiser:
             items.append(torch.cat(blocks)[offset:offset + n])
         return torch.stack(items).to(self.device)
 
+    def uses_latent_chain(self, n_frames: int) -> bool:
+        """Whether :meth:`denoise` runs the chain in the noise encoder's input-layer space (see :meth:`_denoise_latent`).
+
+        Possible when the noise encoder starts with a Linear on x_t and every step is linear in
+        (x0_hat, x_t) with no fresh noise (DDIM eta 0, DPM-Solver++, no x0 clipping). Under ``auto``
+        it is taken when it does fewer multiply-adds than the full-width chain for ``n_frames``.
+        """
+        if self.chain == "full":
+            return False
+        linear = noise_input_linear(self.model.noise_encoder)
+        possible = (linear is not None and getattr(self.scheduler, "clip_sample", None) is None
+                    and not any(self.scheduler.needs_noise(t) for t in self.timesteps))
+        if self.chain == "latent":
+            if not possible:
+                raise ConfigError("the latent chain needs a linear first noise-encoder layer and a sampler without noise or clipping")
+            return True
+        if not possible:
+            return False
+        c, width, g = linear.in_features, linear.out_features, self.model.output.in_features
+        full = len(self.timesteps) * n_frames * c * (width + g)
+        latent = n_frames * c * (width + g) + (0 if _cached_latent_map(self.model) is not None else width * c * g)
+        return latent < full
+
     @torch.no_grad()
     def denoise(self, features: torch.Tensor, start: int) -> np.ndarray:
         """Frames [start, start + n) ``(B, n, C)`` in data space for per-frame audio ``features (1, n, D)``."""
@@ -188,6 +215,8 @@ class WindowDenoiser:
         if getattr(self.scheduler, "stateful", False):  # multistep solvers keep a history per chain
             self.scheduler = self._make_scheduler()
         feats = features.expand(self.n_items, -1, -1)
+        if self.uses_latent_chain(n):
+            return self._denoise_latent(feats, start, n)
         x = self._noise(-1, start, n)
         for j, t in enumerate(self.timesteps):
             t_batch = torch.full((self.n_items,), t, device=self.device, dtype=torch.long)
@@ -198,12 +227,84 @@ class WindowDenoiser:
             x = self.scheduler.step(x0_hat, t, x, noise=noise).prev_sample
         return self.model.to_data_space(x, self.template).float().cpu().numpy()
 
+    def _denoise_latent(self, feats: torch.Tensor, start: int, n: int) -> np.ndarray:
+        """The same chain as :meth:`denoise`, without a full-width product per step.
+
+        With W_n the noise encoder's first layer (C -> width) and W_o the output layer (G -> C), every
+        x_t of a noise-free linear sampler is x_t = W_o H + s c + e x_T: H a combination of the GRU's
+        hidden states (G wide), c = b_o + template, x_T the initial noise. The chain therefore runs on
+        the coordinates (H, s, e), which the scheduler's own step updates exactly as it would x_t (it
+        is linear and acts on every channel alike), and W_n x_t = (W_n W_o) H + s W_n c + e W_n x_T.
+        Full-width products: W_n x_T once, W_o H once at the end. Equal to the full chain up to
+        float rounding (tests/test_sample_latent_chain.py).
+        """
+        model = self.model
+        linear = noise_input_linear(model.noise_encoder)
+        w_n, b_n = linear.weight, linear.bias
+        w_o, b_o = model.output.weight, model.output.bias
+        g = w_o.shape[1]
+        latent_map = _latent_map(model)  # W_n W_o (width, G), cached on the model
+        const = b_o.expand(self.n_items, -1) if self.model_template is None else b_o + self.model_template.to(b_o.dtype)
+        const_n = const @ w_n.t()  # (B, width)
+        # W_n x_T, a noise block at a time so the full-width noise of the window is never held
+        u_noise = torch.empty(self.n_items, n, w_n.shape[0], device=self.device)
+        for b0 in range(0, n, NOISE_BLOCK):
+            u_noise[:, b0:b0 + NOISE_BLOCK] = self._noise(-1, start + b0, min(NOISE_BLOCK, n - b0)) @ w_n.t()
+        coords = torch.zeros(self.n_items, n, g + 2, device=self.device)
+        coords[..., g + 1] = 1.0  # x_T = 0 * H + 0 * c + 1 * x_T
+        x0_tail = torch.zeros(self.n_items, n, 2, device=self.device)
+        x0_tail[..., 0] = 1.0  # x0_hat = W_o h + 1 * c + 0 * x_T
+        for j, t in enumerate(self.timesteps):
+            t_batch = torch.full((self.n_items,), t, device=self.device, dtype=torch.long)
+            u = coords[..., :g] @ latent_map.t() + coords[..., g:g + 1] * const_n[:, None] + coords[..., g + 1:] * u_noise
+            with self.autocast:
+                noise = noise_after_input_linear(model.noise_encoder, u + b_n)
+                hidden, self.states[j] = model.decode(noise, t_batch, feats, self.subject_idx, self.states[j])
+            coords = self.scheduler.step(torch.cat([hidden.float(), x0_tail], dim=-1), t, coords).prev_sample
+        x = coords[..., :g] @ w_o.t() + coords[..., g:g + 1] * const[:, None]
+        if bool((coords[..., g + 1] != 0).any()):  # a sampler whose last step keeps part of x_T
+            x = x + coords[..., g + 1:] * self._noise(-1, start, n)
+        return model.to_data_space(x, self.template).float().cpu().numpy()
+
+
+CHAINS = ("auto", "full", "latent")
+
+
+def _latent_key(model: torch.nn.Module) -> tuple:
+    linear, output = noise_input_linear(model.noise_encoder), model.output
+    return tuple((p.data_ptr(), p._version, p.device) for p in (linear.weight, output.weight))
+
+
+def _cached_latent_map(model: torch.nn.Module) -> torch.Tensor | None:
+    cached = getattr(model, "_latent_map_cache", None)
+    return cached[1] if cached is not None and cached[0] == _latent_key(model) else None
+
+
+def _latent_map(model: torch.nn.Module) -> torch.Tensor:
+    """W_n W_o of a model (noise encoder's first layer after the output layer), recomputed when either changes."""
+    cached = _cached_latent_map(model)
+    if cached is None:
+        with torch.no_grad():
+            cached = noise_input_linear(model.noise_encoder).weight @ model.output.weight
+        model._latent_map_cache = (_latent_key(model), cached)
+    return cached
+
 
 def autocast(run: "Run", precision: str) -> Any:
     """bf16 autocast for the model's matrix products (AMX/AVX-512 CPUs, GPUs), or a no-op for fp32."""
+    precision = resolve_auto_precision(run, precision)
+    return torch.autocast(run.device.type, dtype=torch.bfloat16, enabled=precision == "bf16")
+
+
+def resolve_auto_precision(run: "Run", precision: str) -> str:
+    """``precision`` checked, with ``auto`` replaced by this machine's measured choice."""
     if precision not in PRECISIONS:
         raise ConfigError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
-    return torch.autocast(run.device.type, dtype=torch.bfloat16, enabled=precision == "bf16")
+    if precision == "auto":
+        from fdtools.sample.precision import auto_precision
+
+        return auto_precision(run.device)
+    return precision
 
 
 class FrontCache:
@@ -336,7 +437,8 @@ def make_items(run: "Run", subjects: list[str | None], template: np.ndarray | No
 
 
 def resolve_precision(run: "Run", precision: str | None) -> str:
-    return precision or run.sample_defaults.get("precision", "fp32")
+    """The precision sampling uses: explicit, else the pipeline's; ``auto`` resolved to what it picks here."""
+    return resolve_auto_precision(run, precision or run.sample_defaults.get("precision", "fp32"))
 
 
 def iter_clip(run: "Run", audio: np.ndarray, items: BatchItems, settings: SamplerSettings, *, n_frames: int,
@@ -371,7 +473,8 @@ def sample_clip(run: "Run", audio: np.ndarray, *, subjects: list[str | None], te
         n_frames: frames to generate (default: from the audio's duration and ``sample.frame_count``).
         sampler, steps, eta, seed: default to the pipeline's ``sample`` section.
         window_seconds, context_seconds: windowing of long clips (results do not depend on the window).
-        precision: "fp32" or "bf16" (autocast of the model's matrix products; default: ``sample.precision``).
+        precision: "fp32", "bf16" (autocast of the model's matrix products) or "auto" (bf16 only where a
+            cached micro-benchmark of this machine measures it faster; default: ``sample.precision``).
     """
     audio = check_audio(audio)
     settings = SamplerSettings.resolve(run, sampler, steps, eta, seed)
