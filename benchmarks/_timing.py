@@ -104,12 +104,14 @@ class Summary:
     flagged: int
     contaminated: bool  # every block was flagged: the medians include loaded blocks
 
-    def describe(self, unit: float = 1.0, per: str = "") -> str:
-        """``wall 1.23 s, CPU 1.10 s (median of 3 clean blocks, 1 flagged; others' load 0.05)``, values divided by ``unit``."""
+    def note(self) -> str:
+        """How the median was taken: ``median of 3 block(s), 1 flagged and dropped; others' load 0.05``."""
         load = "n/a" if self.others_median is None else f"{self.others_median:.2f}"
-        note = f"median of {self.used} block(s)" + (", ALL over the load limit" if self.contaminated else
-                                                      f" under the load limit, {self.flagged} flagged and dropped" if self.flagged else " under the load limit")
-        return f"wall {self.wall_s / unit:.3f} s{per}, CPU {self.cpu_s / unit:.3f} s{per} ({note}; others' load {load})"
+        if self.contaminated:
+            used = f"median of {self.used} block(s), ALL over the load limit"
+        else:
+            used = f"median of {self.used} clean block(s)" + (f", {self.flagged} flagged and dropped" if self.flagged else "")
+        return f"{used}; others' load {load}"
 
 
 def summarize(label: str, blocks: list[Block]) -> Summary:
@@ -123,7 +125,7 @@ def summarize(label: str, blocks: list[Block]) -> Summary:
                    statistics.median(loads) if loads else None, len(used), len(mine) - len(clean), not clean)
 
 
-def load_line() -> str:
+def load_line(limit: float = DEFAULT_OTHERS_LIMIT) -> str:
     """The machine's load averages and CPU count, for a benchmark's header."""
     one, five, _ = os.getloadavg()
-    return f"load average {one:.1f} (5 min {five:.1f}) on {os.cpu_count()} CPUs; blocks flagged above {DEFAULT_OTHERS_LIMIT:.2f} of the machine used by others"
+    return f"load average {one:.1f} (5 min {five:.1f}) on {os.cpu_count()} CPUs; blocks flagged where others used > {limit:.2f} of the machine"

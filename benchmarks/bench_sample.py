@@ -96,7 +96,11 @@ def peak_rss_bytes() -> int:
 
 
 def child(args: argparse.Namespace) -> None:
-    """One measurement in this (fresh) process; prints a JSON line."""
+    """One side's measurement in this (fresh) process; prints a JSON line with its timed blocks.
+
+    After a warm-up, ``--repeats`` blocks run with one torch thread (their CPU seconds are the
+    figure that survives a shared machine) and ``--repeats`` with ``--threads`` (their wall time).
+    """
     import numpy as np
     import torch
 
@@ -104,6 +108,7 @@ def child(args: argparse.Namespace) -> None:
     from fdtools.sample import load_run
 
     import fdtools.model.facediffuser  # noqa: F401  (the interpreter with torch and fdtools loaded)
+    from _timing import timed_block
 
     base_rss = peak_rss_bytes()
     rng = np.random.default_rng(0)
@@ -126,12 +131,22 @@ def child(args: argparse.Namespace) -> None:
     run = load_run(args.run, "last")
     weights = sum(t.numel() * t.element_size() for t in list(run.model.parameters()) + list(run.model.buffers()))
     result = {"side": args.side, "seconds": args.seconds, "weights_bytes": weights, "baseline_rss": base_rss}
-    if args.side == "ours":
-        run.sample(audio[:16000 * 2], sampler=args.sampler, steps=2, precision=args.precision)  # warm-up
-        started = time.perf_counter()
-        run.sample(audio, sampler=args.sampler, steps=args.steps, precision=args.precision)
-        elapsed = time.perf_counter() - started
-        result.update(compute_seconds=elapsed, settings=f"{args.sampler}{args.steps}, encoder once per window, precision {args.precision}")
+    if args.side in ("ours", "ours-full"):
+        chain = "full" if args.side == "ours-full" else "auto"
+        from fdtools.sample.engine import _latent_map
+        from fdtools.model.layers import noise_input_linear
+
+        if chain == "auto" and noise_input_linear(run.model.noise_encoder) is not None:
+            started = time.perf_counter()
+            _latent_map(run.model)  # one-off per loaded model: W_n W_o
+            result["latent_map_seconds"] = time.perf_counter() - started
+        run.sample(audio[:16000 * 2], sampler=args.sampler, steps=2, precision=args.precision, chain=chain)  # warm-up
+
+        def once() -> None:
+            run.sample(audio, sampler=args.sampler, steps=args.steps, precision=args.precision, chain=chain)
+
+        result["settings"] = f"{args.sampler}{args.steps}, encoder once per window, chain {chain}, precision {args.precision}, batch 1"
+        scale, n_timed = 1.0, None
     else:
         from fdtools.diffusion import make_scheduler
         from fdtools.sample.engine import AUDIO_PAD
@@ -142,23 +157,47 @@ def child(args: argparse.Namespace) -> None:
         t_total = len(sched.timesteps)
         n = int(args.seconds * run.fps)
         wave = torch.from_numpy(np.pad(audio, (0, AUDIO_PAD)))[None]
-        x = torch.randn(1, n, run.n_channels)
+        x0_init = torch.randn(1, n, run.n_channels)
         subject = torch.tensor([0])
         template = torch.from_numpy(run.templates["S0"].reshape(1, -1)) if run.kind == "vertex" else None
         model_tmpl = model.model_template(template, 1, torch.device("cpu")) if template is not None else None
-        steps = sched.timesteps.tolist()[: args.reference_steps + 1]
-        with torch.no_grad():
-            for i, t in enumerate(steps):
-                if i == 1:
-                    started = time.perf_counter()  # the first step is a warm-up
-                cond = model.encode_audio(wave, [n], run.fps)  # re-run every step, as the reference does
-                x0 = model(x, torch.tensor([t]), cond, subject if model.style is not None else None, model_tmpl)
-                x = sched.step(x0, t, x).prev_sample
-        per_step = (time.perf_counter() - started) / args.reference_steps
-        result.update(compute_seconds=per_step * t_total, per_step_seconds=per_step, measured_steps=args.reference_steps,
-                      settings=f"ancestral DDPM x {t_total} steps (timed over {args.reference_steps}, x {t_total}), encoder every step, batch 1")
-    result["peak_rss"] = peak_rss_bytes()
-    result["seconds_per_audio_second"] = result["compute_seconds"] / args.seconds
+        timesteps = sched.timesteps.tolist()
+
+        def steps(ts) -> None:
+            x = x0_init
+            with torch.no_grad():
+                for t in ts:
+                    cond = model.encode_audio(wave, [n], run.fps)  # re-run every step, as the reference does
+                    x0 = model(x, torch.tensor([t]), cond, subject if model.style is not None else None, model_tmpl)
+                    x = sched.step(x0, t, x).prev_sample
+
+        steps(timesteps[:1])  # warm-up
+
+        def once() -> None:
+            steps(timesteps[1:args.reference_steps + 1])
+
+        scale, n_timed = t_total / args.reference_steps, args.reference_steps
+        result["settings"] = (f"ancestral DDPM x {t_total} steps (timed over {args.reference_steps}, x {t_total}), encoder on the raw "
+                              f"waveform every step, batch 1, fp32")
+    if args.profile:  # where the time goes: torch's operator table, by input shape, one thread
+        from torch.profiler import ProfilerActivity, profile
+
+        torch.set_num_threads(1)
+        with profile(activities=[ProfilerActivity.CPU], record_shapes=True) as prof:
+            once()
+        table = prof.key_averages(group_by_input_shape=True).table(sort_by="self_cpu_time_total", row_limit=14, max_name_column_width=28,
+                                                                   max_shapes_column_width=70)
+        result["profile"] = table
+    blocks = []
+    for threads in (1, args.threads):
+        torch.set_num_threads(threads)
+        for _ in range(args.repeats):
+            with timed_block(f"{args.side}@{threads}", blocks, limit=args.max_others):
+                once()
+    for b in blocks:  # per block: seconds for the whole clip (the reference's all-steps extrapolation)
+        b.wall_s *= scale
+        b.cpu_s *= scale
+    result.update(blocks=[vars(b) for b in blocks], extrapolation=scale, timed_steps=n_timed, peak_rss=peak_rss_bytes())
     print("RESULT " + json.dumps(result))
 
 
@@ -187,13 +226,32 @@ def streaming_latency(args: argparse.Namespace) -> None:
 
 def measure(args: argparse.Namespace, run: Path, side: str, seconds: float) -> dict:
     cmd = [sys.executable, __file__, "--child", "--run", str(run), "--side", side, "--seconds", str(seconds), "--threads", str(args.threads),
-           "--sampler", args.sampler, "--steps", str(args.steps), "--reference-steps", str(args.reference_steps), "--precision", args.precision]
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+           "--sampler", args.sampler, "--steps", str(args.steps), "--reference-steps", str(args.reference_steps), "--precision", args.precision,
+           "--repeats", str(args.repeats), "--max-others", str(args.max_others)] + (["--profile"] if args.profile else [])
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(ROOT / "benchmarks")])}
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
     line = next((ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")), None)
     if line is None:
         raise SystemExit(f"{side} failed:\n{proc.stderr[-3000:]}")
     return json.loads(line[len("RESULT "):])
+
+
+def compare(args: argparse.Namespace, run: Path, which: str, seconds: float, sides: list[str]) -> dict:
+    """Every side in fresh processes, in ABBA order over ``--rounds`` rounds; per side the medians of its clean blocks."""
+    from _timing import Block, abba, summarize
+
+    results: dict[str, list[dict]] = {s: [] for s in sides}
+    for side in abba(sides, args.rounds):
+        results[side].append(measure(args, run, side, seconds))
+    out = {}
+    for side, runs in results.items():
+        blocks = [Block.from_dict(b) for r in runs for b in r["blocks"]]
+        first = runs[0]
+        out[side] = {"settings": first["settings"], "weights_bytes": first["weights_bytes"], "baseline_rss": first["baseline_rss"],
+                     "peak_rss": max(r["peak_rss"] for r in runs), "latent_map_seconds": first.get("latent_map_seconds"),
+                     "cpu": summarize(f"{side}@1", blocks), "wall": summarize(f"{side}@{args.threads}", blocks),
+                     "profile": first.get("profile")}
+    return out
 
 
 def main() -> None:
@@ -203,8 +261,13 @@ def main() -> None:
     parser.add_argument("--reference-steps", type=int, default=3)
     parser.add_argument("--sampler", default="ddim")
     parser.add_argument("--steps", type=int, default=20)
-    parser.add_argument("--precision", default="fp32", choices=["fp32", "bf16"])
-    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--precision", default="fp32", choices=["fp32", "bf16", "auto"])
+    parser.add_argument("--threads", type=int, default=2, help="torch threads of the wall-time blocks (CPU-second blocks use 1)")
+    parser.add_argument("--rounds", type=int, default=2, help="ABBA rounds: each side runs once per round, in a fresh process")
+    parser.add_argument("--repeats", type=int, default=2, help="timed blocks per side, process and thread setting")
+    parser.add_argument("--max-others", type=float, default=0.25, help="flag blocks where other processes used more of the machine")
+    parser.add_argument("--profile", action="store_true", help="print each side's top operators (torch.profiler, 1 thread, one extra run)")
+    parser.add_argument("--full-chain", action="store_true", help="also time fdtools with the full-width chain (chain=full)")
     parser.add_argument("--long-run", type=Path, help="a run folder: measure long-audio sampling into a store instead")
     parser.add_argument("--long", default="60,600", help="audio lengths in seconds for --long-run")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
@@ -225,25 +288,38 @@ def main() -> None:
         return
     import transformers
 
+    from _timing import load_line
+
+    sides = ["reference", "ours"] + (["ours-full"] if args.full_chain else [])
     with tempfile.TemporaryDirectory(prefix="fdtools-bench-sample-") as tmp:
         work = Path(tmp)
         hubert = work / "hubert-base-random"
         transformers.HubertModel(transformers.HubertConfig(**HUBERT_BASE)).save_pretrained(hubert)
-        print(f"threads {args.threads}; HuBERT-base architecture, random weights; fdtools side: {args.sampler} {args.steps} steps, precision {args.precision}")
+        print(f"HuBERT-base architecture, random weights; fdtools side: {args.sampler} {args.steps} steps, precision {args.precision}; "
+              f"sides {', '.join(sides)} in fresh processes, ABBA over {args.rounds} round(s), {args.repeats} block(s) per side and "
+              f"thread setting: CPU seconds with 1 torch thread, wall with {args.threads}; {load_line(args.max_others)}")
         for which in args.which.split(","):
             run = write_checkpoint(work, which, hubert)
             size_mb = (run / "last.pt").stat().st_size / 2**20
             for seconds in [float(s) for s in args.seconds.split(",")]:
-                ref = measure(args, run, "reference", seconds)
-                ours = measure(args, run, "ours", seconds)
-                w = ours["weights_bytes"] / 2**20
-                print(f"{which} ({SIZES[which]['channels']} channels), {seconds:g} s audio, checkpoint {size_mb:.0f} MiB, weights {w:.0f} MiB")
-                print(f"  reference-style: {ref['seconds_per_audio_second']:8.3f} s per audio s  ({ref['settings']}; {ref['per_step_seconds']:.3f} s/step)"
-                      f"  peak RSS {ref['peak_rss'] / 2**20:.0f} MiB")
-                print(f"  fdtools        : {ours['seconds_per_audio_second']:8.3f} s per audio s  ({ours['settings']})"
-                      f"  peak RSS {ours['peak_rss'] / 2**20:.0f} MiB ({ours['peak_rss'] / ours['weights_bytes']:.2f}x weights; "
-                      f"{(ours['peak_rss'] - ours['baseline_rss']) / ours['weights_bytes']:.2f}x above the {ours['baseline_rss'] / 2**20:.0f} MiB interpreter)")
-                print(f"  speed-up {ref['compute_seconds'] / ours['compute_seconds']:.0f}x")
+                res = compare(args, run, which, seconds, sides)
+                ref, ours = res["reference"], res["ours"]
+                w = ours["weights_bytes"]
+                print(f"{which} ({SIZES[which]['channels']} channels), {seconds:g} s audio, checkpoint {size_mb:.0f} MiB, weights {w / 2**20:.0f} MiB")
+                for side, r in res.items():
+                    one_off = f"; one-off W_n W_o {r['latent_map_seconds']:.2f} s per loaded model" if r.get("latent_map_seconds") else ""
+                    print(f"  {side:10s} CPU {r['cpu'].cpu_s / seconds:8.4f} s per audio s with 1 thread ({r['cpu'].note()}) | "
+                          f"wall {r['wall'].wall_s / seconds:8.4f} s per audio s with {args.threads} threads ({r['wall'].note()})")
+                    print(f"             [{r['settings']}{one_off}] peak RSS {r['peak_rss'] / 2**20:.0f} MiB = {r['peak_rss'] / w:.2f}x weights "
+                          f"({(r['peak_rss'] - r['baseline_rss']) / w:.2f}x above the {r['baseline_rss'] / 2**20:.0f} MiB interpreter)")
+                for side, r in res.items():
+                    if r.get("profile"):
+                        print(f"  profile of {side} (self CPU time, one thread):\n{r['profile']}")
+                for side in sides[1:]:
+                    print(f"  speed-up {side} vs reference: {ref['cpu'].cpu_s / res[side]['cpu'].cpu_s:.0f}x in CPU seconds (1 thread), "
+                          f"{ref['wall'].wall_s / res[side]['wall'].wall_s:.0f}x in wall time ({args.threads} threads)")
+                print("JSON " + json.dumps({"which": which, "seconds": seconds, **{k: {**v, "cpu": vars(v["cpu"]), "wall": vars(v["wall"])}
+                                                                                 for k, v in res.items()}}))
 
 
 if __name__ == "__main__":

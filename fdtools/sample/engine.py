@@ -246,10 +246,12 @@ class WindowDenoiser:
         latent_map = _latent_map(model)  # W_n W_o (width, G), cached on the model
         const = b_o.expand(self.n_items, -1) if self.model_template is None else b_o + self.model_template.to(b_o.dtype)
         const_n = const @ w_n.t()  # (B, width)
-        # W_n x_T, a noise block at a time so the full-width noise of the window is never held
+        # W_n x_T over chunks of frames: the window's full-width noise is never held at once, and each
+        # chunk is tall enough that reading W_n (memory-bound) is paid a few times per window, not per block
         u_noise = torch.empty(self.n_items, n, w_n.shape[0], device=self.device)
-        for b0 in range(0, n, NOISE_BLOCK):
-            u_noise[:, b0:b0 + NOISE_BLOCK] = self._noise(-1, start + b0, min(NOISE_BLOCK, n - b0)) @ w_n.t()
+        for f0 in range(0, n, LATENT_NOISE_CHUNK):
+            f1 = min(n, f0 + LATENT_NOISE_CHUNK)
+            u_noise[:, f0:f1] = self._noise(-1, start + f0, f1 - f0) @ w_n.t()
         coords = torch.zeros(self.n_items, n, g + 2, device=self.device)
         coords[..., g + 1] = 1.0  # x_T = 0 * H + 0 * c + 1 * x_T
         x0_tail = torch.zeros(self.n_items, n, 2, device=self.device)
@@ -268,6 +270,7 @@ class WindowDenoiser:
 
 
 CHAINS = ("auto", "full", "latent")
+LATENT_NOISE_CHUNK = 8 * NOISE_BLOCK  # frames of x_T projected at once by the latent chain
 
 
 def _latent_key(model: torch.nn.Module) -> tuple:
@@ -443,13 +446,14 @@ def resolve_precision(run: "Run", precision: str | None) -> str:
 
 def iter_clip(run: "Run", audio: np.ndarray, items: BatchItems, settings: SamplerSettings, *, n_frames: int,
               window_seconds: float | None = None, context_seconds: float | None = None,
-              precision: str | None = None, cache: FrontCache | None = None) -> Iterator[tuple[int, np.ndarray]]:
+              precision: str | None = None, cache: FrontCache | None = None, chain: str = "auto") -> Iterator[tuple[int, np.ndarray]]:
     """Yield ``(start, frames (B, n, C))`` window by window over a clip of ``n_frames`` frames.
 
     ``cache`` (one per clip) shares the audio encoder's output with other batches and heads of that clip.
+    ``chain``: see :meth:`WindowDenoiser.uses_latent_chain` (``full`` forces the full-width chain).
     """
     precision = resolve_precision(run, precision)
-    denoiser = WindowDenoiser(run, items.subjects, items.templates, items.seeds, settings, precision)
+    denoiser = WindowDenoiser(run, items.subjects, items.templates, items.seeds, settings, precision, chain=chain)
     width, context = window_frames(run, window_seconds), context_frames(run, context_seconds)
 
     def read(a0: int, a1: int) -> np.ndarray:
@@ -463,7 +467,7 @@ def iter_clip(run: "Run", audio: np.ndarray, items: BatchItems, settings: Sample
 def sample_clip(run: "Run", audio: np.ndarray, *, subjects: list[str | None], template: np.ndarray | None = None,
                 num_samples: int = 1, n_frames: int | None = None, sampler: str | None = None, steps: int | None = None,
                 eta: float | None = None, seed: int | None = None, window_seconds: float | None = None,
-                context_seconds: float | None = None, precision: str | None = None) -> np.ndarray:
+                context_seconds: float | None = None, precision: str | None = None, chain: str = "auto") -> np.ndarray:
     """Animation ``(S, K, T, C)`` float32 in data space for mono 16 kHz ``audio``.
 
     Args:
@@ -475,6 +479,8 @@ def sample_clip(run: "Run", audio: np.ndarray, *, subjects: list[str | None], te
         window_seconds, context_seconds: windowing of long clips (results do not depend on the window).
         precision: "fp32", "bf16" (autocast of the model's matrix products) or "auto" (bf16 only where a
             cached micro-benchmark of this machine measures it faster; default: ``sample.precision``).
+        chain: "auto" (the latent chain where it is exact and cheaper), "full" or "latent"
+            (:meth:`WindowDenoiser.uses_latent_chain`); equal results up to float rounding.
     """
     audio = check_audio(audio)
     settings = SamplerSettings.resolve(run, sampler, steps, eta, seed)
@@ -483,7 +489,7 @@ def sample_clip(run: "Run", audio: np.ndarray, *, subjects: list[str | None], te
         n_frames = frames_for_audio(audio.size, run.fps, run.sample_defaults.get("frame_count", "duration"))
     out = np.empty((len(items.seeds), n_frames, run.n_channels), np.float32)
     for start, frames in iter_clip(run, audio, items, settings, n_frames=n_frames, window_seconds=window_seconds,
-                                   context_seconds=context_seconds, precision=precision):
+                                   context_seconds=context_seconds, precision=precision, chain=chain):
         out[:, start:start + frames.shape[1]] = frames
     return out.reshape(len(subjects), num_samples, n_frames, run.n_channels)
 
