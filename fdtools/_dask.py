@@ -1,19 +1,8 @@
-"""The Dask executor of ``fdtools ingest`` and ``fdtools features`` (``--executor dask``).
+"""Dask for ``fdtools ingest`` and ``fdtools features`` (``--executor dask``): the cluster's client,
+ordered task maps and task results that name their item.
 
-The only module of fdtools that imports dask.distributed (the optional extra ``fdtools[dask]``).
-
-Ingest runs three small tasks per source item: *load* (parse, check, align, summarise; the result
-stays in the worker's memory), *counts* (its frame and sample counts, sent to this process), and
-*write* (on the worker holding the loaded item). Between counts and write this process plans, in item
-order, where the item's rows go in each flat array; the worker then writes the whole chunks inside
-that range itself and sends back only the rows of the (at most two) chunks it shares with its
-neighbours, with the checksums of the chunks it wrote. This process writes those shared chunks, the
-sequence table, the merged statistics, checksums and metadata, and commits as the serial path does.
-So no two writers ever touch one chunk, and the bytes are the serial path's.
-
-A worker that dies is replaced by the cluster and its tasks rerun from their inputs (loading is
-deterministic and a whole-chunk write is idempotent), so nothing is lost and nothing written twice
-differs. At most ``2 x (threads + 1)`` items are in flight, so memory is bounded by the item size.
+The only module of fdtools that imports dask.distributed (the optional extra ``fdtools[dask]``); the
+ingest driver built on it is :func:`fdtools.ingest._dask_ingest`.
 """
 
 from __future__ import annotations
@@ -31,7 +20,6 @@ except ImportError as err:  # pragma: no cover - exercised only without the extr
     raise ConfigError("--executor dask needs dask.distributed: pip install 'fdtools[dask]'") from err
 
 CONNECT_TIMEOUT_S = 30
-WRITE_DRAIN_TIMEOUT_S = 300  # how long a failed or interrupted ingest waits for the writes already running
 
 
 @contextmanager
@@ -58,70 +46,12 @@ def dask_client(scheduler: str | None, workers: int) -> Iterator[Client]:
         cluster.close()
 
 
-def _slots(client: Client) -> int:
+def slots(client: Client) -> int:
+    """Tasks the cluster runs at once (its worker threads)."""
     return max(1, sum(client.nthreads().values()))
 
 
-def dask_ingest(reader: Any, todo: list, max_mismatch: float, checks: Any, writer: Any, handle: Callable[[Any, Any], None], *,
-                workers: int, scheduler: str | None) -> None:
-    """Load and write ``todo`` on Dask workers, handing each result to ``handle`` in item order."""
-    from fdtools.ingest import WrittenSequence, _item_path, _load, _loaded_counts, _write_loaded
-
-    if not todo:
-        return
-    with dask_client(scheduler, workers) as client:
-        in_flight = _slots(client) + 1  # per stage: loading, and loaded but not yet written
-        queue = iter(todo)
-        loading: deque = deque()  # (item, load future, counts future), in item order
-        writing: deque = deque()  # (item, plans, write future), in item order
-
-        def submit_next() -> None:
-            item = next(queue, None)
-            if item is not None:
-                loaded = client.submit(_load, reader, item, max_mismatch, checks, pure=False)
-                loading.append((item, loaded, client.submit(_loaded_counts, loaded, pure=False)))
-
-        def finish_oldest_write() -> None:
-            item, plans, future = writing.popleft()
-            written: WrittenSequence = _result(future, reader, item, _item_path)
-            written.plans = plans
-            handle(item, written)
-
-        try:
-            for _ in range(in_flight):
-                submit_next()
-            while loading or writing:
-                if loading:
-                    item, loaded, counts_future = loading.popleft()
-                    counts = _result(counts_future, reader, item, _item_path)
-                    if isinstance(counts, FormatError):
-                        while writing:  # results reach the writer in item order
-                            finish_oldest_write()
-                        handle(item, counts)
-                    else:
-                        plans = writer.plan_regions(*counts)
-                        writing.append((item, plans, client.submit(_write_loaded, loaded, plans, writer.n_channels, pure=False)))
-                    del loaded, counts_future  # the worker frees the loaded item once its write is done
-                    submit_next()
-                if writing and (len(writing) >= in_flight or not loading):
-                    finish_oldest_write()
-        finally:  # on an error or an interrupt: nothing may still be writing when this returns
-            for _, loaded, counts_future in loading:
-                loaded.cancel()
-                counts_future.cancel()
-            # a running task cannot be stopped, and a write finishing after a resumed run truncated the
-            # partial dataset would leave debris: let the planned writes end (they are few) first
-            try:
-                wait([future for _, _, future in writing], timeout=WRITE_DRAIN_TIMEOUT_S)
-            except Exception:  # a lost scheduler or a timeout must not mask the error being raised
-                pass
-            for _, _, future in writing:
-                future.cancel()
-            loading.clear()
-            writing.clear()
-
-
-def _result(future: Any, reader: Any, item: Any, item_path: Callable[[Any, Any], str]) -> Any:
+def task_result(future: Any, reader: Any, item: Any, item_path: Callable[[Any, Any], str]) -> Any:
     """A task's result; an error that is not fdtools' own (a worker lost too often, a crash) names the item."""
     from distributed.client import FutureCancelledError
 
@@ -142,7 +72,7 @@ def _result(future: Any, reader: Any, item: Any, item_path: Callable[[Any, Any],
 def dask_map_ordered(function: Callable[..., Any], argument_lists: list[tuple], *, workers: int, scheduler: str | None) -> Iterator[Any]:
     """``function(*args)`` for each tuple, on Dask workers, yielded in order (bounded in flight)."""
     with dask_client(scheduler, workers) as client:
-        in_flight = 2 * _slots(client)
+        in_flight = 2 * slots(client)
         queue = iter(argument_lists)
         pending: deque = deque()
         try:
@@ -159,3 +89,12 @@ def dask_map_ordered(function: Callable[..., Any], argument_lists: list[tuple], 
         finally:
             for future in pending:
                 future.cancel()
+
+
+def wait_quietly(futures: list, timeout: float) -> None:
+    """Wait for ``futures`` to end, up to ``timeout`` s; a lost scheduler or a timeout is not raised (an
+    error being handled must not be masked)."""
+    try:
+        wait(futures, timeout=timeout)
+    except Exception:
+        pass

@@ -262,6 +262,79 @@ def _write_loaded(loaded: LoadedSequence, plans: dict[str, Any], n_channels: int
     return WrittenSequence(meta, regions, filled, loaded.warning, loaded.stats, loaded.fill_warning)
 
 
+WRITE_DRAIN_TIMEOUT_S = 300  # how long a failed or interrupted Dask ingest waits for the writes already running
+
+
+def _dask_ingest(reader: Any, todo: list, max_mismatch: float, checks: Any, writer: Any, handle: Callable[[Any, Any], None], *,
+                workers: int, scheduler: str | None) -> None:
+    """Load and write ``todo`` on Dask workers, handing each result to ``handle`` in item order.
+
+    Ingest runs three small tasks per source item: *load* (parse, check, align, summarise; the result
+    stays in the worker's memory), *counts* (its frame and sample counts, sent to this process), and
+    *write* (on the worker holding the loaded item). Between counts and write this process plans, in item
+    order, where the item's rows go in each flat array; the worker then writes the whole chunks inside
+    that range itself and sends back only the rows of the (at most two) chunks it shares with its
+    neighbours, with the checksums of the chunks it wrote. This process writes those shared chunks, the
+    sequence table, the merged statistics, checksums and metadata, and commits as the serial path does.
+    So no two writers ever touch one chunk, and the bytes are the serial path's.
+
+    A worker that dies is replaced by the cluster and its tasks rerun from their inputs (loading is
+    deterministic and a whole-chunk write is idempotent), so nothing is lost and nothing written twice
+    differs. At most ``2 x (threads + 1)`` items are in flight, so memory is bounded by the item size.
+    """
+    from fdtools._dask import dask_client, slots, task_result, wait_quietly
+
+    if not todo:
+        return
+    with dask_client(scheduler, workers) as client:
+        in_flight = slots(client) + 1  # per stage: loading, and loaded but not yet written
+        queue = iter(todo)
+        loading: deque = deque()  # (item, load future, counts future), in item order
+        writing: deque = deque()  # (item, plans, write future), in item order
+
+        def submit_next() -> None:
+            item = next(queue, None)
+            if item is not None:
+                loaded = client.submit(_load, reader, item, max_mismatch, checks, pure=False)
+                loading.append((item, loaded, client.submit(_loaded_counts, loaded, pure=False)))
+
+        def finish_oldest_write() -> None:
+            item, plans, future = writing.popleft()
+            written: WrittenSequence = task_result(future, reader, item, _item_path)
+            written.plans = plans
+            handle(item, written)
+
+        try:
+            for _ in range(in_flight):
+                submit_next()
+            while loading or writing:
+                if loading:
+                    item, loaded, counts_future = loading.popleft()
+                    counts = task_result(counts_future, reader, item, _item_path)
+                    if isinstance(counts, FormatError):
+                        while writing:  # results reach the writer in item order
+                            finish_oldest_write()
+                        handle(item, counts)
+                    else:
+                        plans = writer.plan_regions(*counts)
+                        writing.append((item, plans, client.submit(_write_loaded, loaded, plans, writer.n_channels, pure=False)))
+                    del loaded, counts_future  # the worker frees the loaded item once its write is done
+                    submit_next()
+                if writing and (len(writing) >= in_flight or not loading):
+                    finish_oldest_write()
+        finally:  # on an error or an interrupt: nothing may still be writing when this returns
+            for _, loaded, counts_future in loading:
+                loaded.cancel()
+                counts_future.cancel()
+            # a running task cannot be stopped, and a write finishing after a resumed run truncated the
+            # partial dataset would leave debris: let the planned writes end (they are few) first
+            wait_quietly([future for _, _, future in writing], WRITE_DRAIN_TIMEOUT_S)
+            for _, _, future in writing:
+                future.cancel()
+            loading.clear()
+            writing.clear()
+
+
 def _fill_reason(notes: dict[str, Any]) -> str:
     parts = [f"{notes[k]} {label}" for k, label in (("tracking_loss_rows", "tracking-loss rows"), ("dropped_rows", "dropped rows"),
                                                     ("interpolated_frames", "missing frames")) if notes.get(k)]
@@ -516,9 +589,7 @@ def ingest(
 
     try:
         if executor == "dask":
-            from fdtools._dask import dask_ingest
-
-            dask_ingest(reader, todo, max_mismatch, checks, writer, handle, workers=workers, scheduler=scheduler)
+            _dask_ingest(reader, todo, max_mismatch, checks, writer, handle, workers=workers, scheduler=scheduler)
         elif executor == "processes":
             _parallel_load(reader, todo, workers, max_mismatch, checks, handle)
         else:

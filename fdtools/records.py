@@ -2,11 +2,13 @@
 
 Source-format readers produce them (:mod:`fdtools.formats.base` is their contract), and so do the
 sampler, the retargeter and the blendshape basis; the store writer (:mod:`fdtools.store.writer`) takes
-them. They live here, below both, so that the store never imports the readers.
+them. They live here, below both, so that the store never imports the readers. :func:`file_stem` is the
+file name of a sequence, which exports write and the mesh-sequence reader reads back.
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -74,3 +76,12 @@ class SourceSequence:
     timestamps: np.ndarray | None = None  # (T,) seconds from the source (BEAT time, LLF timecode, ...)
     notes: dict[str, Any] = field(default_factory=dict)  # gaps, source frame ids, warnings
     valid: np.ndarray | None = None  # (T,) bool: False where the reader filled a frame; None = all real
+
+
+_UNSAFE_IN_FILE_NAMES = re.compile(r"[^A-Za-z0-9._@-]+")
+
+
+def file_stem(name: str) -> str:
+    """A sequence name made safe as a file name (``F1_e01``, ``2_scott_0_1_1@0:30`` -> ``..._0_30``)."""
+    stem = _UNSAFE_IN_FILE_NAMES.sub("_", name).strip("._") or "sequence"
+    return stem

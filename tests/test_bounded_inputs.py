@@ -15,8 +15,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fdtools.errors import FormatError, StoreError
-from fdtools.formats import archives
-from fdtools.formats.documents import MAX_DEPTH, parse_json, parse_yaml
+from fdtools.untrusted import archives
+from fdtools.untrusted.documents import MAX_DEPTH, parse_json, parse_yaml
 from tests.store_factory import rig_description, write_toy
 
 BILLION_LAUGHS = 'a: &a ["lol","lol","lol","lol","lol","lol","lol","lol","lol"]\n' + "".join(

@@ -18,7 +18,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from fdtools.errors import FormatError, StoreError
-from fdtools.formats import references
+from fdtools.untrusted import references
 from fdtools.formats.gltf_file import read_gltf
 from tests.store_factory import rig_description, write_toy
 

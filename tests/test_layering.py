@@ -16,8 +16,10 @@ PACKAGE = Path(__file__).resolve().parents[1] / "fdtools"
 
 # bottom to top; "" is the package root (fdtools/__init__.py, the public entry points)
 LAYERS: list[set[str]] = [
-    {"errors", "_version", "_resources", "records"},  # no fdtools imports but each other
+    {"errors", "_version", "_resources", "records", "finite", "outputs", "untrusted"},  # no fdtools imports but each other
+    {"contrib"},  # scripts run inside other tools (Blender): they import no fdtools module
     {"store"},  # the store takes records, never the readers, the pipeline or the trainer
+    {"_dask"},  # the optional dask.distributed executor's plumbing; the ingest driver lives in ingest
     {"audio", "rigs", "metrics", "diffusion"},
     {"model", "formats"},
     {"synth", "ingest", "splits", "pipeline"},  # the pipeline describes training; it does not import it

@@ -27,7 +27,7 @@ import numpy as np
 
 from fdtools.basis.model import BlendshapeBasis
 from fdtools.errors import FormatError, MissingDependencyError, SourceNotFoundError
-from fdtools.formats.documents import parse_json
+from fdtools.untrusted.documents import parse_json
 from fdtools.formats.meshes import MESH_SUFFIXES, read_mesh
 from fdtools.retarget.rigfiles import GLTF_SUFFIXES, USD_SUFFIXES
 

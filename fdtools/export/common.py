@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 import os
-import re
 import shutil
 import uuid
 from contextlib import contextmanager
@@ -20,9 +19,9 @@ from typing import Any, Iterator
 import numpy as np
 
 from fdtools.errors import ConfigError
+from fdtools.records import file_stem  # noqa: F401  (exporters name their files with it)
 
 AUDIO_SAMPLE_RATE = 16_000
-_UNSAFE = re.compile(r"[^A-Za-z0-9._@-]+")
 
 
 @dataclass(frozen=True)
@@ -46,12 +45,6 @@ class SequenceFiles(list):
     def __init__(self, files: list[Path], report: dict[str, Any] | None = None) -> None:
         super().__init__(files)
         self.report = dict(report or {})
-
-
-def file_stem(name: str) -> str:
-    """A sequence name made safe as a file name (``F1_e01``, ``2_scott_0_1_1@0:30`` -> ``..._0_30``)."""
-    stem = _UNSAFE.sub("_", name).strip("._") or "sequence"
-    return stem
 
 
 @contextmanager

@@ -30,7 +30,7 @@ import numpy as np
 
 from fdtools.audio.io import load_audio_16k
 from fdtools.errors import FdtoolsDataWarning, FormatError, SourceNotFoundError
-from fdtools.formats.documents import parse_json
+from fdtools.untrusted.documents import parse_json
 from fdtools.formats.base import (
     DatasetDescription,
     FormatOption,

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from fdtools.errors import FormatError, SourceNotFoundError
-from fdtools.formats.archives import open_tar
+from fdtools.untrusted.archives import open_tar
 from fdtools.formats.base import (
     DatasetDescription,
     FormatOption,

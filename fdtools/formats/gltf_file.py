@@ -2,10 +2,10 @@
 
 pygltflib reads whatever a file says: a GLB whose header claims a 2 GB JSON chunk, a ``buffers[].uri``
 of ``/etc/passwd`` (then embedded in every GLB exported from the model). Here the GLB chunk lengths
-are checked against the file's real size and :data:`~fdtools.formats.documents.MAX_DOCUMENT_BYTES`
-before anything is read, the JSON goes through :func:`fdtools.formats.documents.parse_json`, and every
+are checked against the file's real size and :data:`~fdtools.untrusted.documents.MAX_DOCUMENT_BYTES`
+before anything is read, the JSON goes through :func:`fdtools.untrusted.documents.parse_json`, and every
 ``buffers[].uri`` and ``images[].uri`` must be a ``data:`` URI of bounded size or a file inside the
-model's folder (:func:`fdtools.formats.references.resolve_inside`).
+model's folder (:func:`fdtools.untrusted.references.resolve_inside`).
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ from pathlib import Path
 from typing import Any
 
 from fdtools.errors import FormatError, MissingDependencyError
-from fdtools.formats.documents import MAX_DOCUMENT_BYTES, parse_json
-from fdtools.formats.references import MAX_DATA_URI_BYTES, decode_data_uri, resolve_inside
+from fdtools.untrusted.documents import MAX_DOCUMENT_BYTES, parse_json
+from fdtools.untrusted.references import MAX_DATA_URI_BYTES, decode_data_uri, resolve_inside
 
 GLB_MAGIC = b"glTF"
 GLTF_ARRAYS = ("accessors", "animations", "buffers", "bufferViews", "cameras", "images", "materials", "meshes", "nodes",

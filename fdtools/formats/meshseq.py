@@ -32,6 +32,7 @@ import numpy as np
 
 from fdtools.errors import ConfigError, FormatError, SourceNotFoundError
 from fdtools.formats.base import DatasetDescription, FormatOption, FormatReader, SourceItem, SourceSequence, check_finite, sha256_files
+from fdtools.records import file_stem
 from fdtools.formats.common import complete_numbered_frames, fill_gaps_option, frame_number_notes, load_sequence_audio
 from fdtools.formats.h5seq import H5_SUFFIXES, read_h5_sequence
 from fdtools.formats.meshes import MESH_SUFFIXES, read_mesh
@@ -277,8 +278,6 @@ def _read_fps_file(path: Path) -> float:
 def read_export_manifest(root: Path) -> dict[str, dict[str, Any]]:
     """Sequence folder -> {sequence, subject, fps} from the OBJ/PLY entries of an fdtools export manifest
     at ``root`` ({} when there is none). JSON only: nothing in it is executed."""
-    from fdtools.export.common import file_stem
-
     path = root / EXPORT_MANIFEST
     if not path.is_file():
         return {}

@@ -1,7 +1,7 @@
 """Pipelines: declarative training recipes (``pipelines/*.yaml``) resolved to dataclasses.
 
 A pipeline names the dataset and how it is ingested and split, the audio encoder, the model,
-the diffusion schedule, training and sampling. Files are read with a bounded ``yaml`` SafeLoader (:mod:`fdtools.formats.documents`), validated
+the diffusion schedule, training and sampling. Files are read with a bounded ``yaml`` SafeLoader (:mod:`fdtools.untrusted.documents`), validated
 against ``schemas/pipeline-v1.schema.json``, then command-line overrides such as
 ``model.gru_dim=128 train.epochs=3 audio.encoder=hubert:/models/hubert`` are applied (values are
 parsed as YAML scalars, so ``null``, ``true``, ``1e-4`` and ``[1, 2]`` work) and the result is checked
@@ -20,7 +20,7 @@ from typing import Any
 
 from fdtools._resources import PIPELINE_DIR, validate_against
 from fdtools.errors import ConfigError, FormatError, SourceNotFoundError
-from fdtools.formats.documents import parse_yaml
+from fdtools.untrusted.documents import parse_yaml
 from fdtools.metrics.rig import DEFAULT_RIG_FDD, RIG_FDD_FORMULAS
 from fdtools.model.config import ModelConfig
 from fdtools.pipeline.train_config import TrainConfig

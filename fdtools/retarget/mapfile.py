@@ -49,7 +49,7 @@ import yaml
 
 from fdtools._resources import validate_against
 from fdtools.errors import ConfigError, FormatError
-from fdtools.formats.documents import parse_json, parse_yaml
+from fdtools.untrusted.documents import parse_json, parse_yaml
 from fdtools.retarget.matching import suggest
 from fdtools.retarget.namesets import get_name_set, is_name_set
 

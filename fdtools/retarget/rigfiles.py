@@ -96,7 +96,7 @@ def check_usd_layers(path: Path) -> None:
     layers it names) lies inside the file's folder: a stage must not read files from elsewhere."""
     from pxr import Sdf
 
-    from fdtools.formats.references import is_inside
+    from fdtools.untrusted.references import is_inside
 
     folder = path.resolve().parent
     seen: set[str] = set()

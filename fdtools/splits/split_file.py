@@ -31,7 +31,7 @@ import yaml
 
 from fdtools._resources import validate_against
 from fdtools.errors import FormatError, SplitError
-from fdtools.formats.documents import parse_json, parse_yaml
+from fdtools.untrusted.documents import parse_json, parse_yaml
 from fdtools.formats.base import sha256_file
 from fdtools.splits.members import parse_member
 from fdtools.splits.registry import SchemeOutcome

@@ -41,7 +41,7 @@ def read_json(path: Path) -> dict:
     from fdtools.errors import StoreError
 
     from fdtools.errors import FormatError
-    from fdtools.formats.documents import parse_json
+    from fdtools.untrusted.documents import parse_json
 
     try:
         doc = parse_json(Path(path).read_text(), path)

@@ -21,8 +21,8 @@ import numpy as np
 import zarr
 
 from fdtools.errors import StaleStoreError, StoreError, StoreVersionError
-from fdtools.formats.archives import zip_problems
-from fdtools.formats.references import links_leading_out
+from fdtools.untrusted.archives import zip_problems
+from fdtools.untrusted.references import links_leading_out
 from fdtools.store import layout as L
 from fdtools.store._json import to_jsonable, update_zarr_attrs
 from fdtools.store._lock import metadata_lock

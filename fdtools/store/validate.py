@@ -28,8 +28,8 @@ from zarr.core.sync import sync
 
 from fdtools._resources import validate_against
 from fdtools.errors import StoreError
-from fdtools.formats.archives import zip_problems
-from fdtools.formats.references import links_leading_out
+from fdtools.untrusted.archives import zip_problems
+from fdtools.untrusted.references import links_leading_out
 from fdtools.store import layout as L
 from fdtools.store._json import read_json
 from fdtools.store._lock import writer_lock_held

@@ -29,7 +29,7 @@ from typing import Any
 import torch
 
 from fdtools.errors import FdtoolsError, FormatError, SourceNotFoundError, StoreError
-from fdtools.formats.documents import parse_json
+from fdtools.untrusted.documents import parse_json
 
 EXPORT_FORMAT = "fdtools-export"
 EXPORT_VERSION = 1
