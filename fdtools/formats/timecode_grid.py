@@ -10,7 +10,8 @@ a long take drifts off by a whole frame.
 
 Every pairing of a timecode reading (base 60/30/50/25/24, non-drop or drop-frame) and a nominal rate
 (:data:`STANDARD_RATES`) is tried. A pairing fits when every row lies within ``jitter`` frames of its
-grid position and the measured rate is within :data:`MAX_CLOCK_DRIFT` of the nominal one. Of the
+grid position, the measured rate is within :data:`MAX_CLOCK_DRIFT` of the nominal one and at most
+:data:`MAX_EMPTY_FRACTION` of the grid's frames hold no row. Of the
 pairings that fit, the one needing the fewest frames wins (a 30 fps take also fits a 60 fps grid with
 every other frame empty), then the preferred reading, then the nominal rate nearest the measured one.
 Frames of the grid that no row holds are dropped rows, for the reader to fill and mark.
@@ -30,6 +31,7 @@ DROP_FRAME_BASES = {30: 2, 60: 4}  # frame labels skipped at each minute not div
 DEFAULT_JITTER = 0.25  # frames: how far a row may sit from its grid position
 MAX_JITTER = 0.4  # towards half a frame a row could belong to either neighbour
 MAX_CLOCK_DRIFT = 0.005  # 0.5 %: capture clock against timecode clock (a 59.94 take measures 59.90-59.98)
+MAX_EMPTY_FRACTION = 0.25  # a grid a quarter of whose frames no row holds is not the take's rate (real takes drop 0.1 %)
 _SECONDS_PER_DAY = 86_400.0
 _REPORTED_RATES = (59.94, 60.0, 29.97, 30.0)  # the Live Link Face rates, always named in a refusal
 
@@ -137,6 +139,10 @@ def fit_rate(seconds: np.ndarray, rate: float, base: int, drop_frame: bool, jitt
                        positions, measured, float(offset), offgrid)
     if offgrid > jitter:
         return GridFit(rate, base, drop_frame, False, f"a row is {offgrid:.2f} frames off", positions, measured, float(offset), offgrid)
+    empty = fit.n_frames - len(seconds)
+    if empty > MAX_EMPTY_FRACTION * fit.n_frames:
+        return GridFit(rate, base, drop_frame, False, f"{empty} of its {fit.n_frames} frames would hold no row",
+                       positions, measured, float(offset), offgrid)
     return fit
 
 
