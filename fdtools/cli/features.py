@@ -19,7 +19,7 @@ def features_command(
     key: Optional[str] = typer.Option(None, "--key", help="Feature key (default: derived from the encoder)."),
     device: str = typer.Option("cpu", "--device", help="Device to run the encoder on (cpu, cuda)."),
     executor: Optional[Executor] = typer.Option(None, "--executor", help="local | processes | dask (default: local for one worker, processes for more, dask with --scheduler); workers encode on the CPU."),
-    workers: int = typer.Option(1, "--workers", "-j", min=1, help="Encoder processes (the process pool, or the local Dask cluster's workers)."),
+    workers: int = typer.Option(1, "--workers", "-j", min=1, max=256, help="Encoder processes (the process pool, or the local Dask cluster's workers)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Address of a running Dask scheduler (tcp://host:8786); the store must be on a filesystem all its workers mount."),
     json_out: bool = typer.Option(False, "--json", help="Print the result as JSON."),
 ) -> None:
