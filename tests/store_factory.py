@@ -49,3 +49,12 @@ def write_toy(store: Path, name: str, desc: DatasetDescription, n: int = 6, seed
         for seq in seqs:
             writer.add(seq)
     return seqs
+
+
+def one_rig_sequence(store: Path, names=("jawOpen", "eyeBlinkLeft")):
+    """A toy rig dataset ``toy`` of one sequence with channels ``names``: ``(dataset, sequence)``."""
+    from fdtools import open_store
+
+    write_toy(store, "toy", rig_description(names=names), n=1)
+    ds = open_store(store)["toy"]
+    return ds, ds.sequence(ds.sequences[0])

@@ -16,7 +16,7 @@ from fdtools.contrib import blender_import as bi
 from fdtools.export import export_dataset
 from fdtools.export.timing import resample_frames, resample_positions
 from tests.consumers import BLENDER
-from tests.store_factory import rig_description, write_toy
+from tests.store_factory import one_rig_sequence, rig_description, write_toy
 from tests.test_export import write_two_mesh_model
 
 SCRIPT = Path(bi.__file__)
@@ -109,15 +109,12 @@ def test_scene_rate_fps_from_file_manifest_or_option(tmp_path):
 
 
 def test_livelink_csv_rows_land_on_frames_of_their_timecodes(tmp_path):
-    store = tmp_path / "rig.zarr"
-    write_toy(store, "toy", rig_description(names=("jawOpen", "eyeBlinkLeft")), n=1)
-    ds = open_store(store)["toy"]
+    ds, seq = one_rig_sequence(tmp_path / "rig.zarr")
     export_dataset(ds, "livelink", tmp_path)
-    seq = ds.sequence(ds.sequences[0])
     names, frames, values = bi.read_livelink_csv(tmp_path / f"{seq.name}.csv", 60.0)
     assert names[:2] == ["EyeBlinkLeft", "EyeLookDownLeft"] and frames == list(range(seq.n_frames))
     column = names.index("JawOpen")
-    assert np.allclose([row[column] for row in values], seq.frames[:, 0], atol=1e-9)
+    assert np.allclose([row[column] for row in values], np.clip(seq.frames[:, 0], 0, 1), atol=1e-9)  # the export clamps to [0, 1]
     (tmp_path / "short.csv").write_text("Timecode,BlendshapeCount,A\n00:00:00:00.000,1\n")
     with pytest.raises(bi.ImportFailure, match="short.csv:2: 2 fields, the header has 3"):
         bi.read_livelink_csv(tmp_path / "short.csv", 60.0)
@@ -136,9 +133,7 @@ def test_the_script_says_where_it_is_and_refuses_plain_python(tmp_path):
 @needs_blender
 def test_blender_imports_a_glb_at_24_fps_onto_a_chosen_mesh_with_keys_on_frames(tmp_path):
     store = tmp_path / "rig.zarr"
-    write_toy(store, "toy", rig_description(names=("jawOpen", "eyeBlinkLeft", "browInnerUp")), n=1)
-    ds = open_store(store)["toy"]  # 60 fps
-    seq = ds.sequence(ds.sequences[0])
+    ds, seq = one_rig_sequence(store, ("jawOpen", "eyeBlinkLeft", "browInnerUp"))  # 60 fps
     model = write_two_mesh_model(tmp_path / "avatar.glb", own_animations=("Idle",))
     export_dataset(ds, "glb", tmp_path / "out", options={"model": model, "fps": 24})
     glb = tmp_path / "out" / f"{seq.name}.glb"
@@ -161,9 +156,7 @@ def test_blender_imports_a_glb_at_24_fps_onto_a_chosen_mesh_with_keys_on_frames(
 @needs_blender
 def test_blender_plays_our_clip_of_a_model_export_first_without_a_target_mesh(tmp_path):
     store = tmp_path / "rig.zarr"
-    write_toy(store, "toy", rig_description(names=("jawOpen", "eyeBlinkLeft")), n=1)
-    ds = open_store(store)["toy"]
-    seq = ds.sequence(ds.sequences[0])
+    ds, seq = one_rig_sequence(store)
     model = write_two_mesh_model(tmp_path / "avatar.glb", own_animations=("Idle", "Blink"))
     export_dataset(ds, "glb", tmp_path / "out", options={"model": model})
     _, scene = import_and_dump(str(tmp_path / "out" / f"{seq.name}.glb"), "--no-audio",
@@ -178,16 +171,14 @@ def test_blender_plays_our_clip_of_a_model_export_first_without_a_target_mesh(tm
 @needs_blender
 def test_blender_imports_a_live_link_csv_onto_a_mesh_and_refuses_bad_input(tmp_path):
     store = tmp_path / "rig.zarr"
-    write_toy(store, "toy", rig_description(names=("jawOpen", "eyeBlinkLeft")), n=1)
-    ds = open_store(store)["toy"]
-    seq = ds.sequence(ds.sequences[0])
+    ds, seq = one_rig_sequence(store)
     export_dataset(ds, "livelink", tmp_path / "csv")
     csv = tmp_path / "csv" / f"{seq.name}.csv"
     summary, scene = import_and_dump(str(csv), "--mesh", "Face")
     assert summary["bound"]["JawOpen"] == "jaw_open" and summary["bound"]["EyeBlinkLeft"] == "eyeBlink_L"
     assert summary["bound"]["CheekPuff"] == "cheekPuff" and "HeadYaw" in summary["unbound"]
     assert (scene["fps"], scene["range"]) == (60, [0, seq.n_frames - 1])
-    assert np.allclose(scene["actions"]["Face"]["curves"]["jaw_open"], seq.frames[:, 0], atol=1e-9)
+    assert np.allclose(scene["actions"]["Face"]["curves"]["jaw_open"], np.clip(seq.frames[:, 0], 0, 1), atol=1e-9)  # as clamped in the CSV
     assert not np.any(scene["actions"]["Face"]["curves"]["cheekPuff"])  # written as 0 in the CSV
     missing = blender("--python-expr", FACE, "--python", str(SCRIPT), "--", str(csv), "--mesh", "Nose")
     assert missing.returncode == 1 and "error: --mesh Nose: --mesh must name a mesh object with shape keys" in missing.stderr

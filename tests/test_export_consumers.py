@@ -15,7 +15,7 @@ from fdtools.export import export_dataset
 from fdtools.formats.base import DatasetDescription, SourceSequence
 from fdtools.store import DatasetWriter
 from tests.consumers import gltf_validator, probe_in_threejs
-from tests.store_factory import rig_description, write_toy
+from tests.store_factory import one_rig_sequence
 from tests.test_export import gltf_arrays, write_two_mesh_model
 
 LONG_FRAMES, LONG_FPS, GRID = 3000, 30.0, 24
@@ -105,9 +105,7 @@ def test_3000_frame_vertex_glb_is_linear_in_size_valid_and_deforms_in_threejs_as
 @pytest.mark.slow
 def test_glb_on_a_model_plays_our_clip_first_in_threejs_and_validates(tmp_path):
     store = tmp_path / "rig.zarr"
-    write_toy(store, "toy", rig_description(names=("jawOpen", "eyeBlinkLeft")), n=1)
-    ds = open_store(store)["toy"]
-    seq = ds.sequence(ds.sequences[0])
+    ds, seq = one_rig_sequence(store)
     model = write_two_mesh_model(tmp_path / "avatar.glb", own_animations=("Idle", "Blink"))
     out = tmp_path / "out"
     export_dataset(ds, "glb", out, options={"model": model})
