@@ -53,9 +53,7 @@ class DDIMScheduler(DDPMScheduler):
         direction = (1 - abar_prev - sigma**2).clamp(min=0).sqrt().to(sample.dtype) * eps
         prev = abar_prev.sqrt().to(sample.dtype) * x0 + direction
         if self.eta > 0:
-            if noise is None:
-                noise = torch.randn(sample.shape, generator=generator, device=generator.device if generator is not None else sample.device, dtype=sample.dtype)
-            prev = prev + sigma.to(sample.dtype) * noise.to(sample.device, sample.dtype)
+            prev = prev + sigma.to(sample.dtype) * self._step_noise(sample, generator, noise)
         return SchedulerOutput(prev_sample=prev, pred_original_sample=x0)
 
     def needs_noise(self, timestep: int) -> bool:

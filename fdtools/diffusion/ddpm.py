@@ -165,10 +165,15 @@ class DDPMScheduler:
             variance = beta_t * (1 - abar_prev) / (1 - abar_t)
         else:
             variance = beta_t
+        noise = self._step_noise(sample, generator, noise)
+        return SchedulerOutput(prev_sample=mean + variance.sqrt().to(sample.dtype) * noise, pred_original_sample=x0)
+
+    @staticmethod
+    def _step_noise(sample: torch.Tensor, generator: torch.Generator | None, noise: torch.Tensor | None) -> torch.Tensor:
+        """The step's standard normal draw: ``noise`` when given, else one from ``generator`` (on its device)."""
         if noise is None:
             noise = torch.randn(sample.shape, generator=generator, device=generator.device if generator is not None else sample.device, dtype=sample.dtype)
-        noise = noise.to(sample.device, sample.dtype)
-        return SchedulerOutput(prev_sample=mean + variance.sqrt().to(sample.dtype) * noise, pred_original_sample=x0)
+        return noise.to(sample.device, sample.dtype)
 
     def needs_noise(self, timestep: int) -> bool:
         """Whether :meth:`step` at ``timestep`` draws noise."""
