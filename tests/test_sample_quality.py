@@ -19,7 +19,7 @@ def _test_sequences(out, dataset: str, run):
 
 
 # biwi-demo is left out: on the demo's real BIWI face its one-minute model does not show it (upper face
-# 0.26 against mouth 0.32, mean relative spread over the test takes), the procedural face did (0.22 / 0.06)
+# 0.26 against mouth 0.32, this test's statistic); on the procedural stand-in face it did
 @pytest.mark.parametrize("pipeline", ["beat-demo"])
 def test_samples_differ_more_in_the_upper_face_than_at_the_mouth(trained_demo, pipeline):
     """Across K samples of one audio, the upper face (free of the audio) varies more, relative to its
