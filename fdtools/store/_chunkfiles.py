@@ -11,6 +11,7 @@ using zarr for the data too.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -60,20 +61,31 @@ class ChunkFiles:
             return None
 
     def read(self, start: int, stop: int) -> np.ndarray:
+        """Rows ``[start, stop)``, read straight into the returned array (one copy out of the page cache)."""
         out = np.empty((stop - start,) + self.row_shape, dtype=self.dtype.newbyteorder("="))
         flat = out.reshape(stop - start, self.row_items) if self.row_shape else out.reshape(-1, 1)
+        into = memoryview(out.reshape(-1)).cast("B")
+        row_bytes = self.row_items * self.dtype.itemsize
         row = start
         while row < stop:
             index, within = divmod(row, self.chunk_rows)
             take = min(stop - row, self.chunk_rows - within)
             path = self._chunk_path(index)
             try:
-                values = np.fromfile(path, dtype=self.dtype, count=take * self.row_items, offset=within * self.row_items * self.dtype.itemsize)
+                fd = os.open(path, os.O_RDONLY)
             except FileNotFoundError:  # a chunk never written holds the fill value
-                values = np.full(take * self.row_items, self.fill_value, dtype=self.dtype)
-            if values.size != take * self.row_items:
+                flat[row - start:row - start + take] = self.fill_value
+                row += take
+                continue
+            try:
+                offset, size = within * row_bytes, take * row_bytes
+                # ask for the whole range at once: the kernel reads it in large blocks, not page by page
+                os.posix_fadvise(fd, offset, size, os.POSIX_FADV_WILLNEED)
+                got = os.preadv(fd, [into[(row - start) * row_bytes:(row - start) * row_bytes + size]], offset)
+            finally:
+                os.close(fd)
+            if got != size:
                 raise OSError(f"{path}: chunk file is shorter than its chunk")
-            flat[row - start:row - start + take] = values.reshape(take, -1)
             row += take
         return out
 
