@@ -19,6 +19,9 @@ import zarr
 from zarr.codecs import BytesCodec
 
 
+_FADVISE = hasattr(os, "posix_fadvise")  # not on macOS or Windows
+
+
 class ChunkFiles:
     """Raw chunk files of a plain chunked array: read or write ``[start, stop)`` along axis 0 of a plain chunked array; see :meth:`for_array`."""
 
@@ -72,18 +75,17 @@ class ChunkFiles:
             take = min(stop - row, self.chunk_rows - within)
             path = self._chunk_path(index)
             try:
-                fd = os.open(path, os.O_RDONLY)
+                chunk_file = open(path, "rb", buffering=0)
             except FileNotFoundError:  # a chunk never written holds the fill value
                 flat[row - start:row - start + take] = self.fill_value
                 row += take
                 continue
-            try:
+            with chunk_file:
                 offset, size = within * row_bytes, take * row_bytes
-                # ask for the whole range at once: the kernel reads it in large blocks, not page by page
-                os.posix_fadvise(fd, offset, size, os.POSIX_FADV_WILLNEED)
-                got = os.preadv(fd, [into[(row - start) * row_bytes:(row - start) * row_bytes + size]], offset)
-            finally:
-                os.close(fd)
+                if _FADVISE:  # ask for the whole range at once: the kernel reads it in large blocks, not page by page
+                    os.posix_fadvise(chunk_file.fileno(), offset, size, os.POSIX_FADV_WILLNEED)
+                chunk_file.seek(offset)
+                got = chunk_file.readinto(into[(row - start) * row_bytes:(row - start) * row_bytes + size])
             if got != size:
                 raise OSError(f"{path}: chunk file is shorter than its chunk")
             row += take
