@@ -157,3 +157,18 @@ def probe_in_threejs(folder: Path, glb_name: str, times: list[float], vertices: 
             context.close()
     assert not errors, errors
     return result
+
+
+@contextmanager
+def running_viewer(stores: list, **options: Any) -> Iterator[Any]:
+    """``fdtools view``'s server on ``stores`` in a thread, shut down (and its thread ended) after the block."""
+    from fdtools.view.server import start_viewer
+
+    server, thread = start_viewer(stores, **options)
+    try:
+        yield server
+    finally:
+        server.shutdown()
+        server.server_close()
+        thread.join(timeout=10)
+        assert not thread.is_alive()

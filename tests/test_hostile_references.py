@@ -20,6 +20,7 @@ from hypothesis import strategies as st
 from fdtools.errors import FormatError, StoreError
 from fdtools.untrusted import references
 from fdtools.formats.gltf_file import read_gltf
+from tests.consumers import running_viewer
 from tests.store_factory import rig_description, write_toy
 
 SECRET = b"root:x:0:0:secret-bytes-outside-the-model-folder"
@@ -152,13 +153,8 @@ def viewer(rig_store, monkeypatch):
 
     monkeypatch.setattr(view_server.ViewerHandler, "timeout", 1)
     monkeypatch.setattr(view_server, "MAX_CONNECTIONS", 2)
-    server, thread = view_server.start_viewer([rig_store], head=False)
-    try:
+    with running_viewer([rig_store], head=False) as server:
         yield server
-    finally:
-        server.shutdown()
-        server.server_close()
-        thread.join(timeout=10)
 
 
 @pytest.mark.parametrize("host", ["evil.example", "127.0.0.1.evil.example", "attacker:8765"])

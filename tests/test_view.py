@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from fdtools import open_store
-from fdtools.view.server import MAX_WINDOW_FRAMES, start_viewer
-from tests.consumers import CHROMIUM, CHROMIUM_FLAGS
+from fdtools.view.server import MAX_WINDOW_FRAMES
+from tests.consumers import CHROMIUM, CHROMIUM_FLAGS, running_viewer
 from tests.viz_data import build_ground_truth, build_predictions
 
 
@@ -30,14 +30,8 @@ def stores(tmp_path_factory):
 @pytest.fixture
 def viewer(stores):
     gt, pred, _ = stores
-    server, thread = start_viewer([gt, pred])
-    try:
+    with running_viewer([gt, pred]) as server:
         yield server
-    finally:
-        server.shutdown()
-        server.server_close()
-        thread.join(timeout=10)
-        assert not thread.is_alive()
 
 
 def _get(url, headers=None):
