@@ -2,7 +2,7 @@
 
 Deliberately *not* derived from :mod:`fdtools.splits.protocols`: the protocol tests compare the
 package's constants against these independent copies, so an edit to a subject or sentence list in
-the package fails a test. Sources (see /work/shared/reference/formats.md §1.7, §2.3, §3.4-3.5):
+the package fails a test. Sources (see ../shared/reference/formats.md §1.7, §2.3, §3.4-3.5):
 
 * BIWI: FaceFormer README / main.py and CodeTalker config/BIWI/stage2.yaml (subjects), FaceFormer
   data_loader.py (sentence ranges), FaceDiffuser paper (Test-A / Test-B, 192/24/24/32).
