@@ -10,8 +10,8 @@ one line naming the option and its range (``error: --max-mismatch: 'nan' is not 
 give a number from 0 to 3600``), exit code 2. NaN and infinity never pass, whatever the range.
 A numeric option without both bounds is a programming error: :func:`unranged_options` lists them
 and the test suite fails on any. Text options refuse control characters (a newline in a
-``--maya-node`` would land verbatim in the ``.anim``) and, unless declared ``allow_empty``, the
-empty string (an option whose default is the empty string is taken as allowing it).
+``--maya-node`` would land verbatim in the ``.anim``) and the empty string, unless the option's own
+default is the empty string (then it means something, e.g. "derive the name").
 """
 
 from __future__ import annotations
@@ -46,12 +46,6 @@ class CommandValue:
     @property
     def is_count(self) -> bool:
         return bool(getattr(self.info, "count", False))
-
-
-def allow_empty(info: OptionInfo) -> OptionInfo:
-    """Mark a text option whose empty value means something (e.g. "no prefix")."""
-    setattr(info, _ALLOW_EMPTY, True)
-    return info
 
 
 def iter_command_values(app: typer.Typer, prefix: str = "") -> Iterator[CommandValue]:
@@ -139,8 +133,8 @@ def check_all_options(app: typer.Typer) -> None:
                 info.parser = device_parser(value.flag)
             else:
                 # an option whose own default is empty means something by it (e.g. "derive the name")
-                empty_ok = bool(getattr(info, _ALLOW_EMPTY, False)) or info.default == ""
-                setattr(info, _ALLOW_EMPTY, empty_ok)
+                empty_ok = info.default == ""
+                setattr(info, _ALLOW_EMPTY, empty_ok)  # read back by the option tests
                 info.parser = text_parser(value.flag, empty_ok)
             info.metavar = info.metavar or "TEXT"
 

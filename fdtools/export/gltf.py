@@ -32,19 +32,12 @@ from typing import Any
 
 import numpy as np
 
-from fdtools.errors import ConfigError, FormatError, MissingDependencyError
+from fdtools.errors import ConfigError, FormatError
 from fdtools.export.common import ExportInfo, atomic_file, file_stem, frame_times, option_or, vertex_frames, write_audio_beside
+from fdtools.formats.gltf_file import pygltflib_module, read_gltf
 
 FLOAT, UINT32 = 5126, 5125
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
-
-
-def _gltf():
-    try:
-        import pygltflib
-    except ImportError as err:
-        raise MissingDependencyError("glTF export needs pygltflib (pip install 'fdtools[export]')") from err
-    return pygltflib
 
 
 class _Builder:
@@ -74,7 +67,7 @@ class _Builder:
 
 def build_gltf(seq: Any, info: ExportInfo, options: dict[str, Any] | None = None) -> tuple[Any, bytes]:
     """The glTF document and its binary buffer for one sequence."""
-    g = _gltf()
+    g = pygltflib_module()
     b = _Builder(g)
     options = options or {}
     times = frame_times(seq.n_frames, seq.fps)
@@ -160,10 +153,7 @@ def model_morph_nodes(doc: Any) -> list[tuple[int, list[str]]]:
 
 def load_model(path: Path) -> tuple[Any, bytearray]:
     """A glTF/GLB model with its buffers joined into one binary blob (read only from inside its folder)."""
-    from fdtools.formats.gltf_file import read_gltf
-
-    _gltf()
-    doc = read_gltf(path, buffers=True)
+    doc = read_gltf(path, buffers=True)  # raises the missing-pygltflib error itself
     if not model_morph_nodes(doc):
         raise FormatError(path, "no mesh with named morph targets (mesh.extras.targetNames)")
     return doc, bytearray(doc.binary_blob() or b"")
@@ -187,7 +177,7 @@ def model_animation_names(model: Path) -> list[str]:
 
 def basis_document(basis: Any) -> tuple[Any, bytearray]:
     """A glTF document of a blendshape basis: its neutral mesh with one named morph target per shape."""
-    g = _gltf()
+    g = pygltflib_module()
     b = _Builder(g)
     position = b.add(basis.neutral, "VEC3", FLOAT, target=ARRAY_BUFFER, bounds=True)
     faces = basis.faces if basis.faces is not None else np.zeros((0, 3), np.int64)
@@ -209,7 +199,7 @@ def build_on_basis(seq: Any, info: ExportInfo, basis: Any) -> tuple[Any, bytes]:
 
 
 def _animate(doc: Any, blob: bytearray, seq: Any, info: ExportInfo, model: str, *, replace_animations: bool = False) -> tuple[Any, bytes]:
-    g = _gltf()
+    g = pygltflib_module()
     b = _Builder(g)
     b.blob, b.views, b.accessors = blob, list(doc.bufferViews), list(doc.accessors)
     frames = seq.frames

@@ -24,11 +24,12 @@ GLTF_ARRAYS = ("accessors", "animations", "buffers", "bufferViews", "cameras", "
 JSON_CHUNK, BIN_CHUNK = 0x4E4F534A, 0x004E4942
 
 
-def _pygltflib():
+def pygltflib_module():
+    """pygltflib, imported when glTF is first read or written (the optional ``export`` extra)."""
     try:
         import pygltflib
     except ImportError as err:
-        raise MissingDependencyError("reading glTF needs pygltflib (pip install 'fdtools[export]')") from err
+        raise MissingDependencyError("glTF needs pygltflib (pip install 'fdtools[export]')") from err
     return pygltflib
 
 
@@ -118,7 +119,7 @@ def _buffer_bytes(path: Path, doc: Any, index: int, glb_binary: bytes | None) ->
 
 def _join_buffers(path: Path, doc: Any, glb_binary: bytes | None) -> bytes:
     """Every buffer into one binary blob (buffer 0), buffer views moved to match."""
-    g = _pygltflib()
+    g = pygltflib_module()
     blob = bytearray()
     starts = []
     for index in range(len(doc.buffers)):
@@ -140,7 +141,7 @@ def read_gltf(path: str | Path, *, buffers: bool = False) -> Any:
 
     With ``buffers``, every buffer is read (from the GLB chunk, a bounded ``data:`` URI or a file inside
     the model's folder) and joined into the document's binary blob, buffer 0 without a uri."""
-    g = _pygltflib()
+    g = pygltflib_module()
     path = Path(path)
     try:
         if path.suffix.lower() == ".glb":

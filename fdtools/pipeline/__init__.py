@@ -20,6 +20,7 @@ from typing import Any
 
 from fdtools._resources import PIPELINE_DIR, validate_against
 from fdtools.errors import ConfigError, FormatError, SourceNotFoundError
+from fdtools.pipeline.choices import require_choice
 from fdtools.untrusted.documents import parse_yaml
 from fdtools.metrics.rig import DEFAULT_RIG_FDD, RIG_FDD_FORMULAS
 from fdtools.model.config import ModelConfig
@@ -83,16 +84,12 @@ class SampleConfig:
     def __post_init__(self) -> None:
         if self.precision not in ("fp32", "bf16", "auto"):
             raise ConfigError(f"sample.precision must be fp32, bf16 or auto, got {self.precision!r}")
-        if self.checkpoint not in SAMPLE_CHECKPOINTS:
-            raise ConfigError(f"sample.checkpoint must be one of {', '.join(SAMPLE_CHECKPOINTS)}, got {self.checkpoint!r}")
-        if self.frame_count not in FRAME_COUNTS:
-            raise ConfigError(f"sample.frame_count must be one of {', '.join(FRAME_COUNTS)}, got {self.frame_count!r}")
-        if self.scheduler not in SAMPLERS:
-            raise ConfigError(f"sample.scheduler must be one of {', '.join(SAMPLERS)}, got {self.scheduler!r}")
+        require_choice("sample.checkpoint", self.checkpoint, SAMPLE_CHECKPOINTS)
+        require_choice("sample.frame_count", self.frame_count, FRAME_COUNTS)
+        require_choice("sample.scheduler", self.scheduler, SAMPLERS)
         if self.steps is not None and self.steps < 1:
             raise ConfigError(f"sample.steps must be >= 1 or null, got {self.steps}")
-        if self.condition_noise not in CONDITION_NOISE:
-            raise ConfigError(f"sample.condition_noise must be one of {', '.join(CONDITION_NOISE)}, got {self.condition_noise!r}")
+        require_choice("sample.condition_noise", self.condition_noise, CONDITION_NOISE)
 
 
 @dataclass
@@ -104,8 +101,7 @@ class EvaluateConfig:
     rig_fdd: str = DEFAULT_RIG_FDD
 
     def __post_init__(self) -> None:
-        if self.rig_fdd not in RIG_FDD_FORMULAS:
-            raise ConfigError(f"evaluate.rig_fdd must be one of {', '.join(RIG_FDD_FORMULAS)}, got {self.rig_fdd!r}")
+        require_choice("evaluate.rig_fdd", self.rig_fdd, RIG_FDD_FORMULAS)
 
 
 @dataclass

@@ -6,6 +6,7 @@ from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 from fdtools.errors import ConfigError
+from fdtools.pipeline.choices import require_choice
 
 LOSSES = ("huber", "mse", "l1")
 AMP_MODES = ("auto", "off", "bf16", "fp16")
@@ -72,16 +73,11 @@ class TrainConfig:
             raise ConfigError(f"train.window_frames must be >= 2 or null, got {self.window_frames}")
         if self.lr <= 0:
             raise ConfigError(f"train.lr must be positive, got {self.lr}")
-        if self.windows_per_take not in WINDOW_SAMPLING:
-            raise ConfigError(f"train.windows_per_take must be one of {', '.join(WINDOW_SAMPLING)}, got {self.windows_per_take!r}")
-        if self.subject_order not in SUBJECT_ORDERS:
-            raise ConfigError(f"train.subject_order must be one of {', '.join(SUBJECT_ORDERS)}, got {self.subject_order!r}")
-        if self.val_unseen_conditions not in UNSEEN_CONDITIONS:
-            raise ConfigError(f"train.val_unseen_conditions must be one of {', '.join(UNSEEN_CONDITIONS)}, got {self.val_unseen_conditions!r}")
-        if self.loss not in LOSSES:
-            raise ConfigError(f"train.loss must be one of {', '.join(LOSSES)}, got {self.loss!r}")
-        if self.amp not in AMP_MODES:
-            raise ConfigError(f"train.amp must be one of {', '.join(AMP_MODES)}, got {self.amp!r}")
+        require_choice("train.windows_per_take", self.windows_per_take, WINDOW_SAMPLING)
+        require_choice("train.subject_order", self.subject_order, SUBJECT_ORDERS)
+        require_choice("train.val_unseen_conditions", self.val_unseen_conditions, UNSEEN_CONDITIONS)
+        require_choice("train.loss", self.loss, LOSSES)
+        require_choice("train.amp", self.amp, AMP_MODES)
         if self.num_workers < 0:
             raise ConfigError(f"train.num_workers must be >= 0, got {self.num_workers}")
         if self.motion_fps is not None and self.motion_fps <= 0:
