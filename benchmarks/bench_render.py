@@ -1,7 +1,10 @@
 """Benchmark: preview rendering speed at BIWI size (23370 vertices) on this machine's CPU.
 
-Measured side by side in one run, on the same animated mesh (procedural face, template + smooth
-deformation modes), one 512x512 panel:
+Measured side by side in one run, on the same animated mesh, one 512x512 panel. The mesh is the real
+BIWI topology (``../shared/data/topology/BIWI.ply``) when the shared data is there, else a procedural
+face of the same size; it moves through the synthetic face model's smooth control fields (jaw, lips,
+brows) driven by sinusoids, so its triangles stay as small as a real face's (per-vertex noise would
+stretch every triangle over many pixels and measure a mesh no dataset has):
   * render only, per backend: the numba rasteriser ("cpu", 1x and 2x2 supersampling) and OpenGL through
     moderngl on EGL ("gl", Mesa llvmpipe, 4x MSAA), smooth shading (normals on the CPU) and flat;
   * render + H.264 encode through Mp4Writer (libx264 veryfast, crf 20, audio muxed) with the default
@@ -25,15 +28,14 @@ import numpy as np
 
 from fdtools.render.mesh import CPUMeshRenderer, GLMeshRenderer, mesh_renderer
 from fdtools.render.video import Mp4Writer, probe_video
-from fdtools.synth.face_model import procedural_face
+from fdtools.synth.face_model import face_model_for
 
 
-def animated(template: np.ndarray, n_frames: int, seed: int = 0) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    modes = rng.normal(size=(4, *template.shape)).astype(np.float32) * 0.002
-    t = np.arange(n_frames)[:, None, None, None] / 25.0
-    weights = np.sin(2 * np.pi * np.array([1.3, 2.1, 3.7, 0.6])[None, :, None, None] * t)
-    return template[None] + (weights * modes[None]).sum(axis=1)
+def animated(model, n_frames: int) -> np.ndarray:
+    """(T, V, 3) frames: every control field of ``model`` driven by its own slow sinusoid."""
+    t = np.arange(n_frames) / 25.0
+    controls = {name: 0.5 + 0.5 * np.sin(2 * np.pi * (0.6 + 0.37 * i) * t + i) for i, name in enumerate(model.fields)}
+    return model.animate(model.vertices, controls)
 
 
 def timed(step, frames) -> tuple[float, float, float]:
@@ -55,10 +57,10 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=60)
     parser.add_argument("--size", type=int, default=512)
     args = parser.parse_args()
-    template, faces = procedural_face(args.vertices)
-    template = template.astype(np.float32)
-    frames = animated(template, args.frames)
-    print(f"mesh: {len(template)} vertices, {len(faces)} faces; {args.frames} frames; panel {args.size}x{args.size}; "
+    model, source = face_model_for("biwi", args.vertices, 23370)
+    template, faces = model.vertices.astype(np.float32), model.faces
+    frames = animated(model, args.frames)
+    print(f"mesh: {source}, {len(template)} vertices, {len(faces)} faces; {args.frames} frames; panel {args.size}x{args.size}; "
           f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
     size = {"width": args.size, "height": args.size}
     backends = [("cpu 1x", lambda s: CPUMeshRenderer(faces, template, supersample=1, shading=s, **size)),

@@ -79,6 +79,34 @@ def test_cpu_and_gl_renderers_agree(shading, gl):
     assert np.abs(cpu.astype(int) - opengl).mean() < 2  # same camera, same lighting model; edges differ slightly
 
 
+@pytest.mark.parametrize("shading", ["flat", "smooth"])
+def test_cpu_renderer_draws_the_same_picture_on_any_number_of_threads(shading):
+    """The rasteriser's bands and the per-vertex normal gather write disjoint pixels and vertices."""
+    import numba
+
+    from fdtools.synth.face_model import procedural_face
+
+    vertices, faces = procedural_face(3000)
+    rng = np.random.default_rng(0)
+    moved = vertices + rng.normal(0, 2e-3, vertices.shape).astype(np.float32)  # overlapping faces: depth ties matter
+    before = numba.get_num_threads()
+    images = {}
+    try:
+        for threads in sorted({1, numba.config.NUMBA_NUM_THREADS}):
+            numba.set_num_threads(threads)
+            with CPUMeshRenderer(faces, vertices, width=160, height=120, shading=shading) as renderer:
+                images[threads] = renderer.render(moved)
+    finally:
+        numba.set_num_threads(before)
+    first, *others = images.values()
+    assert (first < 250).any(axis=2).mean() > 0.1
+    assert all(np.array_equal(first, other) for other in others)
+    if shading == "smooth":  # the compiled normals are the reference numpy ones, turned into the camera's frame
+        renderer_normals = renderer._normals
+        expected = vertex_normals(moved, faces) @ renderer.view[:3, :3].T
+        assert np.abs(renderer_normals - expected).max() < 1e-5
+
+
 def test_vertex_normals_point_along_the_face_normal():
     vertices = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], np.float32)
     faces = np.array([[0, 1, 2], [1, 3, 2]])

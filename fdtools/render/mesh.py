@@ -184,9 +184,15 @@ class CPUMeshRenderer(MeshRendererBase):
         self._depth = np.empty((h, w), np.float32)
         self._shaded = np.empty((h, w, 3), np.float32)
         self._faces32 = self.faces.astype(np.int32)
+        self._face_normals = np.empty((len(self.faces), 3), np.float32)
+        self._normals = np.empty((self.n_vertices, 3), np.float32)
+        self._rotation = np.ascontiguousarray(self.view[:3, :3], dtype=np.float32)
 
     def render(self, vertices: np.ndarray, colors: np.ndarray | None = None) -> np.ndarray:
-        from fdtools.render.raster import FILL_LIGHT, KEY_LIGHT, rasterize, resolve, shade
+        from numba import get_num_threads
+
+        from fdtools.render.raster import (BANDS_PER_THREAD, FILL_LIGHT, KEY_LIGHT, face_normals_into, rasterize, resolve,
+                                           shade, vertex_normals_into)
 
         vertices, colors = self._check(vertices, colors)
         ss = self.supersample
@@ -199,20 +205,19 @@ class CPUMeshRenderer(MeshRendererBase):
         screen[:, 1] = (1 - ndc[:, 1]) * 0.5 * self.height * ss  # image rows run downwards
         screen[:, 2] = ndc[:, 2]
         view_pos = np.ascontiguousarray(view_pos[:, :3], dtype=np.float32)
-        rotation = self.view[:3, :3].astype(np.float32)
         if self.shading == "smooth":
-            normals = vertex_normals(vertices, self.faces, self._incidence) @ rotation.T
-            face_normals = np.zeros((1, 3), np.float32)
+            face_normals_into(vertices, self._faces32, self._face_normals)
+            vertex_normals_into(self._face_normals, self._incidence.indptr, self._incidence.indices, self._rotation, self._normals)
+            normals, face_normals = self._normals, np.zeros((1, 3), np.float32)
         else:
             normals = np.zeros((1, 3), np.float32)
-            f = self._faces32
-            face_normals = np.cross(view_pos[f[:, 1]] - view_pos[f[:, 0]], view_pos[f[:, 2]] - view_pos[f[:, 0]])
+            face_normals_into(view_pos, self._faces32, self._face_normals)
+            face_normals = self._face_normals
         self._face_id.fill(-1)
         self._depth.fill(np.inf)
-        rasterize(screen, self._faces32, self._face_id, self._bary, self._depth)
-        shade(self._face_id, self._bary, self._faces32, view_pos, np.ascontiguousarray(normals, np.float32),
-              np.ascontiguousarray(face_normals, np.float32), colors, self.shading == "flat", KEY_LIGHT, FILL_LIGHT,
-              np.asarray(BACKGROUND, np.float64), self._shaded)
+        rasterize(screen, self._faces32, self._face_id, self._bary, self._depth, get_num_threads() * BANDS_PER_THREAD)
+        shade(self._face_id, self._bary, self._faces32, view_pos, normals, face_normals, colors, self.shading == "flat",
+              KEY_LIGHT, FILL_LIGHT, np.asarray(BACKGROUND, np.float64), self._shaded)
         image = np.empty((self.height, self.width, 3), np.uint8)
         resolve(self._shaded, ss, image)
         return image
