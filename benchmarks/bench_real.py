@@ -10,7 +10,11 @@ ancestral DDPM. Reported for each sampler, on the held-out take:
   jaw control ``mouth_stretch_c`` with the ground truth;
 * controls: the audio loudness envelope (log RMS per frame; its correlation with the jaw, at the
   best lag within +-3 frames, favouring the control), the training mean pose (L2), and the same
-  model driven by another take's audio (the first training take's, cut to length; L2 and jaw r).
+  model driven by another take's audio (the first training take's, cut to length; L2 and jaw r),
+  and a linear map from the same offline features: ridge regression from the log-mel front end the
+  model's encoder caches (80 mels at 50 Hz, standardised, stacked over +-0.72 s around each frame)
+  to the 116 controls, fitted on the training takes' frames (:func:`linear_control`). When the model
+  does no better than it, the features are what limit the model, not the diffusion or the decoder.
   Targets: jaw r >= 0.80, L2 <= 0.6x both the mean pose and the mismatched audio.
 * English speech (``../shared/data/audio``): the jaw opening during speech vs during silence
   (frames whose log RMS is within 30 dB of the clip's loudest frame count as speech).
@@ -18,6 +22,9 @@ ancestral DDPM. Reported for each sampler, on the held-out take:
 Settings of ``pipelines/facegood.yaml`` were chosen with ``--test-take 1114_2_04 --exclude 1114_2_05``
 (choose on take 04, never look at 05); the figures reported are the default run (test take 05).
 Training time is measured as wall and process CPU seconds with the 1-minute load average.
+
+``--controls-only`` trains nothing and reports only the controls, the linear map included, which
+takes seconds (the ridge penalty was chosen on take 04 with takes 01-03 for training, like the recipe).
 
 ``--starter`` reproduces the bundled ``facegood-starter`` instead (the pipeline on every take,
 ``test_takes=none``) and scores the reproduction and the bundled model side by side on every take
@@ -45,6 +52,8 @@ SHARED = Path(os.environ.get("FDTOOLS_SHARED_DATA", REPO.parent / "shared" / "da
 SAMPLERS = (("ddim", 20), ("ddpm", None))
 SPEECH_DB = 30.0  # frames within this many dB of the loudest frame are speech
 HOP = 16_000 // 30
+LINEAR_CONTEXT = range(-36, 37, 3)  # 50 Hz feature frames around each motion frame: +-0.72 s
+LINEAR_PENALTY = 10000.0  # ridge penalty on standardised features, chosen on take 04 (train 01-03)
 
 
 def frame_loudness(audio: np.ndarray, n_frames: int) -> np.ndarray:
@@ -74,6 +83,55 @@ def best_lag_correlation(signal: np.ndarray, target: np.ndarray, max_lag: int = 
 def frame_l2(pred: np.ndarray, gt: np.ndarray) -> float:
     n = min(len(pred), len(gt))
     return float(np.linalg.norm(pred[:n].astype(np.float64) - gt[:n], axis=1).mean())
+
+
+def context_features(audio: np.ndarray, n_frames: int, fps: float) -> np.ndarray:
+    """(n_frames, 80 * len(LINEAR_CONTEXT)): the log-mel front end around each motion frame's centre."""
+    import torch
+
+    from fdtools.audio.align import ENCODER_RATE_HZ
+    from fdtools.audio.encoders import get_encoder
+
+    with torch.no_grad():
+        mel = get_encoder("logmel").frontend(torch.as_tensor(audio, dtype=torch.float32)[None])[0].numpy()
+    centre = np.round((np.arange(n_frames) + 0.5) / fps * ENCODER_RATE_HZ).astype(np.int64)
+    return np.concatenate([mel[np.clip(centre + k, 0, len(mel) - 1)] for k in LINEAR_CONTEXT], axis=1)
+
+
+def linear_control(ds, train_takes: list[str], test_take: str) -> np.ndarray:
+    """Ridge regression (closed form) from :func:`context_features` to the controls, fitted on ``train_takes``;
+    the prediction for ``test_take``, clipped to the training range."""
+    features, targets = [], []
+    for name in train_takes:
+        seq = ds.sequence(name)
+        features.append(context_features(seq.audio, len(seq.frames), ds.fps))
+        targets.append(np.asarray(seq.frames, np.float64))
+    x, y = np.concatenate(features).astype(np.float64), np.concatenate(targets)
+    mu, sd = x.mean(axis=0), x.std(axis=0) + 1e-6
+    x = (x - mu) / sd
+    y_mean = y.mean(axis=0)
+    weights = np.linalg.solve(x.T @ x + LINEAR_PENALTY * np.eye(x.shape[1]), x.T @ (y - y_mean))
+    test = ds.sequence(test_take)
+    pred = (context_features(test.audio, len(test.frames), ds.fps) - mu) / sd @ weights + y_mean
+    return np.clip(pred, y.min(axis=0), y.max(axis=0))
+
+
+def controls(ds, split: dict) -> dict:
+    """The model-free controls on the test take: loudness envelope, training mean pose, the linear map."""
+    jaw = ds.channel_names.index(JAW_CONTROL)
+    test = split["test"][0]
+    gt_seq = ds.sequence(test)
+    gt = gt_seq.frames
+    envelope_r, envelope_lag = best_lag_correlation(frame_loudness(gt_seq.audio, len(gt)), gt[:, jaw])
+    train_takes = sorted({member.split("@")[0] for member in split["train"]})
+    train_frames = np.concatenate([ds.sequence(name).frames for name in train_takes])
+    mean_pose = frame_l2(np.repeat(train_frames.mean(axis=0)[None], len(gt), axis=0), gt)
+    linear = linear_control(ds, train_takes, test)
+    return {"test_take": test, "train_takes": train_takes,
+            "loudness_envelope_jaw_r": round(envelope_r, 3), "loudness_envelope_lag_frames": envelope_lag,
+            "mean_pose_l2_whole_takes": round(mean_pose, 4),
+            "linear_l2": round(frame_l2(linear, gt), 4), "linear_jaw_r": round(correlation(linear[:, jaw], gt[:, jaw]), 3),
+            "linear_l2_over_mean_pose": round(frame_l2(linear, gt) / mean_pose, 3)}
 
 
 def prepare(root: Path, work: Path, test_take: str, exclude: list[str]) -> Path:
@@ -123,9 +181,7 @@ def score(run_dir: Path, store: Path, work: Path, samplers=SAMPLERS) -> dict:
     donor = split["train"][0].split("@")[0]
     gt_seq = ds.sequence(test)
     gt = gt_seq.frames
-    envelope_r, envelope_lag = best_lag_correlation(frame_loudness(gt_seq.audio, len(gt)), gt[:, jaw])
-    results: dict = {"test_take": test, "mismatched_audio_from": donor,
-                     "controls": {"loudness_envelope_jaw_r": round(envelope_r, 3), "loudness_envelope_lag_frames": envelope_lag}}
+    results: dict = {"test_take": test, "mismatched_audio_from": donor, "controls": controls(ds, split)}
     for sampler, steps in samplers:
         label = f"{sampler}{steps or ''}"
         document = evaluate_run(run_dir, store, out=work / f"evaluation-{label}", sampler=sampler, steps=steps)
@@ -179,6 +235,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--reuse", action="store_true", help="score an existing run in WORK/run instead of training")
     parser.add_argument("--ddim-only", action="store_true", help="score with the pipeline's DDIM sampler only (quicker, for choosing settings)")
+    parser.add_argument("--controls-only", action="store_true", help="train nothing: report the model-free controls only (seconds)")
     parser.add_argument("--starter", action="store_true", help="reproduce the bundled facegood-starter and compare it with the bundled one")
     parser.add_argument("overrides", nargs="*", help="pipeline overrides, e.g. train.epochs=10")
     args = parser.parse_args()
@@ -194,6 +251,12 @@ def main() -> None:
     work.mkdir(parents=True, exist_ok=True)
     exclude = [t for t in args.exclude.split(",") if t]
     store = prepare(args.root, work, "none" if args.starter else args.test_take, exclude)
+    if args.controls_only:
+        from fdtools.store import open_store
+
+        ds = open_store(store)["facegood"]
+        print(json.dumps(controls(ds, ds.splits["take-holdout"]), indent=2))
+        return
     pipe = load_pipeline(args.pipeline, args.overrides)
     run_dir = work / "run"
     result: dict = {"pipeline": pipe.name, "overrides": args.overrides, "threads": args.threads, "exclude": exclude}
