@@ -13,7 +13,8 @@ Sizes (``--which``): ``biwi`` = 23370 vertices, feature/GRU 512/512, T = 500 (pi
 ``beat`` = 51 ARKit channels, 256/256, T = 1000 (pipelines/beat.yaml). The audio encoder is a
 HuBERT-base architecture with random weights saved locally (no weights can be downloaded), loaded
 as ``hubert:<dir>`` with the paper's freeze setting. Prints compute seconds per second of audio,
-the ratio, and peak RSS of each process next to the size of the weights sampling needs.
+the ratio, and peak RSS of each process next to the size of the weights sampling needs, in total and
+above the interpreter (torch, fdtools and transformers imported, nothing loaded).
 
 Usage: ``python benchmarks/bench_sample.py [--which biwi,beat] [--seconds 4,60] [--reference-steps 3]
 [--sampler ddim --steps 20] [--precision fp32|bf16] [--threads 2]``.
@@ -108,6 +109,10 @@ def child(args: argparse.Namespace) -> None:
     from fdtools.sample import load_run
 
     import fdtools.model.facediffuser  # noqa: F401  (the interpreter with torch and fdtools loaded)
+    try:  # and the speech encoder's library: its code (about 150 MiB resident) is not the model's memory
+        import transformers.models.hubert.modeling_hubert  # noqa: F401
+    except ImportError:
+        pass
     from _timing import timed_block
 
     base_rss = peak_rss_bytes()

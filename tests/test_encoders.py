@@ -167,3 +167,24 @@ def test_real_speech_through_the_encoders(tiny_hubert_dir):
     assert hub.shape == (feats.shape[0], 32) and np.isfinite(hub).all()
     aligned = align_features(torch.from_numpy(feats), int(len(audio) / 16000 * 30), 30.0)
     assert aligned.shape == (int(len(audio) / 16000 * 30), 160)
+
+
+@pytest.mark.parametrize("freeze", ["paper", "all"])
+def test_inference_runs_the_cnn_in_chunks_with_the_whole_window_statistics(tiny_hubert_dir, freeze, monkeypatch):
+    """Chunked (no grad) and whole-window CNN features agree; the GroupNorm first layer sees the whole window."""
+    import fdtools.audio.encoders as encoders
+
+    enc = get_encoder(f"hubert:{tiny_hubert_dir}", freeze=freeze).eval()
+    rng = np.random.default_rng(0)
+    audio = torch.from_numpy((0.1 * rng.standard_normal((2, 16000 * 3 + 777))).astype(np.float32))
+    audio[:, :8000] *= 10  # loud start: chunk-local statistics would differ from the window's
+    with torch.enable_grad():
+        whole = enc.frontend(audio).detach()
+    monkeypatch.setattr(encoders, "CNN_CHUNK_FRAMES", 7)  # many chunks, the last one partial
+    calls = []
+    chunked_cnn = enc._cnn_in_chunks
+    monkeypatch.setattr(enc, "_cnn_in_chunks", lambda a: calls.append(a.shape) or chunked_cnn(a))
+    with torch.no_grad():
+        chunked = enc.frontend(audio)
+    assert calls and chunked.shape == whole.shape == (2, encoder_frame_count(audio.shape[-1]), enc.frozen_dim)
+    assert torch.allclose(chunked, whole, rtol=1e-4, atol=1e-5 * float(whole.abs().max()))

@@ -45,6 +45,7 @@ from fdtools.audio.align import ENCODER_HOP, ENCODER_RATE_HZ, ENCODER_RECEPTIVE_
 from fdtools.errors import ConfigError
 
 FREEZE_MODES = ("paper", "all", "none")
+CNN_CHUNK_FRAMES = 50  # output frames (1 s of audio) per chunk of the convolutional front end at inference
 DEFAULT_SOURCES = {"hubert": "facebook/hubert-base-ls960", "wav2vec2": "facebook/wav2vec2-base-960h"}
 
 
@@ -214,10 +215,71 @@ class HFSpeechEncoder(AudioEncoder):
 
     def _run_cnn(self, audio: torch.Tensor) -> torch.Tensor:
         """The convolutional feature encoder: ``(B, S)`` -> ``(B, A, conv_dim)``, HubertModel.forward's first step."""
-        audio = self._normalized(audio)
+        return self._cnn(self._normalized(audio))
+
+    def _cnn(self, audio: torch.Tensor) -> torch.Tensor:
         if audio.shape[-1] < ENCODER_RECEPTIVE_FIELD:
-            return audio.new_zeros(audio.shape[0], 0, self.frozen_dim)
-        return self.backbone.feature_extractor(audio).transpose(1, 2)
+            return audio.new_zeros(audio.shape[0], 0, int(self.backbone.config.conv_dim[-1]))
+        if torch.is_grad_enabled() or encoder_frame_count(audio.shape[-1]) <= CNN_CHUNK_FRAMES:
+            return self.backbone.feature_extractor(audio).transpose(1, 2)
+        return self._cnn_in_chunks(audio)
+
+    def _cnn_in_chunks(self, audio: torch.Tensor) -> torch.Tensor:
+        """The same features, :data:`CNN_CHUNK_FRAMES` output frames at a time (inference only).
+
+        Its first layer's full-rate activations (512 channels at 3.2 kHz: 6.5 MB per second of audio,
+        several copies) would otherwise be held for the whole window at once. The convolutions have no
+        padding, so a chunk of audio yields exactly its own frames; only a GroupNorm first layer (HuBERT,
+        wav2vec2-base) normalises over the whole window, so its statistics are gathered in a first pass.
+        """
+        layers = self.backbone.feature_extractor.conv_layers
+        first = layers[0]
+        conv0 = first.conv
+        hop, field = 1, 1
+        for layer in layers:
+            field += (layer.conv.kernel_size[0] - 1) * hop
+            hop *= layer.conv.stride[0]
+        norm = getattr(first, "layer_norm", None)
+        stats = None
+        if isinstance(norm, nn.GroupNorm):
+            stats = self._group_norm_stats(conv0, norm, audio)
+        n_frames = 1 + (audio.shape[-1] - field) // hop
+        out = []
+        for start in range(0, n_frames, CNN_CHUNK_FRAMES):
+            stop = min(n_frames, start + CNN_CHUNK_FRAMES)
+            hidden = conv0(audio[:, None, start * hop:(stop - 1) * hop + field])
+            if stats is not None:
+                mean, inv_std = stats
+                b, c, t = hidden.shape
+                grouped = hidden.view(b, norm.num_groups, -1, t)  # normalised in place: no copies of the chunk
+                grouped.sub_(mean[:, :, None, None]).mul_(inv_std[:, :, None, None])
+                if norm.affine:
+                    hidden.mul_(norm.weight[None, :, None]).add_(norm.bias[None, :, None])
+            elif norm is not None:
+                hidden = norm(hidden.transpose(-2, -1)).transpose(-2, -1)  # a LayerNorm over channels: per frame
+            hidden = first.activation(hidden)
+            for layer in layers[1:]:
+                hidden = layer(hidden)
+            out.append(hidden.transpose(1, 2))
+        return torch.cat(out, dim=1)
+
+    @staticmethod
+    def _group_norm_stats(conv0: nn.Conv1d, norm: nn.GroupNorm, audio: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(mean, 1 / std) per item and group of the first convolution's output over the whole of ``audio``."""
+        k0, s0 = conv0.kernel_size[0], conv0.stride[0]
+        total = 1 + (audio.shape[-1] - k0) // s0
+        step = CNN_CHUNK_FRAMES * 64  # first-layer frames per pass (HuBERT has 64 per output frame)
+        sums = sq = None
+        for start in range(0, total, step):
+            stop = min(total, start + step)
+            hidden = conv0(audio[:, None, start * s0:(stop - 1) * s0 + k0])
+            grouped = hidden.reshape(hidden.shape[0], norm.num_groups, -1)
+            part, part_sq = grouped.sum(dim=-1, dtype=torch.float64), grouped.square().sum(dim=-1, dtype=torch.float64)
+            sums, sq = (part, part_sq) if sums is None else (sums + part, sq + part_sq)
+        count = total * (conv0.out_channels // norm.num_groups)
+        mean = sums / count
+        var = (sq / count - mean * mean).clamp_min(0.0)
+        return mean.float(), torch.rsqrt(var + norm.eps).float()
 
     def _run_transformer(self, extract_features: torch.Tensor, lengths: list[int] | None = None) -> torch.Tensor:
         """The rest of HubertModel / Wav2Vec2Model.forward on CNN features ``(B, A, conv_dim)``.
@@ -242,7 +304,9 @@ class HFSpeechEncoder(AudioEncoder):
         audio = self._normalized(audio)
         if audio.shape[-1] < ENCODER_RECEPTIVE_FIELD:
             return audio.new_zeros(audio.shape[0], 0, self.frozen_dim)
-        return self.backbone(audio).last_hidden_state
+        if torch.is_grad_enabled() or getattr(self.backbone, "adapter", None) is not None:
+            return self.backbone(audio).last_hidden_state
+        return self._run_transformer(self._cnn(audio))  # HubertModel.forward's steps, the CNN in chunks
 
 
 def split_revision(source: str) -> tuple[str, str | None]:

@@ -266,10 +266,19 @@ class WindowDenoiser:
                 noise = noise_after_input_linear(model.noise_encoder, u + b_n)
                 hidden, self.states[j] = model.decode(noise, t_batch, feats, self.subject_idx, self.states[j])
             coords = self.scheduler.step(torch.cat([hidden.float(), x0_tail], dim=-1), t, coords).prev_sample
-        x = coords[..., :g] @ w_o.t() + coords[..., g:g + 1] * const[:, None]
-        if bool((coords[..., g + 1] != 0).any()):  # a sampler whose last step keeps part of x_T
-            x = x + coords[..., g + 1:] * self._noise(-1, start, n)
-        return model.to_data_space(x, self.template).float().cpu().numpy()
+        keeps_noise = bool((coords[..., g + 1] != 0).any())  # a sampler whose last step keeps part of x_T
+        # the window's one full-width array is the result: it is filled a chunk of frames at a time, so no
+        # full-width temporaries (products, sums, the data-space transform) are held beside it
+        out = np.empty((self.n_items, n, w_o.shape[0]), np.float32)
+        for f0 in range(0, n, LATENT_NOISE_CHUNK):
+            f1 = min(n, f0 + LATENT_NOISE_CHUNK)
+            part = coords[:, f0:f1]
+            x = part[..., :g] @ w_o.t()
+            x += part[..., g:g + 1] * const[:, None]
+            if keeps_noise:
+                x += part[..., g + 1:] * self._noise(-1, start + f0, f1 - f0)
+            out[:, f0:f1] = model.to_data_space(x, self.template).float().cpu().numpy()
+        return out
 
 
 CHAINS = ("auto", "full", "latent")

@@ -232,9 +232,19 @@ def _joint_head(path: Path, ckpt: dict[str, Any], head: str | None) -> tuple[Fac
 def _check_finite_weights(model: torch.nn.Module, path: Path) -> None:
     """FormatError naming the checkpoint and the first weight holding NaN/Inf (a diverged run samples NaN)."""
     for name, tensor in list(model.named_parameters()) + list(model.named_buffers()):
-        if tensor.is_floating_point() and tensor.device.type != "meta" and not bool(torch.isfinite(tensor).all()):
+        if tensor.is_floating_point() and tensor.device.type != "meta" and not _all_finite(tensor):
             bad = int((~torch.isfinite(tensor)).sum())
             raise FormatError(path, f"weight {name} holds {bad} NaN/Inf value(s) of {tensor.numel()}: the run diverged; sample another checkpoint")
+
+
+FINITE_CHECK_ELEMENTS = 1 << 20
+
+
+def _all_finite(tensor: torch.Tensor) -> bool:
+    """``torch.isfinite(tensor).all()`` a million elements at a time: on a whole BIWI-size layer, isfinite's
+    temporaries (an absolute-value copy and masks) would cost more memory than the layer itself."""
+    flat = tensor.detach().reshape(-1)
+    return all(bool(torch.isfinite(flat[i:i + FINITE_CHECK_ELEMENTS]).all()) for i in range(0, flat.numel(), FINITE_CHECK_ELEMENTS))
 
 
 def load_run(run_dir: str | Path, checkpoint: str | None = None, device: str | torch.device = "cpu", head: str | None = None) -> Run:
