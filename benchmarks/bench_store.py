@@ -11,12 +11,22 @@ Sides (named the same way in the output):
   ``vertices_npy/<seq>.npy`` in float64 (formats.md §1.6), loaded whole and cast to float32 as their
   loaders do (the reference's own cost, not the strongest baseline).
 
-Measured: write MB/s (to disk: ``os.sync()`` inside the timing for every side), sequential read of
-every sequence, and ``--windows`` random 2-second windows (the same windows for every side).
-Page cache: every timed read pass runs twice, once *warm* (each side's files read once right before
-its pass) and once *cold* (each side's files evicted with ``posix_fadvise(DONTNEED)`` right before its
-pass; this drops only this benchmark's files, needs no root, and is done identically for every
-side). Passes are repeated ``--repeats`` times with the sides interleaved; medians are printed.
+Measured: write MB/s (to disk: ``os.sync()`` inside the timing for every side; the frames are generated
+once, in memory, before any timing), sequential read of every sequence, and ``--windows`` random
+2-second windows (the same windows for every side). Page cache: every timed read pass runs twice,
+once *warm* (each side's files read once right before its pass) and once *cold* (each side's files
+evicted with ``posix_fadvise(DONTNEED)`` right before its pass; this drops only this benchmark's
+files, needs no root, and is done identically for every side).
+
+Timing (the shared harness, benchmarks/_timing.py): every pass is one timed block. The write passes
+repeat ``--repeats`` times, then the read passes (warm, then cold, per repeat); in both the sides run
+in ABBA order across repeats, so a drift of the machine's load hits every side alike. Per pass and
+side the table gives the medians of the clean blocks: wall seconds (with the throughput from them),
+CPU seconds of this process (user + system: the kernel's page copies count, waiting for the disk does
+not, so a cold pass's wall minus CPU is mostly I/O wait) and *others*, the share of the machine other
+processes used during the block (the kernel's writeback threads count there too); blocks where others
+exceed ``--max-others`` are flagged and left out. Below it, the store against npy-f32 mmap as a speed
+ratio (npy-f32 mmap's time over the store's; above 1 the store is faster).
 
 Run:  .venv/bin/python benchmarks/bench_store.py [--sequences 40] [--vertices 23370] [--fps 25] [--repeats 3]
 """
@@ -26,14 +36,13 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
-import statistics
 import tempfile
-import time
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
+from _timing import NOTE_HEADER, Block, Summary, abba_rounds, format_table, load_line, summarize, timed_block
 from fdtools.formats.base import DatasetDescription, SourceSequence
 from fdtools.store import DatasetWriter, open_store
 
@@ -80,49 +89,42 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--windows", type=int, default=64)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--max-others", type=float, default=0.25, help="flag blocks where other processes used more of the machine")
     ap.add_argument("--workdir", type=Path, default=None)
     args = ap.parse_args()
     work = Path(args.workdir or tempfile.mkdtemp(prefix="fdtools-bench-"))
     work.mkdir(parents=True, exist_ok=True)
-    dirs = {"reference": work / "vertices_npy", "npy-f32": work / "vertices_npy_f32"}
+    ref, f32 = work / "vertices_npy", work / "vertices_npy_f32"
     store_path = work / "store.zarr"
-    for p in (*dirs.values(), store_path):
-        shutil.rmtree(p, ignore_errors=True)
-    for p in dirs.values():
-        p.mkdir()
     desc = DatasetDescription(kind="vertex", fps=args.fps, units="unknown", source_format="bench", n_vertices=args.vertices, topology_id="bench",
                               templates={f"S{s}": np.zeros((args.vertices, 3), np.float32) for s in range(6)})
+    sequences = list(smooth_sequences(args.sequences, args.vertices, args.fps, args.seconds))
+    mb = sum(frames.nbytes for _, frames in sequences) / 1e6
+    blocks: list[Block] = []
 
-    # -- write (frame generation excluded; os.sync inside every side's timing) -------------------
-    def timed_npy_write(folder: Path, dtype: str) -> tuple[float, int]:
-        os.sync()
-        elapsed, nbytes = 0.0, 0
-        for name, frames in smooth_sequences(args.sequences, args.vertices, args.fps, args.seconds):
-            t0 = time.perf_counter()
+    # -- write: each side rewrites all its files per block, os.sync inside the block --------------
+    def write_npy(folder: Path, dtype: str) -> None:
+        for name, frames in sequences:
             np.save(folder / f"{name}.npy", frames.astype(dtype))  # the float64 layout pays for its conversion
-            elapsed += time.perf_counter() - t0
-            nbytes += frames.nbytes
-        t0 = time.perf_counter()
-        os.sync()
-        return elapsed + time.perf_counter() - t0, nbytes
 
-    t_write = {}
-    t_write["reference"], total_bytes = timed_npy_write(dirs["reference"], "float64")
-    t_write["npy-f32"], _ = timed_npy_write(dirs["npy-f32"], "float32")
-    os.sync()
-    t0 = time.perf_counter()
-    writer = DatasetWriter(store_path, "bench", desc, provenance={"command": "bench"}, resume_key="bench")
-    t_store = time.perf_counter() - t0
-    for name, frames in smooth_sequences(args.sequences, args.vertices, args.fps, args.seconds):
-        seq = SourceSequence(name=name, subject=name.split("_")[0], frames=frames, fps=args.fps, source_file=name, source_sha256="0")
-        t0 = time.perf_counter()
-        writer.add(seq)
-        t_store += time.perf_counter() - t0
-    t0 = time.perf_counter()
-    writer.commit()
-    os.sync()
-    t_write["store"] = t_store + time.perf_counter() - t0
-    mb = total_bytes / 1e6
+    def write_store() -> None:
+        writer = DatasetWriter(store_path, "bench", desc, provenance={"command": "bench"}, resume_key="bench")
+        for name, frames in sequences:
+            writer.add(SourceSequence(name=name, subject=name.split("_")[0], frames=frames, fps=args.fps, source_file=name, source_sha256="0"))
+        writer.commit()
+
+    writers: dict[str, tuple[Path, Callable[[], None]]] = {"reference": (ref, lambda: write_npy(ref, "float64")),
+                                                           "npy-f32": (f32, lambda: write_npy(f32, "float32")), "store": (store_path, write_store)}
+    for order in abba_rounds(list(writers), args.repeats):
+        for side in order:
+            path, write = writers[side]
+            shutil.rmtree(path, ignore_errors=True)
+            if side != "store":
+                path.mkdir(parents=True)
+            os.sync()  # earlier dirty pages are not this side's to flush
+            with timed_block(f"write {side}", blocks, limit=args.max_others):
+                write()
+                os.sync()
 
     ds = open_store(store_path)["bench"]
     names = ds.sequences
@@ -133,7 +135,6 @@ def main() -> None:
         name = names[int(rng.integers(len(names)))]
         start = int(rng.integers(0, max(1, ds.sequence(name).n_frames - win)))
         picks.append((name, start))
-    ref, f32 = dirs["reference"], dirs["npy-f32"]
     # side -> (files it reads, sequential reader, window reader)
     sides: dict[str, tuple[Path, Callable[[str], object], Callable[[str, int], object]]] = {
         "store": (store_path, lambda n: ds.sequence(n).frames, lambda n, s: ds.sequence(n).read_frames(s, s + win)),
@@ -142,40 +143,48 @@ def main() -> None:
         "npy-f32 load": (f32, lambda n: np.load(f32 / f"{n}.npy"), lambda n, s: np.load(f32 / f"{n}.npy")[s:s + win]),
         "reference": (ref, lambda n: np.load(ref / f"{n}.npy").astype(np.float32), lambda n, s: np.load(ref / f"{n}.npy").astype(np.float32)[s:s + win]),
     }
-    timings: dict[tuple[str, str, str], list[float]] = {}
-    for _ in range(args.repeats):
+    for order in abba_rounds(list(sides), args.repeats):
         for cache in ("warm", "cold"):
-            for side, (path, sequential, window) in sides.items():
+            for side in order:
+                path, sequential, window = sides[side]
                 for what in ("sequential", "windows"):
                     (warm if cache == "warm" else evict)(path)
-                    t0 = time.perf_counter()
-                    if what == "sequential":
-                        for name in names:
-                            sequential(name)
-                    else:
-                        for name, start in picks:
-                            window(name, start)
-                    timings.setdefault((cache, side, what), []).append(time.perf_counter() - t0)
-    med = {k: statistics.median(v) for k, v in timings.items()}
+                    with timed_block(f"{cache} {what} {side}", blocks, limit=args.max_others):
+                        if what == "sequential":
+                            for name in names:
+                                sequential(name)
+                        else:
+                            for name, start in picks:
+                                window(name, start)
 
     def size(p: Path) -> float:
         return sum(f.stat().st_size for f in files_of(p)) / 1e6
 
-    print(f"data: {args.sequences} sequences, {args.vertices} vertices, {mb:.0f} MB of float32 frames; workdir {work}")
+    print(f"data: {args.sequences} sequences, {args.vertices} vertices, {mb:.0f} MB of float32 frames (held in memory for the writes); "
+          f"workdir {work}")
     print(f"on disk: reference npy (float64) {size(ref):.0f} MB, npy float32 {size(f32):.0f} MB, store (uncompressed) {size(store_path):.0f} MB")
-    print(f"write (to disk)  reference {mb / t_write['reference']:7.1f} MB/s  npy-f32 {mb / t_write['npy-f32']:7.1f} MB/s  "
-          f"store {mb / t_write['store']:7.1f} MB/s")
-    print(f"   store write time / npy-f32 {t_write['store'] / t_write['npy-f32']:5.2f}x, / reference {t_write['store'] / t_write['reference']:5.2f}x")
-    print(f"medians of {args.repeats} interleaved passes; warm = each side's files read right before its pass, "
-          f"cold = each side's files evicted (posix_fadvise DONTNEED) right before its pass")
+    print(f"{args.repeats} repeat(s), sides in ABBA order; warm = each side's files read right before its pass, cold = each side's files "
+          f"evicted (posix_fadvise DONTNEED) right before its pass; {load_line(args.max_others)}")
+    passes = [("write (to disk)", "write", list(writers))] + [(f"{cache} {label}", f"{cache} {what}", list(sides))
+                                                              for cache in ("warm", "cold")
+                                                              for what, label in (("sequential", "sequential read"),
+                                                                                  ("windows", f"{args.windows} random 2 s windows"))]
+    summary: dict[str, Summary] = {}
+    rows = []
+    for title, prefix, pass_sides in passes:
+        for side in pass_sides:
+            s = summary[f"{prefix} {side}"] = summarize(f"{prefix} {side}", blocks)
+            speed = "" if prefix.endswith("windows") else f"{mb / s.wall_s:.1f}"  # windows read a fraction of the data: time only
+            rows.append([title, side, f"{s.wall_s:.3f}", f"{s.cpu_s:.3f}", speed, *s.cells()])
+    print(format_table(["pass", "side", "wall s", "CPU s", "MB/s", *NOTE_HEADER], rows, align="llrrrrr"))
+    w = {side: summary[f"write {side}"].wall_s for side in writers}
+    print(f"store write time / npy-f32 {w['store'] / w['npy-f32']:.2f}x, / reference {w['store'] / w['reference']:.2f}x")
     for cache in ("warm", "cold"):
-        seq_line = "  ".join(f"{side} {mb / med[(cache, side, 'sequential')]:7.1f} MB/s" for side in sides)
-        win_line = "  ".join(f"{side} {med[(cache, side, 'windows')] * 1e3:7.1f} ms" for side in sides)
-        print(f"[{cache}] sequential read  {seq_line}")
-        print(f"[{cache}] {args.windows} random 2 s windows  {win_line}")
-        store_t = med[(cache, "store", "windows")]
-        print(f"[{cache}]    store speed-up on windows: {med[(cache, 'npy-f32 mmap', 'windows')] / store_t:5.2f}x vs npy-f32 mmap (headline), "
-              f"{med[(cache, 'npy-f32 load', 'windows')] / store_t:5.2f}x vs npy-f32 load, {med[(cache, 'reference', 'windows')] / store_t:5.2f}x vs reference (float64 load + convert)")
+        for what in ("sequential", "windows"):
+            t = {side: summary[f"{cache} {what} {side}"].wall_s for side in sides}
+            print(f"[{cache}] {what}: store speed {t['npy-f32 mmap'] / t['store']:.2f}x npy-f32 mmap"
+                  f"{' (headline)' if what == 'windows' else ''}, {t['npy-f32 load'] / t['store']:.2f}x npy-f32 load, "
+                  f"{t['reference'] / t['store']:.2f}x reference (float64 load + convert)")
     if args.workdir is None:
         shutil.rmtree(work, ignore_errors=True)
 
