@@ -16,7 +16,7 @@ as ``hubert:<dir>`` with the paper's freeze setting. Prints compute seconds per 
 the ratio, and peak RSS of each process next to the size of the weights sampling needs, in total and
 above the interpreter (torch, fdtools and transformers imported, nothing loaded).
 
-Usage: ``python benchmarks/bench_sample.py [--which biwi,beat] [--seconds 4,60] [--reference-steps 3]
+Usage: ``python benchmarks/bench_sample.py [--which biwi,beat] [--seconds 4,60] [--sides reference,ours] [--reference-steps 3]
 [--sampler ddim --steps 20] [--precision fp32|bf16] [--threads 2]``.
 
 Long audio: ``--long-run RUN [--long 60,600]`` instead samples synthetic speech-like audio of each
@@ -272,6 +272,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=2, help="timed blocks per side, process and thread setting")
     parser.add_argument("--max-others", type=float, default=0.25, help="flag blocks where other processes used more of the machine")
     parser.add_argument("--profile", action="store_true", help="print each side's top operators (torch.profiler, 1 thread, one extra run)")
+    parser.add_argument("--sides", default="reference,ours", help="comma list of reference, ours (ours alone: memory and speed without the slow reference)")
     parser.add_argument("--full-chain", action="store_true", help="also time fdtools with the full-width chain (chain=full)")
     parser.add_argument("--long-run", type=Path, help="a run folder: measure long-audio sampling into a store instead")
     parser.add_argument("--long", default="60,600", help="audio lengths in seconds for --long-run")
@@ -295,7 +296,9 @@ def main() -> None:
 
     from _timing import load_line
 
-    sides = ["reference", "ours"] + (["ours-full"] if args.full_chain else [])
+    sides = [side for side in args.sides.split(",") if side] + (["ours-full"] if args.full_chain else [])
+    if not sides or set(sides) - {"reference", "ours", "ours-full"}:
+        raise SystemExit(f"--sides: choose from reference, ours (got {args.sides!r})")
     with tempfile.TemporaryDirectory(prefix="fdtools-bench-sample-") as tmp:
         work = Path(tmp)
         hubert = work / "hubert-base-random"
@@ -308,8 +311,8 @@ def main() -> None:
             size_mb = (run / "last.pt").stat().st_size / 2**20
             for seconds in [float(s) for s in args.seconds.split(",")]:
                 res = compare(args, run, which, seconds, sides)
-                ref, ours = res["reference"], res["ours"]
-                w = ours["weights_bytes"]
+                ref = res.get("reference")
+                w = next(iter(res.values()))["weights_bytes"]
                 print(f"{which} ({SIZES[which]['channels']} channels), {seconds:g} s audio, checkpoint {size_mb:.0f} MiB, weights {w / 2**20:.0f} MiB")
                 for side, r in res.items():
                     one_off = f"; one-off W_n W_o {r['latent_map_seconds']:.2f} s per loaded model" if r.get("latent_map_seconds") else ""
@@ -320,7 +323,7 @@ def main() -> None:
                 for side, r in res.items():
                     if r.get("profile"):
                         print(f"  profile of {side} (self CPU time, one thread):\n{r['profile']}")
-                for side in sides[1:]:
+                for side in ([] if ref is None else [other for other in sides if other != "reference"]):
                     print(f"  speed-up {side} vs reference: {ref['cpu'].cpu_s / res[side]['cpu'].cpu_s:.0f}x in CPU seconds (1 thread), "
                           f"{ref['wall'].wall_s / res[side]['wall'].wall_s:.0f}x in wall time ({args.threads} threads)")
                 print("JSON " + json.dumps({"which": which, "seconds": seconds, **{k: {**v, "cpu": vars(v["cpu"]), "wall": vars(v["wall"])}
