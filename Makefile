@@ -21,7 +21,7 @@ demo: $(STAMP)
 	$(BIN)/fdtools demo --out $(DEMO)
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist loadgroup
 	$(MAKE) smoke-wheel
 
 # the documentation site into site/ (also built, into a temporary folder, by tests/test_docs.py)

@@ -10,6 +10,23 @@ import pytest
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
 
+# `make test` runs the suite on every core (pytest-xdist, --dist loadgroup). A module's tests stay on one
+# worker, so its module-scoped fixtures are built once; the tests on the session's trained demo share
+# the group "trained_demo".
+def pytest_configure(config) -> None:
+    workers = os.environ.get("PYTEST_XDIST_WORKER_COUNT")
+    if workers:  # each worker's torch takes its share of the cores: oversubscribed threads spin and slow every worker
+        import torch
+
+        torch.set_num_threads(max(1, (os.cpu_count() or 1) // int(workers)))
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(item.module.__name__ if item.module else item.nodeid.split("::")[0]))
+
+
 def shared_data_dir() -> Path:
     return Path(os.environ.get("FDTOOLS_SHARED_DATA", REPO_ROOT.parent / "shared" / "data"))
 

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import pytest
+
 import fdtools
+
+pytestmark = pytest.mark.xdist_group("trained_demo")  # one worker builds the session's trained demo
 
 
 def test_demo_runs_every_step(trained_demo):

@@ -8,6 +8,8 @@ import pytest
 import fdtools
 from fdtools.splits import member_name
 
+pytestmark = pytest.mark.xdist_group("trained_demo")  # on the worker that built the trained demo
+
 DEMO_RUNS = {"biwi-demo": ("biwi", "lips", "upper_face"), "beat-demo": ("beat", "mouth", "upper_face")}
 
 
