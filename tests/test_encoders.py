@@ -53,6 +53,29 @@ def test_logmel_encoder_frame_rate_and_trainable_head():
     torch.testing.assert_close(enc.frontend(torch.from_numpy(audio)[None])[0], torch.from_numpy(feats))
 
 
+@pytest.mark.parametrize("kernel_size, layers, dilation", [(9, 3, 1), (9, 3, 2), (5, 4, 3)])
+def test_logmel_head_sees_exactly_its_dilated_context(kernel_size, layers, dilation):
+    torch.manual_seed(0)
+    enc = get_encoder("logmel", dim=8, kernel_size=kernel_size, layers=layers, dilation=dilation)
+    reach = (kernel_size // 2) * sum(dilation ** i for i in range(layers))  # frames either side
+    n, at = 4 * reach + 20, 2 * reach + 10
+    feats = torch.randn(1, n, 80)
+    bumped = feats.clone()
+    bumped[0, at] += 1.0
+    with torch.no_grad():
+        base, moved = enc.forward_frozen(feats), enc.forward_frozen(bumped)
+    assert base.shape == (1, n, 8)  # one output per input frame, whatever the dilation
+    changed = torch.nonzero((moved - base).abs().amax(dim=2)[0] > 0).flatten()
+    assert changed.min().item() == at - reach and changed.max().item() == at + reach
+
+
+def test_logmel_head_span_is_bounded():
+    with pytest.raises(ConfigError, match="dilation"):
+        get_encoder("logmel", dilation=0)
+    with pytest.raises(ConfigError, match="span"):
+        get_encoder("logmel", kernel_size=63, layers=8, dilation=8)
+
+
 def test_hubert_from_a_local_directory_freezes_what_the_paper_freezes(tiny_hubert_dir):
     enc = get_encoder(f"hubert:{tiny_hubert_dir}", freeze="paper")
     assert enc.cacheable and enc.dim == 32 and enc.frozen_dim == 16  # the CNN output is what gets cached

@@ -105,17 +105,26 @@ class AudioEncoder(nn.Module):
         return torch.device("cpu")
 
 
+MAX_HEAD_SPAN = 4096  # 50 Hz frames one head output may see (82 s): beyond it a typo, not a design
+
+
 class LogMelEncoder(AudioEncoder):
     """Offline encoder: log-mel front end + trainable Conv1d head (no pretrained weights)."""
 
     cacheable = True
 
-    def __init__(self, spec: str = "logmel", n_mels: int = 80, dim: int = 128, kernel_size: int = 5, layers: int = 2) -> None:
+    def __init__(self, spec: str = "logmel", n_mels: int = 80, dim: int = 128, kernel_size: int = 5, layers: int = 2,
+                 dilation: int = 1) -> None:
         super().__init__(spec)
         import librosa
 
-        for option, value, low, high in (("n_mels", n_mels, 8, 256), ("dim", dim, 1, 8192), ("kernel_size", kernel_size, 1, 63), ("layers", layers, 1, 32)):
+        for option, value, low, high in (("n_mels", n_mels, 8, 256), ("dim", dim, 1, 8192), ("kernel_size", kernel_size, 1, 63), ("layers", layers, 1, 32),
+                                         ("dilation", dilation, 1, 8)):
             _check_whole_number(f"audio encoder {spec} option {option}", value, low, high)
+        span = (int(kernel_size) - 1) * sum(int(dilation) ** i for i in range(int(layers)))
+        if span > MAX_HEAD_SPAN:
+            raise ConfigError(f"audio encoder {spec}: kernel_size {kernel_size}, {layers} layers and dilation {dilation} "
+                              f"span {span} frames, over {MAX_HEAD_SPAN} ({MAX_HEAD_SPAN / 50:.0f} s)")
         self.n_mels, self.frozen_dim, self.dim = int(n_mels), int(n_mels), int(dim)
         self.n_fft = 512
         mel = librosa.filters.mel(sr=16000, n_fft=self.n_fft, n_mels=self.n_mels, fmin=0.0, fmax=8000.0)
@@ -124,8 +133,11 @@ class LogMelEncoder(AudioEncoder):
         self.register_buffer("window", window, persistent=False)
         blocks: list[nn.Module] = []
         width = self.n_mels
-        for _ in range(layers):
-            blocks += [nn.Conv1d(width, self.dim, kernel_size, padding=kernel_size // 2), nn.GELU()]
+        # layer i is dilated by dilation**i: the head sees (kernel_size - 1) * (1 + d + ... + d**(layers-1))
+        # frames around each one, wide context at the cost of a narrow one
+        for i in range(layers):
+            step = int(dilation) ** i
+            blocks += [nn.Conv1d(width, self.dim, kernel_size, padding=(kernel_size // 2) * step, dilation=step), nn.GELU()]
             width = self.dim
         self.head = nn.Sequential(*blocks)
 
@@ -401,7 +413,7 @@ def _check_whole_number(what: str, value: Any, low: int, high: int) -> None:
 def get_encoder(spec: str, **options: Any) -> AudioEncoder:
     """Build the encoder named by ``spec`` with its options (see the module docstring).
 
-    Options: ``logmel``: n_mels, dim, kernel_size, layers. ``hubert``/``wav2vec2``: freeze,
+    Options: ``logmel``: n_mels, dim, kernel_size, layers, dilation (layer i dilated by dilation**i). ``hubert``/``wav2vec2``: freeze,
     spec_augment, normalize_audio. Unknown options raise ConfigError.
     """
     family, source = parse_encoder_spec(spec)
