@@ -25,6 +25,13 @@ def pytest_collection_modifyitems(config, items) -> None:
     for item in items:
         if item.get_closest_marker("xdist_group") is None:
             item.add_marker(pytest.mark.xdist_group(item.module.__name__ if item.module else item.nodeid.split("::")[0]))
+    # the trained demo's group is by far the longest (minutes): scheduled first, it does not finish last
+    items.sort(key=lambda item: _group(item) != "trained_demo")
+
+
+def _group(item) -> str:
+    marker = item.get_closest_marker("xdist_group")
+    return marker.args[0] if marker.args else marker.kwargs.get("name", "")
 
 
 def shared_data_dir() -> Path:
