@@ -1,5 +1,5 @@
 # B-FaceDiffuser on real speech: FACEGOOD-Audio2Face's five released takes (116 rig controls at 30 fps,
-# Mandarin speech, animator-made curves). Trains on 2 CPU cores in about 10-15 minutes.
+# Mandarin speech, animator-made curves). Trains in 21-24 min on one thread of a busy 2-core machine.
 #   fdtools ingest facegood FACEGOOD/code/train --out STORE
 #   fdtools split STORE --scheme take-holdout                  # test: the last take; val: last 10 s of the others
 #   fdtools train STORE --pipeline facegood --out RUN
@@ -11,6 +11,9 @@
 # L2 over the 116 controls / jaw r:
 #   400 steps 0.169 / 0.838; 1600 steps 0.159 / 0.823 (kept: lowest L2); feature 128 + GRU 256 at
 #   800 steps 0.173 / 0.832; dropout 0.3 at 1000 steps 0.173 / 0.838; 300-frame windows 0.179 / 0.825.
+# Remeasured 2026-12-23 at 300 epochs (1200 steps on three takes, one thread): Huber loss 0.165 / 0.817;
+#   L1 loss 0.154 / 0.823 (kept); a head dilated by 2 (audio.options.dilation=2, +-0.56 s of audio)
+#   0.161 / 0.824 with Huber, 0.169 / 0.788 with L1.
 # Differences from the paper's BEAT settings (beat.yaml), and why:
 version: 1
 name: facegood
@@ -42,6 +45,9 @@ train:
   epochs: 300  # about 1650 steps of 16 windows on four takes (paper: 100 epochs of whole clips, batch 1)
   batch_size: 16  # paper 1
   lr: 1.0e-3  # paper 1e-4
+  # paper: Huber (delta 1), near MSE on standardised controls, which pulls toward the conditional mean;
+  # L1 pulls toward the median, and most controls rest at 0 between movements (0.154 against 0.165, above)
+  loss: l1
   window_frames: 150  # paper: each 10 s clip whole; 5 s windows of 2-minute takes
   motion_fps: 30
   val_timesteps: 4
