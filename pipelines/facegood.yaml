@@ -42,7 +42,7 @@ model:
 # paper: 1000 steps; 100 keep full DDPM sampling of a 2-minute take to a few minutes on a CPU
 diffusion: {num_train_timesteps: 100, beta_schedule: cosine, prediction_type: sample, variance_type: fixed_small}
 train:
-  epochs: 300  # about 1650 steps of 16 windows on four takes (paper: 100 epochs of whole clips, batch 1)
+  epochs: 300  # 1800 steps of 16 windows on four takes, 2100 on five (paper: 100 epochs of whole clips, batch 1)
   batch_size: 16  # paper 1
   lr: 1.0e-3  # paper 1e-4
   # paper: Huber (delta 1), near MSE on standardised controls, which pulls toward the conditional mean;
