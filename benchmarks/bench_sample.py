@@ -19,6 +19,10 @@ above the interpreter (torch, fdtools and transformers imported, nothing loaded)
 Usage: ``python benchmarks/bench_sample.py [--which biwi,beat] [--seconds 4,60] [--sides reference,ours] [--reference-steps 3]
 [--sampler ddim --steps 20] [--precision fp32|bf16] [--threads 2]``.
 
+Samplers: ``--sweep ddim:20,ddim:10,dpmpp:5`` instead times those fdtools settings on one loaded model,
+interleaved ABBA in one process (fresh processes of one machine can differ by tens of per cent), and
+prints each one's cost per second of audio and relative to the first setting.
+
 Long audio: ``--long-run RUN [--long 60,600]`` instead samples synthetic speech-like audio of each
 length with run RUN (e.g. ``demo/runs/biwi-demo``) into an animation store (``fdtools sample``'s
 code path), in a fresh process each, and prints peak RSS per length: memory must not grow with it.
@@ -134,6 +138,9 @@ def child(args: argparse.Namespace) -> None:
                                       "loaded_rss": loaded, "peak_rss": peak_rss_bytes()}))
         return
     run = load_run(args.run, "last")
+    if args.side == "sweep":
+        sampler_sweep(args, run, audio, base_rss)
+        return
     weights = sum(t.numel() * t.element_size() for t in list(run.model.parameters()) + list(run.model.buffers()))
     result = {"side": args.side, "seconds": args.seconds, "weights_bytes": weights, "baseline_rss": base_rss}
     if args.side in ("ours", "ours-full"):
@@ -206,6 +213,62 @@ def child(args: argparse.Namespace) -> None:
     print("RESULT " + json.dumps(result))
 
 
+def parse_sweep(text: str) -> list[tuple[str, int]]:
+    """``ddim:20,ddim:10,dpmpp:5`` -> [(sampler, steps), ...]."""
+    settings = []
+    for item in text.split(","):
+        name, _, steps = item.partition(":")
+        if not steps.isdigit() or int(steps) < 1:
+            raise SystemExit(f"--sweep: expected SAMPLER:STEPS items such as ddim:10, got {item!r}")
+        settings.append((name, int(steps)))
+    return settings
+
+
+def sampler_sweep(args: argparse.Namespace, run, audio, base_rss: int) -> None:
+    """Every sampler setting on the same loaded model, interleaved ABBA in this one process.
+
+    Per setting and thread count (1, then ``--threads``), ``--repeats`` rounds; fresh processes of one
+    machine can differ by tens of per cent in speed, so settings are compared only within a process.
+    """
+    import torch
+
+    from _timing import abba_rounds, timed_block
+    from fdtools.model.layers import noise_input_linear
+    from fdtools.sample.engine import _latent_map
+
+    settings = parse_sweep(args.sweep)
+    labels = [f"{name}{steps}" for name, steps in settings]
+    if noise_input_linear(run.model.noise_encoder) is not None:
+        _latent_map(run.model)  # the one-off W_n W_o, outside every block
+    run.sample(audio[:16000 * 2], sampler=settings[0][0], steps=2, precision=args.precision)  # warm-up
+    blocks = []
+    for threads in (1, args.threads):
+        torch.set_num_threads(threads)
+        for order in abba_rounds(labels, args.repeats):
+            for label in order:
+                name, steps = settings[labels.index(label)]
+                with timed_block(f"{label}@{threads}", blocks, limit=args.max_others):
+                    run.sample(audio, sampler=name, steps=steps, precision=args.precision)
+    print("RESULT " + json.dumps({"side": "sweep", "labels": labels, "blocks": [vars(b) for b in blocks],
+                                  "baseline_rss": base_rss, "peak_rss": peak_rss_bytes()}))
+
+
+def print_sweep(args: argparse.Namespace, run: Path, which: str, seconds: float) -> None:
+    from _timing import Block, format_table, summarize
+
+    r = measure(args, run, "sweep", seconds)
+    blocks = [Block.from_dict(b) for b in r["blocks"]]
+    rows, first = [], None
+    for label in r["labels"]:
+        cpu, wall = summarize(f"{label}@1", blocks), summarize(f"{label}@{args.threads}", blocks)
+        first = first or (cpu, wall)
+        rows.append([label, f"{cpu.cpu_s / seconds:.4f}", f"{wall.wall_s / seconds:.4f}", f"{cpu.cpu_s / first[0].cpu_s:.2f}",
+                     f"{wall.wall_s / first[1].wall_s:.2f}", cpu.note(), wall.note()])
+    print(f"{which}, {seconds:g} s audio, one process, settings interleaved ABBA ({args.precision}, chain auto, batch 1):")
+    print(format_table(["setting", "CPU s/s (1 thread)", f"wall s/s ({args.threads} threads)", "CPU vs first", "wall vs first",
+                        "CPU blocks", "wall blocks"], rows))
+
+
 def streaming_latency(args: argparse.Namespace) -> None:
     """Feed 20 s of audio in 20 ms chunks; latency = algorithmic (window + look-ahead) + compute per window."""
     import numpy as np
@@ -232,7 +295,8 @@ def streaming_latency(args: argparse.Namespace) -> None:
 def measure(args: argparse.Namespace, run: Path, side: str, seconds: float) -> dict:
     cmd = [sys.executable, __file__, "--child", "--run", str(run), "--side", side, "--seconds", str(seconds), "--threads", str(args.threads),
            "--sampler", args.sampler, "--steps", str(args.steps), "--reference-steps", str(args.reference_steps), "--precision", args.precision,
-           "--repeats", str(args.repeats), "--max-others", str(args.max_others)] + (["--profile"] if args.profile else [])
+           "--repeats", str(args.repeats), "--max-others", str(args.max_others)] + (["--profile"] if args.profile else []) + \
+        (["--sweep", args.sweep] if args.sweep else [])
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(ROOT / "benchmarks")])}
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
     line = next((ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")), None)
@@ -274,6 +338,8 @@ def main() -> None:
     parser.add_argument("--profile", action="store_true", help="print each side's top operators (torch.profiler, 1 thread, one extra run)")
     parser.add_argument("--sides", default="reference,ours", help="comma list of reference, ours (ours alone: memory and speed without the slow reference)")
     parser.add_argument("--full-chain", action="store_true", help="also time fdtools with the full-width chain (chain=full)")
+    parser.add_argument("--sweep", help="SAMPLER:STEPS,... (e.g. ddim:20,ddim:10,dpmpp:5): time these fdtools settings on one loaded model, "
+                        "interleaved in one process, instead of the sides")
     parser.add_argument("--long-run", type=Path, help="a run folder: measure long-audio sampling into a store instead")
     parser.add_argument("--long", default="60,600", help="audio lengths in seconds for --long-run")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
@@ -296,6 +362,8 @@ def main() -> None:
 
     from _timing import load_line
 
+    if args.sweep:
+        parse_sweep(args.sweep)  # a typo fails before the checkpoint is written
     sides = [side for side in args.sides.split(",") if side] + (["ours-full"] if args.full_chain else [])
     if not sides or set(sides) - {"reference", "ours", "ours-full"}:
         raise SystemExit(f"--sides: choose from reference, ours (got {args.sides!r})")
@@ -303,13 +371,18 @@ def main() -> None:
         work = Path(tmp)
         hubert = work / "hubert-base-random"
         transformers.HubertModel(transformers.HubertConfig(**HUBERT_BASE)).save_pretrained(hubert)
-        print(f"HuBERT-base architecture, random weights; fdtools side: {args.sampler} {args.steps} steps, precision {args.precision}; "
-              f"sides {', '.join(sides)} in fresh processes, ABBA over {args.rounds} round(s), {args.repeats} block(s) per side and "
-              f"thread setting: CPU seconds with 1 torch thread, wall with {args.threads}; {load_line(args.max_others)}")
+        what = (f"sampler settings {args.sweep} in one process, {args.repeats} ABBA round(s) per thread setting" if args.sweep else
+                f"fdtools side: {args.sampler} {args.steps} steps, precision {args.precision}; sides {', '.join(sides)} in fresh processes, "
+                f"ABBA over {args.rounds} round(s), {args.repeats} block(s) per side and thread setting")
+        print(f"HuBERT-base architecture, random weights; {what}: CPU seconds with 1 torch thread, wall with {args.threads}; "
+              f"{load_line(args.max_others)}")
         for which in args.which.split(","):
             run = write_checkpoint(work, which, hubert)
             size_mb = (run / "last.pt").stat().st_size / 2**20
             for seconds in [float(s) for s in args.seconds.split(",")]:
+                if args.sweep:
+                    print_sweep(args, run, which, seconds)
+                    continue
                 res = compare(args, run, which, seconds, sides)
                 ref = res.get("reference")
                 w = next(iter(res.values()))["weights_bytes"]

@@ -25,6 +25,7 @@ model:
   output_init: default
 diffusion: {num_train_timesteps: 1000, beta_schedule: cosine, prediction_type: sample, variance_type: fixed_small}
 train: {epochs: 100, batch_size: 8, lr: 1.0e-4, window_frames: 300, motion_fps: 30, amp: auto, seed: 0}
-# DDIM 20 steps: on the demo models LVE 0.90x and LBE 1.005x of full ancestral DDPM, 4-6x faster
-# (benchmarks/bench_sampler_quality.py); reference: ddpm over every step
-sample: {scheduler: ddim, steps: 20, eta: 0.0, seed: 0, checkpoint: best, frame_count: duration}
+# DDIM 10 steps: on the demo models LVE 0.94x and LBE 1.001x of full ancestral DDPM, the same as DDIM 20
+# (benchmarks/bench_sampler_quality.py), and 12-14 % less compute than DDIM 20 at the paper's sizes
+# (bench_sample.py --sweep); reference: ddpm over every step
+sample: {scheduler: ddim, steps: 10, eta: 0.0, seed: 0, checkpoint: best, frame_count: duration}

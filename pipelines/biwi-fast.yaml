@@ -38,6 +38,7 @@ train:
   val_unseen_conditions: one
   val_timesteps: 4
   seed: 0
-# DDIM 20 steps: on the demo models LVE 0.90x and LBE 1.005x of full ancestral DDPM, 4-6x faster
-# (benchmarks/bench_sampler_quality.py); reference: ddpm over every step
-sample: {scheduler: ddim, steps: 20, eta: 0.0, seed: 0, checkpoint: best, frame_count: duration}
+# DDIM 10 steps: on the demo models LVE 0.94x and LBE 1.001x of full ancestral DDPM, the same as DDIM 20
+# (benchmarks/bench_sampler_quality.py), and 12-14 % less compute than DDIM 20 at the paper's sizes
+# (bench_sample.py --sweep); reference: ddpm over every step
+sample: {scheduler: ddim, steps: 10, eta: 0.0, seed: 0, checkpoint: best, frame_count: duration}
