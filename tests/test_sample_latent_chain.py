@@ -32,13 +32,20 @@ def _fake_run(noise_encoder: str, channels: int = 300, subjects: int = 2):
                            checkpoint={"scheduler": scheduler})
 
 
-def _denoise(run, sampler: str, steps: int, chain: str, n_frames: int = 40, eta: float = 0.0, window: int | None = None):
+def _denoise(run, sampler: str, steps: int, chain: str, n_frames: int = 40, eta: float = 0.0, window: int | None = None,
+             into: bool = False):
     rng = np.random.default_rng(1)
     templates = [rng.normal(size=run.model.config.n_channels).astype(np.float32) for _ in range(3)]
     settings = SamplerSettings(sampler=sampler, steps=steps, eta=eta, seed=5)
     denoiser = WindowDenoiser(run, ["S0", "S1", "S0"], templates, [5, 6, 7], settings, chain=chain)
     features = torch.from_numpy(rng.normal(size=(1, n_frames, run.model.audio_proj.in_features)).astype(np.float32))
     window = window or n_frames
+    if into:  # every window written into its slice of one clip-long result
+        out = np.full((3, n_frames, run.model.config.n_channels), np.nan, np.float32)
+        for s in range(0, n_frames, window):
+            part = out[:, s:s + window]
+            assert denoiser.denoise(features[:, s:s + window], s, into=part) is part
+        return out, denoiser
     parts = [denoiser.denoise(features[:, s:s + window], s) for s in range(0, n_frames, window)]
     return np.concatenate(parts, axis=1), denoiser
 
@@ -97,3 +104,16 @@ def test_measured_choice_prefers_fp32_unless_bf16_is_clearly_faster():
 
     entry = precision.measure(torch.device("cpu"))
     assert entry["choice"] == ("bf16" if entry["bf16_s"] * precision.MIN_SPEEDUP <= entry["fp32_s"] else "fp32")
+
+
+@pytest.mark.parametrize("chain,sampler", [("latent", "ddim"), ("full", "ddim"), ("full", "ddpm")])
+def test_windows_written_into_the_clip_result_equal_returned_windows(chain, sampler):
+    run = _fake_run("linear")
+    returned, _ = _denoise(run, sampler, 4, chain, window=16)
+    written, _ = _denoise(run, sampler, 4, chain, window=16, into=True)
+    np.testing.assert_array_equal(written, returned)
+    denoiser = WindowDenoiser(run, ["S0"], [np.zeros(run.model.config.n_channels, np.float32)], [0],
+                              SamplerSettings(sampler="ddim", steps=2, eta=0.0, seed=0))
+    features = torch.zeros(1, 16, run.model.audio_proj.in_features)
+    with pytest.raises(ValueError, match="into must be float32"):
+        denoiser.denoise(features, 0, into=np.zeros((1, 15, run.model.config.n_channels), np.float32))

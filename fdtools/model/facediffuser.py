@@ -85,6 +85,13 @@ class FaceDiffuser(nn.Module):
         """Inverse of :meth:`to_model_space`."""
         return values * self.target_std + self.target_mean + self._offset(template, values)[:, None]
 
+    def to_data_space_(self, values: torch.Tensor, template: torch.Tensor | None = None) -> torch.Tensor:
+        """:meth:`to_data_space` in place (no full-width temporaries): ``values`` is overwritten and returned."""
+        values.mul_(self.target_std).add_(self.target_mean)
+        if template is not None and self.config.resolved_target == "displacement":
+            values.add_(template.to(values.dtype)[:, None])
+        return values
+
     def model_template(self, template: torch.Tensor | None, batch: int, device: torch.device) -> torch.Tensor:
         """The template in model space ``(B, C)``, added to the zero-initialised output.
 

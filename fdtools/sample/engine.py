@@ -33,6 +33,7 @@ import torch
 from fdtools.diffusion import SCHEDULERS, make_scheduler
 from fdtools.errors import ConfigError
 from fdtools.model.layers import noise_after_input_linear, noise_input_linear
+from fdtools.sample.heap import release_free_memory
 
 if TYPE_CHECKING:
     from fdtools.sample.run import Run
@@ -210,16 +211,22 @@ class WindowDenoiser:
         return latent < full
 
     @torch.no_grad()
-    def denoise(self, features: torch.Tensor, start: int) -> np.ndarray:
-        """Frames [start, start + n) ``(B, n, C)`` in data space for per-frame audio ``features (1, n, D)``."""
+    def denoise(self, features: torch.Tensor, start: int, into: np.ndarray | None = None) -> np.ndarray:
+        """Frames [start, start + n) ``(B, n, C)`` in data space for per-frame audio ``features (1, n, D)``.
+
+        ``into``: a float32 ``(B, n, C)`` array (e.g. a slice of the whole clip's result) to write them
+        into and return, so the window's frames are never held twice.
+        """
         if start % NOISE_BLOCK:
             raise ValueError(f"windows start on multiples of {NOISE_BLOCK} frames, got {start}")
         n = features.shape[1]
         if getattr(self.scheduler, "stateful", False):  # multistep solvers keep a history per chain
             self.scheduler = self._make_scheduler()
         feats = features.expand(self.n_items, -1, -1)
+        if into is not None and (into.shape != (self.n_items, n, self.n_channels) or into.dtype != np.float32):
+            raise ValueError(f"into must be float32 of shape {(self.n_items, n, self.n_channels)}, got {into.dtype} {into.shape}")
         if self.uses_latent_chain(n):
-            return self._denoise_latent(feats, start, n)
+            return self._denoise_latent(feats, start, n, into)
         x = self._noise(-1, start, n)
         for j, t in enumerate(self.timesteps):
             t_batch = torch.full((self.n_items,), t, device=self.device, dtype=torch.long)
@@ -228,9 +235,13 @@ class WindowDenoiser:
             x0_hat = x0_hat.float()  # the chain itself runs in float32
             noise = self._noise(j, start, n) if self.scheduler.needs_noise(t) else None
             x = self.scheduler.step(x0_hat, t, x, noise=noise).prev_sample
-        return self.model.to_data_space(x, self.template).float().cpu().numpy()
+        frames = self.model.to_data_space(x, self.template).float().cpu().numpy()
+        if into is None:
+            return frames
+        into[...] = frames
+        return into
 
-    def _denoise_latent(self, feats: torch.Tensor, start: int, n: int) -> np.ndarray:
+    def _denoise_latent(self, feats: torch.Tensor, start: int, n: int, into: np.ndarray | None = None) -> np.ndarray:
         """The same chain as :meth:`denoise`, without a full-width product per step.
 
         With W_n the noise encoder's first layer (C -> width) and W_o the output layer (G -> C), every
@@ -267,17 +278,23 @@ class WindowDenoiser:
                 hidden, self.states[j] = model.decode(noise, t_batch, feats, self.subject_idx, self.states[j])
             coords = self.scheduler.step(torch.cat([hidden.float(), x0_tail], dim=-1), t, coords).prev_sample
         keeps_noise = bool((coords[..., g + 1] != 0).any())  # a sampler whose last step keeps part of x_T
+        release_free_memory()  # the steps' temporaries, before the window's full-width output is filled
         # the window's one full-width array is the result: it is filled a chunk of frames at a time, so no
         # full-width temporaries (products, sums, the data-space transform) are held beside it
-        out = np.empty((self.n_items, n, w_o.shape[0]), np.float32)
+        out = np.empty((self.n_items, n, w_o.shape[0]), np.float32) if into is None else into
+        on_cpu = self.device.type == "cpu" and w_o.dtype == torch.float32
         for f0 in range(0, n, LATENT_NOISE_CHUNK):
             f1 = min(n, f0 + LATENT_NOISE_CHUNK)
             part = coords[:, f0:f1]
             x = part[..., :g] @ w_o.t()
-            x += part[..., g:g + 1] * const[:, None]
+            x.addcmul_(part[..., g:g + 1], const[:, None])  # in place: no second full-width chunk
             if keeps_noise:
-                x += part[..., g + 1:] * self._noise(-1, start + f0, f1 - f0)
-            out[:, f0:f1] = model.to_data_space(x, self.template).float().cpu().numpy()
+                x.addcmul_(part[..., g + 1:], self._noise(-1, start + f0, f1 - f0))
+            x = model.to_data_space_(x, self.template)
+            if on_cpu:
+                torch.from_numpy(out[:, f0:f1]).copy_(x)
+            else:
+                out[:, f0:f1] = x.float().cpu().numpy()
         return out
 
 
@@ -458,11 +475,14 @@ def resolve_precision(run: "Run", precision: str | None) -> str:
 
 def iter_clip(run: "Run", audio: np.ndarray, items: BatchItems, settings: SamplerSettings, *, n_frames: int,
               window_seconds: float | None = None, context_seconds: float | None = None,
-              precision: str | None = None, cache: FrontCache | None = None, chain: str = "auto") -> Iterator[tuple[int, np.ndarray]]:
+              precision: str | None = None, cache: FrontCache | None = None, chain: str = "auto",
+              into: np.ndarray | None = None) -> Iterator[tuple[int, np.ndarray]]:
     """Yield ``(start, frames (B, n, C))`` window by window over a clip of ``n_frames`` frames.
 
     ``cache`` (one per clip) shares the audio encoder's output with other batches and heads of that clip.
     ``chain``: see :meth:`WindowDenoiser.uses_latent_chain` (``full`` forces the full-width chain).
+    ``into``: the whole clip's float32 ``(B, n_frames, C)`` result; each window is written into its
+    slice and the yielded frames are that slice (no second copy of a window).
     """
     precision = resolve_precision(run, precision)
     denoiser = WindowDenoiser(run, items.subjects, items.templates, items.seeds, settings, precision, chain=chain)
@@ -473,7 +493,12 @@ def iter_clip(run: "Run", audio: np.ndarray, items: BatchItems, settings: Sample
 
     for start in range(0, n_frames, width):
         stop = min(n_frames, start + width)
-        yield start, denoiser.denoise(encode_window(run, read, start, stop, n_frames, context, precision, cache), start)
+        features = encode_window(run, read, start, stop, n_frames, context, precision, cache)
+        release_free_memory()  # the encoder's activations, before the denoiser's own burst
+        frames = denoiser.denoise(features, start, None if into is None else into[:, start:stop])
+        del features
+        release_free_memory()
+        yield start, frames
 
 
 def sample_clip(run: "Run", audio: np.ndarray, *, subjects: list[str | None], template: np.ndarray | None = None,
@@ -500,9 +525,9 @@ def sample_clip(run: "Run", audio: np.ndarray, *, subjects: list[str | None], te
     if n_frames is None:
         n_frames = frames_for_audio(audio.size, run.fps, run.sample_defaults.get("frame_count", "duration"))
     out = np.empty((len(items.seeds), n_frames, run.n_channels), np.float32)
-    for start, frames in iter_clip(run, audio, items, settings, n_frames=n_frames, window_seconds=window_seconds,
-                                   context_seconds=context_seconds, precision=precision, chain=chain):
-        out[:, start:start + frames.shape[1]] = frames
+    for _ in iter_clip(run, audio, items, settings, n_frames=n_frames, window_seconds=window_seconds,
+                       context_seconds=context_seconds, precision=precision, chain=chain, into=out):
+        pass  # each window is written into its slice of out
     return out.reshape(len(subjects), num_samples, n_frames, run.n_channels)
 
 
