@@ -236,17 +236,17 @@ def sampler_sweep(args: argparse.Namespace, run, audio, base_rss: int) -> None:
     from fdtools.model.layers import noise_input_linear
     from fdtools.sample.engine import _latent_map
 
-    settings = parse_sweep(args.sweep)
-    labels = [f"{name}{steps}" for name, steps in settings]
+    settings = {f"{name}{steps}": (name, steps) for name, steps in parse_sweep(args.sweep)}
+    labels = list(settings)
     if noise_input_linear(run.model.noise_encoder) is not None:
         _latent_map(run.model)  # the one-off W_n W_o, outside every block
-    run.sample(audio[:16000 * 2], sampler=settings[0][0], steps=2, precision=args.precision)  # warm-up
+    run.sample(audio[:16000 * 2], sampler=settings[labels[0]][0], steps=2, precision=args.precision)  # warm-up
     blocks = []
     for threads in (1, args.threads):
         torch.set_num_threads(threads)
         for order in abba_rounds(labels, args.repeats):
             for label in order:
-                name, steps = settings[labels.index(label)]
+                name, steps = settings[label]
                 with timed_block(f"{label}@{threads}", blocks, limit=args.max_others):
                     run.sample(audio, sampler=name, steps=steps, precision=args.precision)
     print("RESULT " + json.dumps({"side": "sweep", "labels": labels, "blocks": [vars(b) for b in blocks],

@@ -501,6 +501,16 @@ def iter_clip(run: "Run", audio: np.ndarray, items: BatchItems, settings: Sample
         yield start, frames
 
 
+def sample_items(run: "Run", audio: np.ndarray, items: BatchItems, settings: SamplerSettings, *, n_frames: int,
+                 **options: Any) -> np.ndarray:
+    """The whole clip ``(B, n_frames, C)`` for every item, each window written into its slice
+    (``options``: those of :func:`iter_clip`)."""
+    out = np.empty((len(items.seeds), n_frames, run.n_channels), np.float32)
+    for _ in iter_clip(run, audio, items, settings, n_frames=n_frames, into=out, **options):
+        pass
+    return out
+
+
 def sample_clip(run: "Run", audio: np.ndarray, *, subjects: list[str | None], template: np.ndarray | None = None,
                 num_samples: int = 1, n_frames: int | None = None, sampler: str | None = None, steps: int | None = None,
                 eta: float | None = None, seed: int | None = None, window_seconds: float | None = None,
@@ -524,10 +534,8 @@ def sample_clip(run: "Run", audio: np.ndarray, *, subjects: list[str | None], te
     items = make_items(run, list(subjects), template, num_samples, settings)
     if n_frames is None:
         n_frames = frames_for_audio(audio.size, run.fps, run.sample_defaults.get("frame_count", "duration"))
-    out = np.empty((len(items.seeds), n_frames, run.n_channels), np.float32)
-    for _ in iter_clip(run, audio, items, settings, n_frames=n_frames, window_seconds=window_seconds,
-                       context_seconds=context_seconds, precision=precision, chain=chain, into=out):
-        pass  # each window is written into its slice of out
+    out = sample_items(run, audio, items, settings, n_frames=n_frames, window_seconds=window_seconds,
+                       context_seconds=context_seconds, precision=precision, chain=chain)
     return out.reshape(len(subjects), num_samples, n_frames, run.n_channels)
 
 

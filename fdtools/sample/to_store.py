@@ -26,7 +26,7 @@ from fdtools._version import __version__
 from fdtools.errors import ConfigError, StoreError
 from fdtools.formats.base import DatasetDescription, RegionSet, SourceSequence
 from fdtools.sample.engine import (BatchItems, FrontCache, SamplerSettings, check_audio, clip_audio_end, common_window_seconds,
-                                  frames_for_audio, iter_clip, resolve_precision)
+                                  frames_for_audio, iter_clip, resolve_precision, sample_items)
 from fdtools.sample.sources import ClipSource
 
 if TYPE_CHECKING:
@@ -253,19 +253,16 @@ def _sample_source(target: _Target, writer: Any, source: ClipSource, audio: np.n
     for first in range(0, len(jobs), group):
         batch = jobs[first:first + group]
         items = BatchItems(subjects=[job[0] for job in batch], templates=[job[2] for job in batch], seeds=[job[4] for job in batch])
-        streamed = len(batch) == 1 and per_item > memory_budget  # one long clip: frames go to the store window by window
-        held = None if streamed else np.empty((len(batch), n_frames, run.n_channels), np.float32)
-        chunks = iter_clip(run, audio, items, settings, n_frames=n_frames, window_seconds=window_seconds, context_seconds=context_seconds,
-                           precision=precision, cache=cache, into=held)
+        windowing = dict(window_seconds=window_seconds, context_seconds=context_seconds, precision=precision, cache=cache)
         sequences = [_sequence(run, source, audio, audio_sha, cond, face, k, seed, settings, precision) for cond, face, _, k, seed in batch]
         face = target.upper_face
-        if streamed:
+        if len(batch) == 1 and per_item > memory_budget:  # one long clip: frames go to the store window by window
             name = sequences[0].name
+            chunks = iter_clip(run, audio, items, settings, n_frames=n_frames, **windowing)
             writer.add_streamed(sequences[0], (face.apply(name, frames[0], start, n_frames) if face is not None else frames[0]
                                                for start, frames in chunks))
         else:
-            for _ in chunks:
-                pass  # each window is written into its slice of held
+            held = sample_items(run, audio, items, settings, n_frames=n_frames, **windowing)
             for seq, frames in zip(sequences, held):
                 seq.frames = face.apply(seq.name, frames) if face is not None else frames
                 writer.add(seq)
