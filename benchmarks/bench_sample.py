@@ -130,12 +130,13 @@ def child(args: argparse.Namespace) -> None:
         del t
         run = load_run(args.run)
         loaded = peak_rss_bytes()
+        weights = sum(t.numel() * t.element_size() for t in list(run.model.parameters()) + list(run.model.buffers()))
         started = time.perf_counter()
         with tempfile.TemporaryDirectory() as out:
             sample_to_store(run, [ClipSource("long", audio)], Path(out) / "anim.zarr", sampler=args.sampler, steps=args.steps)
         elapsed = time.perf_counter() - started
         print("RESULT " + json.dumps({"side": "store", "seconds": args.seconds, "compute_seconds": elapsed, "baseline_rss": base_rss,
-                                      "loaded_rss": loaded, "peak_rss": peak_rss_bytes()}))
+                                      "loaded_rss": loaded, "peak_rss": peak_rss_bytes(), "weights_bytes": weights}))
         return
     run = load_run(args.run, "last")
     if args.side == "sweep":
@@ -355,7 +356,9 @@ def main() -> None:
         for seconds in [float(s) for s in args.long.split(",")]:
             r = measure(args, args.long_run, "store", seconds)
             print(f"  {seconds:6.0f} s audio: {r['compute_seconds']:7.1f} s compute ({r['compute_seconds'] / seconds:.3f} s/s), "
-                  f"peak RSS {r['peak_rss'] / 2**20:.0f} MiB (run loaded: {r['loaded_rss'] / 2**20:.0f} MiB)")
+                  f"peak RSS {r['peak_rss'] / 2**20:.0f} MiB (run loaded: {r['loaded_rss'] / 2**20:.0f} MiB; "
+                  f"{(r['peak_rss'] - r['baseline_rss']) / r['weights_bytes']:.2f}x the {r['weights_bytes'] / 2**20:.0f} MiB of weights "
+                  f"above the {r['baseline_rss'] / 2**20:.0f} MiB interpreter)")
         streaming_latency(args)
         return
     import transformers

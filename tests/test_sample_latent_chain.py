@@ -33,7 +33,7 @@ def _fake_run(noise_encoder: str, channels: int = 300, subjects: int = 2):
 
 
 def _denoise(run, sampler: str, steps: int, chain: str, n_frames: int = 40, eta: float = 0.0, window: int | None = None,
-             into: bool = False):
+             into: bool = False, pieces: bool = False):
     rng = np.random.default_rng(1)
     templates = [rng.normal(size=run.model.config.n_channels).astype(np.float32) for _ in range(3)]
     settings = SamplerSettings(sampler=sampler, steps=steps, eta=eta, seed=5)
@@ -46,6 +46,16 @@ def _denoise(run, sampler: str, steps: int, chain: str, n_frames: int = 40, eta:
             part = out[:, s:s + window]
             assert denoiser.denoise(features[:, s:s + window], s, into=part) is part
         return out, denoiser
+    if pieces:  # every window as the pieces a store is written from, checked to tile it in order
+        parts, denoiser.piece_offsets = [], []
+        for s in range(0, n_frames, window):
+            offsets = []
+            for offset, frames in denoiser.denoise_pieces(features[:, s:s + window], s):
+                offsets.append(offset)
+                parts.append(frames.copy())
+            assert offsets[0] == 0 and offsets == sorted(offsets)
+            denoiser.piece_offsets.append(offsets)
+        return np.concatenate(parts, axis=1), denoiser
     parts = [denoiser.denoise(features[:, s:s + window], s) for s in range(0, n_frames, window)]
     return np.concatenate(parts, axis=1), denoiser
 
@@ -117,3 +127,18 @@ def test_windows_written_into_the_clip_result_equal_returned_windows(chain, samp
     features = torch.zeros(1, 16, run.model.audio_proj.in_features)
     with pytest.raises(ValueError, match="into must be float32"):
         denoiser.denoise(features, 0, into=np.zeros((1, 15, run.model.config.n_channels), np.float32))
+
+
+@pytest.mark.parametrize("chain,sampler", [("latent", "ddim"), ("full", "ddim"), ("full", "ddpm")])
+def test_windows_in_pieces_equal_whole_windows(chain, sampler):
+    from fdtools.sample.engine import LATENT_NOISE_CHUNK
+
+    run = _fake_run("linear")
+    n_frames, window = 2 * LATENT_NOISE_CHUNK + 48, LATENT_NOISE_CHUNK + 32  # two windows of two pieces, the last pieces short
+    whole, _ = _denoise(run, sampler, 3, chain, n_frames=n_frames, window=window)
+    pieced, denoiser = _denoise(run, sampler, 3, chain, n_frames=n_frames, window=window, pieces=True)
+    assert denoiser.uses_latent_chain(window) == (chain == "latent")
+    # the latent chain's windows come in chunks of output frames, the full chain's whole
+    expected = [[0, LATENT_NOISE_CHUNK]] * 2 if chain == "latent" else [[0]] * 2
+    assert denoiser.piece_offsets == expected
+    np.testing.assert_array_equal(pieced, whole)

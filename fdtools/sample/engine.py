@@ -210,6 +210,14 @@ class WindowDenoiser:
         latent = n_frames * c * (width + g) + (0 if _cached_latent_map(self.model) is not None else width * c * g)
         return latent < full
 
+    def _window_items(self, features: torch.Tensor, start: int) -> torch.Tensor:
+        """The window's audio features for every item ``(B, n, D)``; resets a multistep solver's history."""
+        if start % NOISE_BLOCK:
+            raise ValueError(f"windows start on multiples of {NOISE_BLOCK} frames, got {start}")
+        if getattr(self.scheduler, "stateful", False):  # multistep solvers keep a history per chain
+            self.scheduler = self._make_scheduler()
+        return features.expand(self.n_items, -1, -1)
+
     @torch.no_grad()
     def denoise(self, features: torch.Tensor, start: int, into: np.ndarray | None = None) -> np.ndarray:
         """Frames [start, start + n) ``(B, n, C)`` in data space for per-frame audio ``features (1, n, D)``.
@@ -217,16 +225,40 @@ class WindowDenoiser:
         ``into``: a float32 ``(B, n, C)`` array (e.g. a slice of the whole clip's result) to write them
         into and return, so the window's frames are never held twice.
         """
-        if start % NOISE_BLOCK:
-            raise ValueError(f"windows start on multiples of {NOISE_BLOCK} frames, got {start}")
         n = features.shape[1]
-        if getattr(self.scheduler, "stateful", False):  # multistep solvers keep a history per chain
-            self.scheduler = self._make_scheduler()
-        feats = features.expand(self.n_items, -1, -1)
         if into is not None and (into.shape != (self.n_items, n, self.n_channels) or into.dtype != np.float32):
             raise ValueError(f"into must be float32 of shape {(self.n_items, n, self.n_channels)}, got {into.dtype} {into.shape}")
-        if self.uses_latent_chain(n):
-            return self._denoise_latent(feats, start, n, into)
+        feats = self._window_items(features, start)
+        if not self.uses_latent_chain(n):
+            frames = self._denoise_full(feats, start, n)
+            if into is None:
+                return frames
+            into[...] = frames
+            return into
+        out = np.empty((self.n_items, n, self.n_channels), np.float32) if into is None else into
+        on_cpu = self.device.type == "cpu"
+        for f0, x in self._latent_pieces(*self._latent_steps(feats, start, n), start):
+            if on_cpu and x.dtype == torch.float32:
+                torch.from_numpy(out[:, f0:f0 + x.shape[1]]).copy_(x)
+            else:
+                out[:, f0:f0 + x.shape[1]] = x.float().cpu().numpy()
+        return out
+
+    @torch.no_grad()
+    def denoise_pieces(self, features: torch.Tensor, start: int) -> Iterator[tuple[int, np.ndarray]]:
+        """:meth:`denoise` as ``(offset in the window, frames (B, m, C))`` pieces in order: the latent chain
+        yields :data:`LATENT_NOISE_CHUNK` frames at a time, so a window's full-width output is never held
+        whole (a store written window by window); the full chain yields the window at once."""
+        n = features.shape[1]
+        feats = self._window_items(features, start)
+        if not self.uses_latent_chain(n):
+            yield 0, self._denoise_full(feats, start, n)
+            return
+        for f0, x in self._latent_pieces(*self._latent_steps(feats, start, n), start):
+            yield f0, x.float().cpu().numpy()
+
+    def _denoise_full(self, feats: torch.Tensor, start: int, n: int) -> np.ndarray:
+        """The chain on x_t itself, every step's input and output full width."""
         x = self._noise(-1, start, n)
         for j, t in enumerate(self.timesteps):
             t_batch = torch.full((self.n_items,), t, device=self.device, dtype=torch.long)
@@ -235,14 +267,11 @@ class WindowDenoiser:
             x0_hat = x0_hat.float()  # the chain itself runs in float32
             noise = self._noise(j, start, n) if self.scheduler.needs_noise(t) else None
             x = self.scheduler.step(x0_hat, t, x, noise=noise).prev_sample
-        frames = self.model.to_data_space(x, self.template).float().cpu().numpy()
-        if into is None:
-            return frames
-        into[...] = frames
-        return into
+        return self.model.to_data_space(x, self.template).float().cpu().numpy()
 
-    def _denoise_latent(self, feats: torch.Tensor, start: int, n: int, into: np.ndarray | None = None) -> np.ndarray:
-        """The same chain as :meth:`denoise`, without a full-width product per step.
+    def _latent_steps(self, feats: torch.Tensor, start: int, n: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """The same chain as :meth:`_denoise_full`, without a full-width product per step: the final
+        coordinates ``(B, n, G + 2)`` and the constant ``c`` ``(B, C)`` (see :meth:`_latent_pieces`).
 
         With W_n the noise encoder's first layer (C -> width) and W_o the output layer (G -> C), every
         x_t of a noise-free linear sampler is x_t = W_o H + s c + e x_T: H a combination of the GRU's
@@ -255,8 +284,8 @@ class WindowDenoiser:
         model = self.model
         linear = noise_input_linear(model.noise_encoder)
         w_n, b_n = linear.weight, linear.bias
-        w_o, b_o = model.output.weight, model.output.bias
-        g = w_o.shape[1]
+        b_o = model.output.bias
+        g = model.output.weight.shape[1]
         latent_map = _latent_map(model)  # W_n W_o (width, G), cached on the model
         const = b_o.expand(self.n_items, -1) if self.model_template is None else b_o + self.model_template.to(b_o.dtype)
         const_n = const @ w_n.t()  # (B, width)
@@ -277,12 +306,16 @@ class WindowDenoiser:
                 noise = noise_after_input_linear(model.noise_encoder, u + b_n)
                 hidden, self.states[j] = model.decode(noise, t_batch, feats, self.subject_idx, self.states[j])
             coords = self.scheduler.step(torch.cat([hidden.float(), x0_tail], dim=-1), t, coords).prev_sample
+        return coords, const
+
+    def _latent_pieces(self, coords: torch.Tensor, const: torch.Tensor, start: int) -> Iterator[tuple[int, torch.Tensor]]:
+        """x = W_o H + s c (+ e x_T) in data space, :data:`LATENT_NOISE_CHUNK` frames at a time: ``(offset, (B, m, C))``."""
+        model = self.model
+        w_o = model.output.weight
+        g = w_o.shape[1]
         keeps_noise = bool((coords[..., g + 1] != 0).any())  # a sampler whose last step keeps part of x_T
-        release_free_memory()  # the steps' temporaries, before the window's full-width output is filled
-        # the window's one full-width array is the result: it is filled a chunk of frames at a time, so no
-        # full-width temporaries (products, sums, the data-space transform) are held beside it
-        out = np.empty((self.n_items, n, w_o.shape[0]), np.float32) if into is None else into
-        on_cpu = self.device.type == "cpu" and w_o.dtype == torch.float32
+        release_free_memory()  # the steps' temporaries, before the window's full-width output
+        n = coords.shape[1]
         for f0 in range(0, n, LATENT_NOISE_CHUNK):
             f1 = min(n, f0 + LATENT_NOISE_CHUNK)
             part = coords[:, f0:f1]
@@ -290,12 +323,7 @@ class WindowDenoiser:
             x.addcmul_(part[..., g:g + 1], const[:, None])  # in place: no second full-width chunk
             if keeps_noise:
                 x.addcmul_(part[..., g + 1:], self._noise(-1, start + f0, f1 - f0))
-            x = model.to_data_space_(x, self.template)
-            if on_cpu:
-                torch.from_numpy(out[:, f0:f1]).copy_(x)
-            else:
-                out[:, f0:f1] = x.float().cpu().numpy()
-        return out
+            yield f0, model.to_data_space_(x, self.template)
 
 
 CHAINS = ("auto", "full", "latent")
@@ -376,8 +404,16 @@ def _encode_front(run: "Run", read_audio: Callable[[int, int], np.ndarray], a0: 
     if wave.size < a1 - a0:
         wave = np.pad(wave, (0, a1 - a0 - wave.size))
     tensor = torch.from_numpy(np.ascontiguousarray(wave, np.float32)).to(run.device)[None]
+    encoder = run.model.audio_encoder
     with torch.no_grad(), autocast(run, precision):
-        return run.model.audio_front(tensor)
+        if not (encoder.cacheable and encoder.contextual_head):
+            return run.model.audio_front(tensor)
+        # audio_front's two halves, the front end's freed temporaries (the CNN's, about 0.2x the weights of a
+        # HuBERT-base model on a 34 s window) returned before the contextual head's own burst
+        front = encoder.frontend(tensor)
+        del tensor
+        release_free_memory()
+        return encoder.forward_frozen(front)
 
 
 def audio_span(run: "Run", start: int, stop: int, total: int | None, context: int) -> tuple[int, int, int, int]:
@@ -476,14 +512,18 @@ def resolve_precision(run: "Run", precision: str | None) -> str:
 def iter_clip(run: "Run", audio: np.ndarray, items: BatchItems, settings: SamplerSettings, *, n_frames: int,
               window_seconds: float | None = None, context_seconds: float | None = None,
               precision: str | None = None, cache: FrontCache | None = None, chain: str = "auto",
-              into: np.ndarray | None = None) -> Iterator[tuple[int, np.ndarray]]:
+              into: np.ndarray | None = None, pieces: bool = False) -> Iterator[tuple[int, np.ndarray]]:
     """Yield ``(start, frames (B, n, C))`` window by window over a clip of ``n_frames`` frames.
 
     ``cache`` (one per clip) shares the audio encoder's output with other batches and heads of that clip.
     ``chain``: see :meth:`WindowDenoiser.uses_latent_chain` (``full`` forces the full-width chain).
     ``into``: the whole clip's float32 ``(B, n_frames, C)`` result; each window is written into its
     slice and the yielded frames are that slice (no second copy of a window).
+    ``pieces``: yield each window in the pieces :meth:`WindowDenoiser.denoise_pieces` makes (a consumer
+    that writes frames away, such as a store, then never holds a whole full-width window).
     """
+    if pieces and into is not None:
+        raise ValueError("pieces and into exclude each other")
     precision = resolve_precision(run, precision)
     denoiser = WindowDenoiser(run, items.subjects, items.templates, items.seeds, settings, precision, chain=chain)
     width, context = window_frames(run, window_seconds), context_frames(run, context_seconds)
@@ -495,6 +535,10 @@ def iter_clip(run: "Run", audio: np.ndarray, items: BatchItems, settings: Sample
         stop = min(n_frames, start + width)
         features = encode_window(run, read, start, stop, n_frames, context, precision, cache)
         release_free_memory()  # the encoder's activations, before the denoiser's own burst
+        if pieces:
+            for offset, frames in denoiser.denoise_pieces(features, start):
+                yield start + offset, frames
+            continue
         frames = denoiser.denoise(features, start, None if into is None else into[:, start:stop])
         del features
         release_free_memory()

@@ -258,7 +258,7 @@ def _sample_source(target: _Target, writer: Any, source: ClipSource, audio: np.n
         face = target.upper_face
         if len(batch) == 1 and per_item > memory_budget:  # one long clip: frames go to the store window by window
             name = sequences[0].name
-            chunks = iter_clip(run, audio, items, settings, n_frames=n_frames, **windowing)
+            chunks = iter_clip(run, audio, items, settings, n_frames=n_frames, pieces=True, **windowing)
             writer.add_streamed(sequences[0], (face.apply(name, frames[0], start, n_frames) if face is not None else frames[0]
                                                for start, frames in chunks))
         else:
