@@ -192,15 +192,6 @@ def child(args: argparse.Namespace) -> None:
         scale, n_timed = t_total / args.reference_steps, args.reference_steps
         result["settings"] = (f"ancestral DDPM x {t_total} steps (timed over {args.reference_steps}, x {t_total}), encoder on the raw "
                               f"waveform every step, batch 1, fp32")
-    if args.profile:  # where the time goes: torch's operator table, by input shape, one thread
-        from torch.profiler import ProfilerActivity, profile
-
-        torch.set_num_threads(1)
-        with profile(activities=[ProfilerActivity.CPU], record_shapes=True) as prof:
-            once()
-        table = prof.key_averages(group_by_input_shape=True).table(sort_by="self_cpu_time_total", row_limit=14, max_name_column_width=28,
-                                                                   max_shapes_column_width=70)
-        result["profile"] = table
     blocks = []
     for threads in (1, args.threads):
         torch.set_num_threads(threads)
@@ -211,6 +202,16 @@ def child(args: argparse.Namespace) -> None:
         b.wall_s *= scale
         b.cpu_s *= scale
     result.update(blocks=[vars(b) for b in blocks], extrapolation=scale, timed_steps=n_timed, peak_rss=peak_rss_bytes())
+    if args.profile:  # where the time goes: torch's operator table, by input shape, one thread (after the peak
+        # RSS is taken: the profiler's own records would count as sampling memory)
+        from torch.profiler import ProfilerActivity, profile
+
+        torch.set_num_threads(1)
+        with profile(activities=[ProfilerActivity.CPU], record_shapes=True) as prof:
+            once()
+        table = prof.key_averages(group_by_input_shape=True).table(sort_by="self_cpu_time_total", row_limit=14, max_name_column_width=28,
+                                                                   max_shapes_column_width=70)
+        result["profile"] = table
     print("RESULT " + json.dumps(result))
 
 
