@@ -180,6 +180,7 @@ class FaceDiffuser(nn.Module):
         template: torch.Tensor | None = None,
         state: torch.Tensor | None = None,
         return_state: bool = False,
+        projected: bool = False,
     ) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
         """Predict x0 ``(B, T, C)`` in model space.
 
@@ -195,19 +196,27 @@ class FaceDiffuser(nn.Module):
             template: the template in model space ``(B, C)`` (:meth:`model_template`), or None.
             state: initial GRU hidden state ``(layers, B, gru_dim)`` or None (zeros).
             return_state: also return the final GRU hidden state.
+            projected: ``audio_features`` already went through :meth:`project_audio`.
         """
-        hidden, last_state = self.decode(self.noise_encoder(x_t), timesteps, audio_features, subject, state)
+        hidden, last_state = self.decode(self.noise_encoder(x_t), timesteps, audio_features, subject, state, projected)
         out = self.output(hidden)
         if template is not None:
             out = out + template.to(out.dtype)[:, None]
         return (out, last_state) if return_state else out
 
+    def project_audio(self, audio_features: torch.Tensor) -> torch.Tensor:
+        """The audio features as the GRU's input takes them (``audio_path: project``: a Linear to ``feature_dim``).
+
+        The same at every denoising step: a sampler projects a window's features once and passes
+        ``projected=True``."""
+        return self.audio_proj(audio_features)
+
     def decode(self, noise: torch.Tensor, timesteps: torch.Tensor, audio_features: torch.Tensor, subject: torch.Tensor | None = None,
-               state: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+               state: torch.Tensor | None = None, projected: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
         """:meth:`forward` from the noise encoder's output ``(B, T, ·)`` up to the output layer: the GRU's
         (style-scaled) hidden states ``(B, T, gru_dim)`` and its final state."""
         b, t = noise.shape[:2]
-        audio = self.audio_proj(audio_features[:, :t])
+        audio = audio_features[:, :t] if projected else self.project_audio(audio_features[:, :t])
         time = self.time_embed(timesteps.to(noise.device)).unsqueeze(1).expand(b, t, -1)
         hidden, last_state = self.gru(self.fusion_norm(torch.cat([audio, noise, time], dim=-1)), state)
         if self.style is not None:

@@ -211,12 +211,15 @@ class WindowDenoiser:
         return latent < full
 
     def _window_items(self, features: torch.Tensor, start: int) -> torch.Tensor:
-        """The window's audio features for every item ``(B, n, D)``; resets a multistep solver's history."""
+        """The window's audio features, projected for the GRU once (not per step and item), for every item
+        ``(B, n, ·)``; resets a multistep solver's history."""
         if start % NOISE_BLOCK:
             raise ValueError(f"windows start on multiples of {NOISE_BLOCK} frames, got {start}")
         if getattr(self.scheduler, "stateful", False):  # multistep solvers keep a history per chain
             self.scheduler = self._make_scheduler()
-        return features.expand(self.n_items, -1, -1)
+        with self.autocast:
+            projected = self.model.project_audio(features)
+        return projected.expand(self.n_items, -1, -1)
 
     @torch.no_grad()
     def denoise(self, features: torch.Tensor, start: int, into: np.ndarray | None = None) -> np.ndarray:
@@ -263,7 +266,8 @@ class WindowDenoiser:
         for j, t in enumerate(self.timesteps):
             t_batch = torch.full((self.n_items,), t, device=self.device, dtype=torch.long)
             with self.autocast:
-                x0_hat, self.states[j] = self.model(x, t_batch, feats, self.subject_idx, self.model_template, state=self.states[j], return_state=True)
+                x0_hat, self.states[j] = self.model(x, t_batch, feats, self.subject_idx, self.model_template, state=self.states[j], return_state=True,
+                                                    projected=True)
             x0_hat = x0_hat.float()  # the chain itself runs in float32
             noise = self._noise(j, start, n) if self.scheduler.needs_noise(t) else None
             x = self.scheduler.step(x0_hat, t, x, noise=noise).prev_sample
@@ -304,7 +308,7 @@ class WindowDenoiser:
             u = coords[..., :g] @ latent_map.t() + coords[..., g:g + 1] * const_n[:, None] + coords[..., g + 1:] * u_noise
             with self.autocast:
                 noise = noise_after_input_linear(model.noise_encoder, u + b_n)
-                hidden, self.states[j] = model.decode(noise, t_batch, feats, self.subject_idx, self.states[j])
+                hidden, self.states[j] = model.decode(noise, t_batch, feats, self.subject_idx, self.states[j], projected=True)
             coords = self.scheduler.step(torch.cat([hidden.float(), x0_tail], dim=-1), t, coords).prev_sample
         return coords, const
 
