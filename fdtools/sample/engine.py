@@ -412,8 +412,8 @@ def _encode_front(run: "Run", read_audio: Callable[[int, int], np.ndarray], a0: 
     with torch.no_grad(), autocast(run, precision):
         if not (encoder.cacheable and encoder.contextual_head):
             return run.model.audio_front(tensor)
-        # audio_front's two halves, the front end's freed temporaries (the CNN's, about 0.2x the weights of a
-        # HuBERT-base model on a 34 s window) returned before the contextual head's own burst
+        # audio_front's two halves: the front end's freed temporaries (HuBERT-base's CNN: about 65 MiB on a
+        # 34 s window) go back to the system before the contextual head's own burst
         front = encoder.frontend(tensor)
         del tensor
         release_free_memory()
