@@ -188,7 +188,7 @@ class WindowDenoiser:
         return torch.stack(items).to(self.device)
 
     def uses_latent_chain(self, n_frames: int) -> bool:
-        """Whether :meth:`denoise` runs the chain in the noise encoder's input-layer space (see :meth:`_denoise_latent`).
+        """Whether :meth:`denoise` runs the chain in the noise encoder's input-layer space (see :meth:`_latent_steps`).
 
         Possible when the noise encoder starts with a Linear on x_t and every step is linear in
         (x0_hat, x_t) with no fresh noise (DDIM eta 0, DPM-Solver++, no x0 clipping). Under ``auto``
