@@ -100,6 +100,11 @@ def peak_rss_bytes() -> int:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
+def weights_bytes(run) -> int:
+    """What the loaded model's parameters and buffers occupy (the yardstick of sampling memory)."""
+    return sum(t.numel() * t.element_size() for t in list(run.model.parameters()) + list(run.model.buffers()))
+
+
 def child(args: argparse.Namespace) -> None:
     """One side's measurement in this (fresh) process; prints a JSON line with its timed blocks.
 
@@ -130,7 +135,7 @@ def child(args: argparse.Namespace) -> None:
         del t
         run = load_run(args.run)
         loaded = peak_rss_bytes()
-        weights = sum(t.numel() * t.element_size() for t in list(run.model.parameters()) + list(run.model.buffers()))
+        weights = weights_bytes(run)
         started = time.perf_counter()
         with tempfile.TemporaryDirectory() as out:
             sample_to_store(run, [ClipSource("long", audio)], Path(out) / "anim.zarr", sampler=args.sampler, steps=args.steps)
@@ -142,7 +147,7 @@ def child(args: argparse.Namespace) -> None:
     if args.side == "sweep":
         sampler_sweep(args, run, audio, base_rss)
         return
-    weights = sum(t.numel() * t.element_size() for t in list(run.model.parameters()) + list(run.model.buffers()))
+    weights = weights_bytes(run)
     result = {"side": args.side, "seconds": args.seconds, "weights_bytes": weights, "baseline_rss": base_rss}
     if args.side in ("ours", "ours-full"):
         chain = "full" if args.side == "ours-full" else "auto"

@@ -231,17 +231,9 @@ class WindowDenoiser:
         n = features.shape[1]
         if into is not None and (into.shape != (self.n_items, n, self.n_channels) or into.dtype != np.float32):
             raise ValueError(f"into must be float32 of shape {(self.n_items, n, self.n_channels)}, got {into.dtype} {into.shape}")
-        feats = self._window_items(features, start)
-        if not self.uses_latent_chain(n):
-            frames = self._denoise_full(feats, start, n)
-            if into is None:
-                return frames
-            into[...] = frames
-            return into
         out = np.empty((self.n_items, n, self.n_channels), np.float32) if into is None else into
-        on_cpu = self.device.type == "cpu"
-        for f0, x in self._latent_pieces(*self._latent_steps(feats, start, n), start):
-            if on_cpu and x.dtype == torch.float32:
+        for f0, x in self._pieces(features, start):
+            if self.device.type == "cpu" and x.dtype == torch.float32:
                 torch.from_numpy(out[:, f0:f0 + x.shape[1]]).copy_(x)
             else:
                 out[:, f0:f0 + x.shape[1]] = x.float().cpu().numpy()
@@ -252,15 +244,19 @@ class WindowDenoiser:
         """:meth:`denoise` as ``(offset in the window, frames (B, m, C))`` pieces in order: the latent chain
         yields :data:`LATENT_NOISE_CHUNK` frames at a time, so a window's full-width output is never held
         whole (a store written window by window); the full chain yields the window at once."""
-        n = features.shape[1]
-        feats = self._window_items(features, start)
-        if not self.uses_latent_chain(n):
-            yield 0, self._denoise_full(feats, start, n)
-            return
-        for f0, x in self._latent_pieces(*self._latent_steps(feats, start, n), start):
+        for f0, x in self._pieces(features, start):
             yield f0, x.float().cpu().numpy()
 
-    def _denoise_full(self, feats: torch.Tensor, start: int, n: int) -> np.ndarray:
+    def _pieces(self, features: torch.Tensor, start: int) -> Iterator[tuple[int, torch.Tensor]]:
+        """The window's frames in data space as ``(offset, (B, m, C))`` tensors, by either chain."""
+        n = features.shape[1]
+        feats = self._window_items(features, start)
+        if self.uses_latent_chain(n):
+            yield from self._latent_pieces(*self._latent_steps(feats, start, n), start)
+        else:
+            yield 0, self._denoise_full(feats, start, n)
+
+    def _denoise_full(self, feats: torch.Tensor, start: int, n: int) -> torch.Tensor:
         """The chain on x_t itself, every step's input and output full width."""
         x = self._noise(-1, start, n)
         for j, t in enumerate(self.timesteps):
@@ -271,7 +267,7 @@ class WindowDenoiser:
             x0_hat = x0_hat.float()  # the chain itself runs in float32
             noise = self._noise(j, start, n) if self.scheduler.needs_noise(t) else None
             x = self.scheduler.step(x0_hat, t, x, noise=noise).prev_sample
-        return self.model.to_data_space(x, self.template).float().cpu().numpy()
+        return self.model.to_data_space(x, self.template).float()
 
     def _latent_steps(self, feats: torch.Tensor, start: int, n: int) -> tuple[torch.Tensor, torch.Tensor]:
         """The same chain as :meth:`_denoise_full`, without a full-width product per step: the final
