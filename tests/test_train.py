@@ -135,6 +135,36 @@ def test_resume_continues_exactly_where_it_stopped(rig_store, tmp_path):
     assert [r["train_loss"] for r in read_metrics(tmp_path / "full")] == [r["train_loss"] for r in read_metrics(tmp_path / "part")]
 
 
+def test_cosine_schedule_decays_per_step_and_an_interrupted_run_resumes_on_the_same_curve(rig_store, tmp_path):
+    from fdtools.pipeline.train_config import TrainConfig
+    from fdtools.train.loop import scheduled_lr, train
+
+    cfg = TrainConfig(lr=1e-3, lr_schedule="cosine")
+    assert scheduled_lr(cfg, 0, 10) == pytest.approx(1e-3)
+    assert scheduled_lr(cfg, 5, 10) == pytest.approx(5e-4)
+    assert 0 < scheduled_lr(cfg, 9, 10) < scheduled_lr(cfg, 8, 10) < 1e-4
+    assert scheduled_lr(TrainConfig(lr=1e-3), 9, 10) == 1e-3
+
+    class Interrupted(Exception):
+        pass
+
+    def stop_after_second_epoch(event, info):
+        if event == "epoch_end" and info["epoch"] == 1:
+            raise Interrupted
+
+    cosine = rig_pipeline("train.epochs=3", "train.lr_schedule=cosine")
+    train(cosine, rig_store, tmp_path / "full")
+    with pytest.raises(Interrupted):
+        train(cosine, rig_store, tmp_path / "part", reporter=stop_after_second_epoch)
+    train(cosine, rig_store, tmp_path / "part", resume=True)
+    full, part = load_checkpoint(tmp_path / "full" / "last.pt"), load_checkpoint(tmp_path / "part" / "last.pt")
+    for key, value in full["model"].items():
+        torch.testing.assert_close(part["model"][key], value, rtol=0, atol=0, msg=key)
+    lrs = [r["lr"] for r in read_metrics(tmp_path / "full")]
+    assert lrs == [r["lr"] for r in read_metrics(tmp_path / "part")]
+    assert lrs[0] > lrs[1] > lrs[2] > 0 and lrs[0] < 0.003  # the lr of each epoch's last step
+
+
 def test_loss_goes_down(rig_store, tmp_path):
     from fdtools.train.loop import train
 

@@ -9,6 +9,7 @@ from fdtools.errors import ConfigError
 from fdtools.pipeline.choices import require_choice
 
 LOSSES = ("huber", "mse", "l1")
+LR_SCHEDULES = ("constant", "cosine")
 AMP_MODES = ("auto", "off", "bf16", "fp16")
 WINDOW_SAMPLING = ("proportional", "one")
 SUBJECT_ORDERS = ("sorted", "listed")
@@ -25,6 +26,9 @@ class TrainConfig:
     batch_size: int = 8
     # Adam (reference: Adam, lr 1e-4, no weight decay, no clipping)
     lr: float = 1e-4
+    # "constant" (reference) or "cosine": lr at the first step, decaying toward 0 by the run's last step
+    # (step-based, so a resumed run continues the same curve)
+    lr_schedule: str = "constant"
     weight_decay: float = 0.0
     grad_clip: float | None = None
     # random training windows in motion frames; None trains on whole sequences (reference)
@@ -77,6 +81,7 @@ class TrainConfig:
         require_choice("train.subject_order", self.subject_order, SUBJECT_ORDERS)
         require_choice("train.val_unseen_conditions", self.val_unseen_conditions, UNSEEN_CONDITIONS)
         require_choice("train.loss", self.loss, LOSSES)
+        require_choice("train.lr_schedule", self.lr_schedule, LR_SCHEDULES)
         require_choice("train.amp", self.amp, AMP_MODES)
         if self.num_workers < 0:
             raise ConfigError(f"train.num_workers must be >= 0, got {self.num_workers}")

@@ -42,7 +42,8 @@ from fdtools.train import checkpoint as ckpt_io
 from fdtools.pipeline.train_config import TrainConfig
 from fdtools.train.data import DataSpec, WindowDataset, collate, frame_stride, resolve_split, windows_per_member
 from fdtools.pipeline.heads import head_weights
-from fdtools.train.loop import Reporter, Trainer, _autocast, _pick_dataset, _to, masked_loss, normalization_stats, optimizer_step
+from fdtools.train.loop import (Reporter, Trainer, _autocast, _pick_dataset, _to, masked_loss, normalization_stats, optimizer_step,
+                               scheduled_lr, set_lr)
 from fdtools.train.subjects import order_training_subjects
 
 JOINT_FORMAT = "joint"
@@ -233,6 +234,7 @@ class JointTrainer:
         self.train_data = JointWindows(names, [heads[n].train_data for n in names])
         self.batches = BalancedBatches([len(heads[n].train_data) for n in names], [self.weights[n] for n in names], self.cfg.batch_size,
                                        self.cfg.seed, self.cfg.max_steps_per_epoch)
+        self.total_steps = self.cfg.epochs * len(self.batches)
         self.start_epoch, self.global_step = 0, 0
         has_val = any(h.val_members for h in heads.values())
         self.best: dict[str, Any] = {"metric": "val_loss" if has_val else "train_loss", "value": None, "epoch": None}
@@ -297,6 +299,7 @@ class JointTrainer:
             preds = self.model.forward_mixed(groups, t, cond, union.to(self.device))
         loss = sum(masked_loss(preds[n].float(), tgt, mask, self.cfg.loss, self.cfg.huber_delta) * (len(mask) / b)
                    for n, (tgt, mask) in targets.items())
+        set_lr(self.optimizer, scheduled_lr(self.cfg, self.global_step, self.total_steps))
         optimizer_step(self.optimizer, self.scaler, loss, self.model.parameters(), self.cfg.grad_clip)
         self.global_step += 1
         return float(loss.detach())

@@ -34,6 +34,7 @@ from fdtools.diffusion import DDPMScheduler
 from fdtools.errors import ConfigError, SplitError, StoreError, TrainingError
 from fdtools.model.facediffuser import FaceDiffuser
 from fdtools.pipeline import Pipeline
+from fdtools.pipeline.train_config import TrainConfig
 from fdtools.train import checkpoint as ckpt_io
 from fdtools.splits import member_name
 from fdtools.train.data import DataSpec, WindowDataset, collate, frame_stride, resolve_split, windows_per_member
@@ -135,6 +136,18 @@ def _to(batch: dict[str, Any], device: torch.device) -> dict[str, Any]:
     return {k: (v.to(device, non_blocking=True) if isinstance(v, torch.Tensor) else v) for k, v in batch.items()}
 
 
+def scheduled_lr(cfg: TrainConfig, step: int, total_steps: int) -> float:
+    """The learning rate of optimizer step ``step`` (0-based) of ``total_steps`` under ``train.lr_schedule``."""
+    if cfg.lr_schedule == "constant":
+        return cfg.lr
+    return cfg.lr * 0.5 * (1.0 + math.cos(math.pi * min(step, total_steps) / max(total_steps, 1)))
+
+
+def set_lr(optimizer: torch.optim.Optimizer, lr: float) -> None:
+    for group in optimizer.param_groups:
+        group["lr"] = lr
+
+
 def optimizer_step(optimizer: torch.optim.Optimizer, scaler: Any, loss: torch.Tensor, parameters: Any, grad_clip: float | None) -> None:
     """Backward, optional gradient clipping and one optimiser step (through the AMP grad scaler when on)."""
     optimizer.zero_grad(set_to_none=True)
@@ -229,12 +242,19 @@ class Trainer:
         train_items = windows_per_member(ds, self.train_members, self.cfg.window_frames, self.stride, self.cfg.windows_per_take)
         self.train_data = WindowDataset(DataSpec(members=train_items, window_frames=self.cfg.window_frames, **common))
         self.val_data = WindowDataset(DataSpec(members=self.val_members, fixed_windows=True, max_frames=self.cfg.val_max_frames, **common))
+        self.total_steps = self.cfg.epochs * self.batches_per_epoch()
         self.start_epoch, self.global_step = 0, 0
         self.best: dict[str, Any] = {"metric": "val_loss" if self.val_members else "train_loss", "value": None, "epoch": None}
         if resume_ckpt is not None:
             self._restore(resume_ckpt)
 
     # -- setup helpers ---------------------------------------------------------------------------
+    def batches_per_epoch(self) -> int:
+        """Optimizer steps in one epoch on this rank (every rank takes the same count)."""
+        per_rank = -(-len(self.train_data) // self.dist.world_size)
+        batches = -(-per_rank // self.cfg.batch_size)
+        return batches if self.cfg.max_steps_per_epoch is None else min(batches, self.cfg.max_steps_per_epoch)
+
     def _resume_checkpoint(self) -> dict[str, Any] | None:
         last = self.out_dir / ckpt_io.LAST
         if not last.is_file():
@@ -309,6 +329,7 @@ class Trainer:
         if not torch.isfinite(loss.detach()):
             raise TrainingError(f"non-finite training loss ({float(loss.detach())}) at step {self.global_step} on {', '.join(batch['names'][:5])};"
                                 " lower train.lr, set train.grad_clip or check the data")
+        set_lr(self.optimizer, scheduled_lr(self.cfg, self.global_step, self.total_steps))
         optimizer_step(self.optimizer, self.scaler, loss, self.model.parameters(), self.cfg.grad_clip)
         self.global_step += 1
         return float(loss.detach())
