@@ -163,6 +163,17 @@ def test_checkpoint_round_trip_and_resume(store, joint_run, tmp_path):
     assert [r["train_loss"] for r in read_metrics(tmp_path / "full")] == [r["train_loss"] for r in read_metrics(tmp_path / "part")]
 
 
+def test_joint_training_follows_the_cosine_schedule(store, tmp_path):
+    from fdtools.train.loop import scheduled_lr, train
+
+    pipe = joint_pipeline("train.epochs=3", "train.lr_schedule=cosine")
+    summary = train(pipe, store, tmp_path / "run")
+    lrs = [r["lr"] for r in read_metrics(tmp_path / "run")]
+    per_epoch = summary["global_step"] // 3
+    assert lrs == pytest.approx([scheduled_lr(pipe.train, e * per_epoch + per_epoch - 1, 3 * per_epoch) for e in range(3)])
+    assert lrs[0] > lrs[1] > lrs[2] > 0
+
+
 def test_head_selection_gives_single_dataset_runs(joint_run, store):
     from fdtools.sample import load_run, run_heads
     from fdtools.store import open_store
