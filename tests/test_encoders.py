@@ -76,6 +76,32 @@ def test_logmel_head_span_is_bounded():
         get_encoder("logmel", kernel_size=63, layers=8, dilation=8)
 
 
+def test_logmel_augmentation_applies_in_training_only_and_is_seeded():
+    torch.manual_seed(0)
+    enc = get_encoder("logmel", dim=8, gain_db=6, freq_masks=2)
+    plain = get_encoder("logmel", dim=8)
+    plain.load_state_dict(enc.state_dict())
+    feats = torch.randn(4, 30, 80)
+    enc.eval()
+    with torch.no_grad():
+        torch.testing.assert_close(enc.forward_frozen(feats), plain.forward_frozen(feats), rtol=0, atol=0)
+    enc.train()
+    torch.manual_seed(1)
+    first = enc.augment(feats)
+    torch.manual_seed(1)
+    torch.testing.assert_close(enc.augment(feats), first, rtol=0, atol=0)
+    shift = first - feats
+    unmasked = (shift - shift[:, :1, :]).abs().amax(dim=1) < 1e-5  # (item, mel): one gain over all frames
+    for item in range(4):
+        gain = shift[item, 0, unmasked[item]]
+        assert torch.allclose(gain, gain[0], atol=1e-5) and gain[0].abs() <= 6 / 40
+        assert (~unmasked[item]).sum() <= 2 * (80 // 8)  # at most two bands of up to 10 mels
+    assert (~unmasked).any() and len({round(float(shift[i, 0, unmasked[i]][0]), 6) for i in range(4)}) == 4  # a gain per item
+    for bad in ({"gain_db": -1}, {"gain_db": float("nan")}, {"freq_masks": 17}, {"freq_masks": 1.5}):
+        with pytest.raises(ConfigError):
+            get_encoder("logmel", **bad)
+
+
 def test_hubert_from_a_local_directory_freezes_what_the_paper_freezes(tiny_hubert_dir):
     enc = get_encoder(f"hubert:{tiny_hubert_dir}", freeze="paper")
     assert enc.cacheable and enc.dim == 32 and enc.frozen_dim == 16  # the CNN output is what gets cached

@@ -114,13 +114,17 @@ class LogMelEncoder(AudioEncoder):
     cacheable = True
 
     def __init__(self, spec: str = "logmel", n_mels: int = 80, dim: int = 128, kernel_size: int = 5, layers: int = 2,
-                 dilation: int = 1) -> None:
+                 dilation: int = 1, gain_db: float = 0.0, freq_masks: int = 0) -> None:
         super().__init__(spec)
         import librosa
 
         for option, value, low, high in (("n_mels", n_mels, 8, 256), ("dim", dim, 1, 8192), ("kernel_size", kernel_size, 1, 63), ("layers", layers, 1, 32),
-                                         ("dilation", dilation, 1, 8)):
+                                         ("dilation", dilation, 1, 8), ("freq_masks", freq_masks, 0, 16)):
             _check_whole_number(f"audio encoder {spec} option {option}", value, low, high)
+        if isinstance(gain_db, bool) or not isinstance(gain_db, (int, float)) or not 0.0 <= gain_db <= 40.0:
+            raise ConfigError(f"audio encoder {spec} option gain_db must be a number from 0 to 40, got {gain_db!r}")
+        # training-only augmentation of the cached front end (off in eval mode, so sampling never sees it)
+        self.gain_db, self.freq_masks = float(gain_db), int(freq_masks)
         span = (int(kernel_size) - 1) * sum(int(dilation) ** i for i in range(int(layers)))
         if span > MAX_HEAD_SPAN:
             raise ConfigError(f"audio encoder {spec}: kernel_size {kernel_size}, {layers} layers and dilation {dilation} "
@@ -160,7 +164,26 @@ class LogMelEncoder(AudioEncoder):
         return feats[..., :n].transpose(1, 2).contiguous()
 
     def forward_frozen(self, features: torch.Tensor, lengths: list[int] | None = None) -> torch.Tensor:
+        if self.training and (self.gain_db > 0 or self.freq_masks > 0):
+            features = self.augment(features)
         return self.head(features.transpose(1, 2)).transpose(1, 2)
+
+    def augment(self, features: torch.Tensor) -> torch.Tensor:
+        """A random gain per item (uniform within +-gain_db) and ``freq_masks`` bands of up to n_mels / 8
+        mels each set to the item's mean level (SpecAugment's frequency masking), from torch's global RNG."""
+        b, _, n_mels = features.shape
+        # the front end is log10(power) / 4 (+ a constant): a gain of g dB adds g / 40
+        offset = (torch.rand(b, 1, 1) * 2 - 1) * (self.gain_db / 40.0)
+        out = features + offset.to(features)
+        if self.freq_masks:
+            bands = torch.arange(n_mels)
+            level = out.mean(dim=(1, 2), keepdim=True)
+            for _ in range(self.freq_masks):
+                width = torch.randint(0, n_mels // 8 + 1, (b, 1))
+                start = (torch.rand(b, 1) * (n_mels - width + 1)).floor().long()
+                masked = ((bands >= start) & (bands < start + width)).to(features.device)[:, None, :]
+                out = torch.where(masked, level, out)
+        return out
 
 
 class HFSpeechEncoder(AudioEncoder):
@@ -413,7 +436,8 @@ def _check_whole_number(what: str, value: Any, low: int, high: int) -> None:
 def get_encoder(spec: str, **options: Any) -> AudioEncoder:
     """Build the encoder named by ``spec`` with its options (see the module docstring).
 
-    Options: ``logmel``: n_mels, dim, kernel_size, layers, dilation (layer i dilated by dilation**i). ``hubert``/``wav2vec2``: freeze,
+    Options: ``logmel``: n_mels, dim, kernel_size, layers, dilation (layer i dilated by dilation**i), and for
+    training only gain_db and freq_masks (:meth:`LogMelEncoder.augment`). ``hubert``/``wav2vec2``: freeze,
     spec_augment, normalize_audio. Unknown options raise ConfigError.
     """
     family, source = parse_encoder_spec(spec)
