@@ -3,8 +3,8 @@
 Steps, each the library call the CLI makes: ``ingest facegood`` -> ``split --scheme take-holdout``
 (test: ``--test-take``, default the last take by name; validation: the last 10 s of each training
 take; ``--exclude`` keeps takes out of every split) -> ``train`` with ``pipelines/facegood.yaml``
-(plus overrides) -> ``evaluate`` of the test take with the pipeline's sampler (DDIM 20) and full
-ancestral DDPM. Reported for each sampler, on the held-out take:
+(plus overrides) -> ``evaluate`` of the test take with the pipeline's default sampler (its ``sample``
+section) and full ancestral DDPM. Reported for each sampler, on the held-out take:
 
 * per-frame L2 over all 116 controls (``fdtools evaluate``'s MBE) and the Pearson correlation of the
   jaw control ``mouth_stretch_c`` with the ground truth;
@@ -28,10 +28,11 @@ takes seconds (the ridge penalty was chosen on take 04 with takes 01-03 for trai
 
 ``--starter`` reproduces the bundled ``facegood-starter`` instead (the pipeline on every take,
 ``test_takes=none``) and scores the reproduction and the bundled model side by side on every take
-(DDIM 20; the takes were training data for both) and on the English speech: the two must agree
-within sampling noise.
+(the pipeline's default sampler, seed 0; the takes were training data for both) and on the English
+speech: the two must agree within sampling noise. ``--bundled-only`` scores the bundled model alone
+that way, training nothing.
 Usage: ``python benchmarks/bench_real.py [--root DIR] [--work DIR] [--test-take T] [--exclude T]
-[--threads 2] [--reuse] [--ddim-only] [--starter] [section.key=value ...]``.
+[--threads 2] [--reuse] [--ddim-only] [--starter] [--bundled-only] [section.key=value ...]``.
 """
 
 from __future__ import annotations
@@ -49,7 +50,6 @@ from fdtools.rigs.facegood import JAW_CONTROL
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("FDTOOLS_SHARED_DATA", REPO.parent / "shared" / "data"))
-SAMPLERS = (("ddim", 20), ("ddpm", None))
 SPEECH_DB = 30.0  # frames within this many dB of the loudest frame are speech
 HOP = 16_000 // 30
 LINEAR_CONTEXT = range(-36, 37, 3)  # 50 Hz feature frames around each motion frame: +-0.72 s
@@ -167,7 +167,7 @@ def english_speech(run, sampler: str, steps: int | None) -> list[dict]:
     return rows
 
 
-def score(run_dir: Path, store: Path, work: Path, samplers=SAMPLERS) -> dict:
+def score(run_dir: Path, store: Path, work: Path, samplers: list[tuple[str, int | None]]) -> dict:
     from fdtools.evaluate.run import evaluate_run
     from fdtools.sample import load_run
     from fdtools.sample.engine import generate
@@ -204,25 +204,28 @@ def score(run_dir: Path, store: Path, work: Path, samplers=SAMPLERS) -> dict:
     return results
 
 
-def compare_with_bundled(run_dir: Path, store: Path) -> dict:
-    """The reproduced starter and the bundled one on every take and on the English speech (DDIM 20, seed 0)."""
+def compare_with_bundled(run_dir: Path | None, store: Path, sampler: str, steps: int | None) -> dict:
+    """The reproduced starter (``run_dir``; None: none) and the bundled one on every take and on the English
+    speech (the given sampler, seed 0)."""
     from fdtools.sample import load_run
     from fdtools.sample.engine import generate
     from fdtools.store import open_store
 
     ds = open_store(store)["facegood"]
     jaw = ds.channel_names.index(JAW_CONTROL)
-    runs = {"bundled": load_run("facegood-starter"), "reproduced": load_run(run_dir)}
+    runs = {"bundled": load_run("facegood-starter")}
+    if run_dir is not None:
+        runs["reproduced"] = load_run(run_dir)
     takes = {}
     for name in ds.sequences:
         seq = ds.sequence(name)
         row = {}
         for label, run in runs.items():
-            pred = generate(run, seq.audio, n_frames=len(seq.frames), seed=0)
+            pred = generate(run, seq.audio, n_frames=len(seq.frames), scheduler=sampler, steps=steps, seed=0)
             row[label] = {"l2": round(frame_l2(pred, seq.frames), 4), "jaw_r": round(correlation(pred[:, jaw], seq.frames[:, jaw]), 3)}
         takes[name] = row
-    english = {label: english_speech(run, "ddim", 20) for label, run in runs.items()}
-    return {"takes": takes, "english_speech": english}
+    english = {label: english_speech(run, sampler, steps) for label, run in runs.items()}
+    return {"sampler": f"{sampler}{steps or ''}", "takes": takes, "english_speech": english}
 
 
 def main() -> None:
@@ -234,9 +237,10 @@ def main() -> None:
     parser.add_argument("--pipeline", default="facegood")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--reuse", action="store_true", help="score an existing run in WORK/run instead of training")
-    parser.add_argument("--ddim-only", action="store_true", help="score with the pipeline's DDIM sampler only (quicker, for choosing settings)")
+    parser.add_argument("--ddim-only", action="store_true", help="score with the pipeline's default sampler only (quicker, for choosing settings)")
     parser.add_argument("--controls-only", action="store_true", help="train nothing: report the model-free controls only (seconds)")
     parser.add_argument("--starter", action="store_true", help="reproduce the bundled facegood-starter and compare it with the bundled one")
+    parser.add_argument("--bundled-only", action="store_true", help="score the bundled facegood-starter on every take and the English speech; train nothing")
     parser.add_argument("overrides", nargs="*", help="pipeline overrides, e.g. train.epochs=10")
     args = parser.parse_args()
     if not args.root.is_dir():
@@ -250,7 +254,7 @@ def main() -> None:
     work = args.work or Path(tempfile.mkdtemp(prefix="bench-real-"))
     work.mkdir(parents=True, exist_ok=True)
     exclude = [t for t in args.exclude.split(",") if t]
-    store = prepare(args.root, work, "none" if args.starter else args.test_take, exclude)
+    store = prepare(args.root, work, "none" if args.starter or args.bundled_only else args.test_take, exclude)
     if args.controls_only:
         from fdtools.store import open_store
 
@@ -258,8 +262,13 @@ def main() -> None:
         print(json.dumps(controls(ds, ds.splits["take-holdout"]), indent=2))
         return
     pipe = load_pipeline(args.pipeline, args.overrides)
+    default_sampler = (pipe.sample.scheduler, pipe.sample.steps)
     run_dir = work / "run"
     result: dict = {"pipeline": pipe.name, "overrides": args.overrides, "threads": args.threads, "exclude": exclude}
+    if args.bundled_only:
+        result.update(compare_with_bundled(None, store, *default_sampler))
+        print(json.dumps(result, indent=2))
+        return
     if not args.reuse:
         load_before, wall, cpu = os.getloadavg()[0], time.perf_counter(), time.process_time()
         summary = train(pipe, store, run_dir)
@@ -267,9 +276,10 @@ def main() -> None:
                            "load_1min_before": round(load_before, 2), "load_1min_after": round(os.getloadavg()[0], 2),
                            "epochs": pipe.train.epochs, "steps": summary["global_step"]}
     if args.starter:
-        result.update(compare_with_bundled(run_dir, store))
+        result.update(compare_with_bundled(run_dir, store, *default_sampler))
     else:
-        result.update(score(run_dir, store, work, SAMPLERS[:1] if args.ddim_only else SAMPLERS))
+        samplers = [default_sampler] + ([] if args.ddim_only or default_sampler == ("ddpm", None) else [("ddpm", None)])
+        result.update(score(run_dir, store, work, samplers))
     (work / "bench_real.json").write_text(json.dumps(result, indent=2))
     print(json.dumps(result, indent=2))
 

@@ -52,5 +52,8 @@ train:
   motion_fps: 30
   val_timesteps: 4
   seed: 0
-# paper: DDPM over every step; DDIM 20 is the default here (--sampler ddpm gives the full chain)
-sample: {scheduler: ddim, steps: 20, eta: 0.0, seed: 0, checkpoint: last, frame_count: duration}
+# paper: DDPM over every step (--sampler ddpm gives the full chain). DDIM 2 by measurement (the L1 model
+# trained on takes 01-03, take 04, seeds 0 / 1, L2 / jaw r): DDIM 1 0.149 0.147 / 0.813 0.814 (the jaw
+# too flat); DDIM 2 0.147 0.148 / 0.835 0.832 (kept); DDIM 5 0.151 0.152 / 0.826 0.823; DDIM 20 0.154
+# 0.155 / 0.823 0.820. The fewer the steps, the closer a sample is to the mean given the audio.
+sample: {scheduler: ddim, steps: 2, eta: 0.0, seed: 0, checkpoint: last, frame_count: duration}
