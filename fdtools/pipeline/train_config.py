@@ -27,7 +27,7 @@ class TrainConfig:
     # Adam (reference: Adam, lr 1e-4, no weight decay, no clipping)
     lr: float = 1e-4
     # "constant" (reference) or "cosine": lr at the first step, decaying toward 0 by the run's last step
-    # (step-based, so a resumed run continues the same curve)
+    # (by optimizer step, so a run resumed with the same epochs continues the same curve)
     lr_schedule: str = "constant"
     weight_decay: float = 0.0
     grad_clip: float | None = None
