@@ -400,7 +400,7 @@ class Trainer:
             order = epoch_indices(len(self.train_data), seed=cfg.seed, epoch=epoch, rank=self.dist.rank, world_size=self.dist.world_size)
             loader = torch.utils.data.DataLoader(torch.utils.data.Subset(self.train_data, order), batch_size=cfg.batch_size, shuffle=False,
                                                  collate_fn=collate, num_workers=cfg.num_workers, pin_memory=self.device.type == "cuda")
-            n_batches = len(loader) if cfg.max_steps_per_epoch is None else min(len(loader), cfg.max_steps_per_epoch)
+            n_batches = self.batches_per_epoch()
             self.reporter("epoch_start", {"epoch": epoch, "epochs": cfg.epochs, "batches": n_batches})
             losses = []
             for i, batch in enumerate(loader):
