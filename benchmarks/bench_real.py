@@ -7,7 +7,8 @@ take; ``--exclude`` keeps takes out of every split) -> ``train`` with ``pipeline
 section) and full ancestral DDPM. Reported for each sampler, on the held-out take:
 
 * per-frame L2 over all 116 controls (``fdtools evaluate``'s MBE) and the Pearson correlation of the
-  jaw control ``mouth_stretch_c`` with the ground truth;
+  jaw control ``mouth_stretch_c`` with the ground truth, and the five channels holding most of the
+  squared error, with each take's mean of them;
 * controls: the audio loudness envelope (log RMS per frame; its correlation with the jaw, at the
   best lag within +-3 frames, favouring the control), the training mean pose (L2), and the same
   model driven by another take's audio (the first training take's, cut to length; L2 and jaw r),
@@ -15,6 +16,10 @@ section) and full ancestral DDPM. Reported for each sampler, on the held-out tak
   model's encoder caches (80 mels at 50 Hz, standardised, stacked over +-0.72 s around each frame)
   to the 116 controls, fitted on the training takes' frames (:func:`linear_control`). When the model
   does no better than it, the features are what limit the model, not the diffusion or the decoder.
+  Two bounds go with it: the same map fitted within the test take (on its other fifths, and on the
+  whole take, scored on the frames it was fitted to), and the channels that hold its error, with
+  each take's mean of them (an animator's choice of control that differs between takes shows there),
+  and the map's L2 with its worst channel replaced by the truth.
   Targets: jaw r >= 0.80, L2 <= 0.6x both the mean pose and the mismatched audio.
 * English speech (``../shared/data/audio``): the jaw opening during speech vs during silence
   (frames whose log RMS is within 30 dB of the clip's loudest frame count as speech).
@@ -98,26 +103,56 @@ def context_features(audio: np.ndarray, n_frames: int, fps: float) -> np.ndarray
     return np.concatenate([mel[np.clip(centre + k, 0, len(mel) - 1)] for k in LINEAR_CONTEXT], axis=1)
 
 
-def linear_control(ds, train_takes: list[str], test_take: str) -> np.ndarray:
-    """Ridge regression (closed form) from :func:`context_features` to the controls, fitted on ``train_takes``;
-    the prediction for ``test_take``, clipped to the training range."""
-    features, targets = [], []
-    for name in train_takes:
-        seq = ds.sequence(name)
-        features.append(context_features(seq.audio, len(seq.frames), ds.fps))
-        targets.append(np.asarray(seq.frames, np.float64))
-    x, y = np.concatenate(features).astype(np.float64), np.concatenate(targets)
+def fit_ridge(x: np.ndarray, y: np.ndarray, penalty: float = LINEAR_PENALTY):
+    """Closed-form ridge regression on standardised features; returns a predictor clipped to y's range."""
+    x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
     mu, sd = x.mean(axis=0), x.std(axis=0) + 1e-6
-    x = (x - mu) / sd
-    y_mean = y.mean(axis=0)
-    weights = np.linalg.solve(x.T @ x + LINEAR_PENALTY * np.eye(x.shape[1]), x.T @ (y - y_mean))
-    test = ds.sequence(test_take)
-    pred = (context_features(test.audio, len(test.frames), ds.fps) - mu) / sd @ weights + y_mean
-    return np.clip(pred, y.min(axis=0), y.max(axis=0))
+    xs = (x - mu) / sd
+    y_mean, y_min, y_max = y.mean(axis=0), y.min(axis=0), y.max(axis=0)
+    weights = np.linalg.solve(xs.T @ xs + penalty * np.eye(xs.shape[1]), xs.T @ (y - y_mean))
+    return lambda features: np.clip((features - mu) / sd @ weights + y_mean, y_min, y_max)
+
+
+def take_features(ds, name: str) -> tuple[np.ndarray, np.ndarray]:
+    seq = ds.sequence(name)
+    return context_features(seq.audio, len(seq.frames), ds.fps), np.asarray(seq.frames, np.float64)
+
+
+def linear_control(ds, train_takes: list[str], test_take: str) -> np.ndarray:
+    """Ridge regression from :func:`context_features` to the controls, fitted on ``train_takes``;
+    the prediction for ``test_take``, clipped to the training range."""
+    pairs = [take_features(ds, name) for name in train_takes]
+    predict = fit_ridge(np.concatenate([p[0] for p in pairs]), np.concatenate([p[1] for p in pairs]))
+    return predict(take_features(ds, test_take)[0])
+
+
+def linear_bounds(ds, test_take: str, folds: int = 5) -> dict:
+    """What a linear map of the same features reaches when it may see the test take itself: fitted on
+    the other contiguous fifths of the take (cross-validated), and fitted on the whole take and scored
+    on the frames it was fitted to (optimistic: it has seen the answers). Per-frame L2 of each."""
+    x, y = take_features(ds, test_take)
+    cross_validated = np.zeros_like(y)
+    for block in np.array_split(np.arange(len(y)), folds):
+        keep = np.ones(len(y), bool)
+        keep[block] = False
+        cross_validated[block] = fit_ridge(x[keep], y[keep])(x[block])
+    return {"within_take_5fold": frame_l2(cross_validated, y), "fitted_on_the_take": frame_l2(fit_ridge(x, y)(x), y)}
+
+
+def error_by_channel(ds, pred: np.ndarray, test_take: str, train_takes: list[str], top: int = 10) -> list[dict]:
+    """The channels holding most of ``pred``'s squared error on the test take, with each take's mean."""
+    gt = np.asarray(ds.sequence(test_take).frames, np.float64)
+    squared = ((pred[: len(gt)] - gt) ** 2).sum(axis=0)
+    names = ds.channel_names
+    means = {name: np.asarray(ds.sequence(name).frames, np.float64).mean(axis=0) for name in [*train_takes, test_take]}
+    return [{"channel": names[i], "share": round(float(squared[i] / squared.sum()), 3),
+             "mean_by_take": {name: round(float(m[i]), 3) for name, m in means.items()}}
+            for i in np.argsort(-squared)[:top]]
 
 
 def controls(ds, split: dict) -> dict:
-    """The model-free controls on the test take: loudness envelope, training mean pose, the linear map."""
+    """The model-free controls on the test take: loudness envelope, training mean pose, the linear map
+    (with its bounds when fitted on the test take itself, and where its error lies)."""
     jaw = ds.channel_names.index(JAW_CONTROL)
     test = split["test"][0]
     gt_seq = ds.sequence(test)
@@ -127,11 +162,21 @@ def controls(ds, split: dict) -> dict:
     train_frames = np.concatenate([ds.sequence(name).frames for name in train_takes])
     mean_pose = frame_l2(np.repeat(train_frames.mean(axis=0)[None], len(gt), axis=0), gt)
     linear = linear_control(ds, train_takes, test)
+    bounds = linear_bounds(ds, test)
+    by_channel = error_by_channel(ds, linear, test, train_takes)
+    # how much of the gap one channel is: the linear map with its worst channel taken from the truth
+    worst = ds.channel_names.index(by_channel[0]["channel"])
+    worst_from_truth = linear.copy()
+    worst_from_truth[:, worst] = gt[: len(linear), worst]
     return {"test_take": test, "train_takes": train_takes,
             "loudness_envelope_jaw_r": round(envelope_r, 3), "loudness_envelope_lag_frames": envelope_lag,
             "mean_pose_l2_whole_takes": round(mean_pose, 4),
             "linear_l2": round(frame_l2(linear, gt), 4), "linear_jaw_r": round(correlation(linear[:, jaw], gt[:, jaw]), 3),
-            "linear_l2_over_mean_pose": round(frame_l2(linear, gt) / mean_pose, 3)}
+            "linear_l2_over_mean_pose": round(frame_l2(linear, gt) / mean_pose, 3),
+            "linear_within_test_take_5fold_l2_over_mean_pose": round(bounds["within_take_5fold"] / mean_pose, 3),
+            "linear_fitted_on_test_take_l2_over_mean_pose": round(bounds["fitted_on_the_take"] / mean_pose, 3),
+            "linear_l2_over_mean_pose_worst_channel_from_truth": round(frame_l2(worst_from_truth, gt) / mean_pose, 3),
+            "linear_error_by_channel": by_channel}
 
 
 def prepare(root: Path, work: Path, test_take: str, exclude: list[str]) -> Path:
@@ -199,6 +244,7 @@ def score(run_dir: Path, store: Path, work: Path, samplers: list[tuple[str, int 
             "mean_pose_l2": round(mean_pose, 4), "zeros_l2": round(document["baselines"]["zeros"]["metrics"]["MBE"]["value"], 4),
             "mismatched_l2": round(mismatched_l2, 4), "mismatched_jaw_r": round(correlation(mismatched[:, jaw], gt[:, jaw]), 3),
             "l2_over_mean_pose": round(l2 / mean_pose, 3), "l2_over_mismatched": round(l2 / mismatched_l2, 3),
+            "error_by_channel": error_by_channel(ds, prediction, test, results["controls"]["train_takes"], top=5),
             "english_speech": english_speech(run, sampler, steps),
         }
     return results
