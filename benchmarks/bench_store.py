@@ -13,13 +13,16 @@ Sides (named the same way in the output):
 
 Measured: write MB/s (to disk: ``os.sync()`` inside the timing for every side; the frames are generated
 once, in memory, before any timing), sequential read of every sequence, and ``--windows`` random
-2-second windows (the same windows for every side). Page cache: every timed read pass runs twice,
-once *warm* (each side's files read once right before its pass) and once *cold* (each side's files
-evicted with ``posix_fadvise(DONTNEED)`` right before its pass; this drops only this benchmark's
-files, needs no root, and is done identically for every side).
+2-second windows (the same windows for every side). Page cache: every timed read pass runs three
+times, *warm* (each side's files read whole right before its pass), *re-read* (each side's files
+evicted, then the same pass run once untimed right before: the pages are in the cache the way that
+side's own reads bring them in, as in a training run's later epochs; how pages entered the cache sets
+how fast they copy out, by up to 2x on the machines measured) and *cold* (each side's files evicted with
+``posix_fadvise(DONTNEED)`` right before its pass; this drops only this benchmark's files, needs no
+root, and is done identically for every side).
 
 Timing (the shared harness, benchmarks/_timing.py): every pass is one timed block. The write passes
-repeat ``--repeats`` times, then the read passes (warm, then cold, per repeat); in both the sides run
+repeat ``--repeats`` times, then the read passes (warm, re-read, then cold, per repeat); in both the sides run
 in ABBA order across repeats, so a drift of the machine's load hits every side alike. Per pass and
 side the table gives the medians of the clean blocks: wall seconds (with the throughput from them),
 CPU seconds of this process (user + system: the kernel's page copies count, waiting for the disk does
@@ -45,6 +48,11 @@ import numpy as np
 from _timing import NOTE_HEADER, Block, Summary, abba_rounds, format_table, load_line, summarize, timed_block
 from fdtools.formats.base import DatasetDescription, SourceSequence
 from fdtools.store import DatasetWriter, open_store
+
+
+# warm: files read whole before the pass (pages as a fresh sequential read leaves them); re-read: evicted,
+# then the pass itself once (pages as the reads bring them in, like a training run's later epochs); cold
+CACHE_STATES = ("warm", "re-read", "cold")
 
 
 def smooth_sequences(n_seq: int, n_vertices: int, fps: float, seconds: float, seed: int = 0):
@@ -143,19 +151,24 @@ def main() -> None:
         "npy-f32 load": (f32, lambda n: np.load(f32 / f"{n}.npy"), lambda n, s: np.load(f32 / f"{n}.npy")[s:s + win]),
         "reference": (ref, lambda n: np.load(ref / f"{n}.npy").astype(np.float32), lambda n, s: np.load(ref / f"{n}.npy").astype(np.float32)[s:s + win]),
     }
+    def read_pass(what: str, sequential: Callable[[str], object], window: Callable[[str, int], object]) -> None:
+        if what == "sequential":
+            for name in names:
+                sequential(name)
+        else:
+            for name, start in picks:
+                window(name, start)
+
     for order in abba_rounds(list(sides), args.repeats):
-        for cache in ("warm", "cold"):
+        for cache in CACHE_STATES:
             for side in order:
                 path, sequential, window = sides[side]
                 for what in ("sequential", "windows"):
-                    (warm if cache == "warm" else evict)(path)
+                    (evict if cache != "warm" else warm)(path)
+                    if cache == "re-read":  # the pages come in the way this very pass brings them
+                        read_pass(what, sequential, window)
                     with timed_block(f"{cache} {what} {side}", blocks, limit=args.max_others):
-                        if what == "sequential":
-                            for name in names:
-                                sequential(name)
-                        else:
-                            for name, start in picks:
-                                window(name, start)
+                        read_pass(what, sequential, window)
 
     def size(p: Path) -> float:
         return sum(f.stat().st_size for f in files_of(p)) / 1e6
@@ -163,10 +176,11 @@ def main() -> None:
     print(f"data: {args.sequences} sequences, {args.vertices} vertices, {mb:.0f} MB of float32 frames (held in memory for the writes); "
           f"workdir {work}")
     print(f"on disk: reference npy (float64) {size(ref):.0f} MB, npy float32 {size(f32):.0f} MB, store (uncompressed) {size(store_path):.0f} MB")
-    print(f"{args.repeats} repeat(s), sides in ABBA order; warm = each side's files read right before its pass, cold = each side's files "
-          f"evicted (posix_fadvise DONTNEED) right before its pass; {load_line(args.max_others)}")
+    print(f"{args.repeats} repeat(s), sides in ABBA order; warm = each side's files read whole right before its pass, re-read = evicted, "
+          f"then the same pass run once untimed right before, cold = each side's files evicted (posix_fadvise DONTNEED) right before "
+          f"its pass; {load_line(args.max_others)}")
     passes = [("write (to disk)", "write", list(writers))] + [(f"{cache} {label}", f"{cache} {what}", list(sides))
-                                                              for cache in ("warm", "cold")
+                                                              for cache in CACHE_STATES
                                                               for what, label in (("sequential", "sequential read"),
                                                                                   ("windows", f"{args.windows} random 2 s windows"))]
     summary: dict[str, Summary] = {}
@@ -179,7 +193,7 @@ def main() -> None:
     print(format_table(["pass", "side", "wall s", "CPU s", "MB/s", *NOTE_HEADER], rows, align="llrrrrr"))
     w = {side: summary[f"write {side}"].wall_s for side in writers}
     print(f"store write time / npy-f32 {w['store'] / w['npy-f32']:.2f}x, / reference {w['store'] / w['reference']:.2f}x")
-    for cache in ("warm", "cold"):
+    for cache in CACHE_STATES:
         for what in ("sequential", "windows"):
             t = {side: summary[f"{cache} {what} {side}"].wall_s for side in sides}
             print(f"[{cache}] {what}: store speed {t['npy-f32 mmap'] / t['store']:.2f}x npy-f32 mmap"
