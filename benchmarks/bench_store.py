@@ -14,7 +14,7 @@ Sides (named the same way in the output):
 Measured: write MB/s (to disk: ``os.sync()`` inside the timing for every side; the frames are generated
 once, in memory, before any timing), sequential read of every sequence, and ``--windows`` random
 2-second windows (the same windows for every side). Page cache: every timed read pass runs three
-times, *warm* (each side's files read whole right before its pass), *re-read* (each side's files
+times, *warm* (each side's files evicted, then read whole right before its pass), *re-read* (each side's files
 evicted, then the same pass run once untimed right before: the pages are in the cache the way that
 side's own reads bring them in, as in a training run's later epochs; how pages entered the cache sets
 how fast they copy out, by up to 2x on the machines measured) and *cold* (each side's files evicted with
@@ -50,7 +50,7 @@ from fdtools.formats.base import DatasetDescription, SourceSequence
 from fdtools.store import DatasetWriter, open_store
 
 
-# warm: files read whole before the pass (pages as a fresh sequential read leaves them); re-read: evicted,
+# warm: evicted, then the files read whole before the pass (pages as a sequential read leaves them); re-read: evicted,
 # then the pass itself once (pages as the reads bring them in, like a training run's later epochs); cold
 CACHE_STATES = ("warm", "re-read", "cold")
 
@@ -73,6 +73,10 @@ def files_of(path: Path) -> list[Path]:
 
 
 def warm(path: Path) -> None:
+    """Evict, then read every file whole: the same page-cache state for every side, whatever came before
+    (pages a write left copy out faster than pages read back, so without the eviction the first repeat
+    would measure the writes' pages)."""
+    evict(path)
     for f in files_of(path):
         with open(f, "rb") as fh:
             while fh.read(1 << 24):
@@ -176,7 +180,7 @@ def main() -> None:
     print(f"data: {args.sequences} sequences, {args.vertices} vertices, {mb:.0f} MB of float32 frames (held in memory for the writes); "
           f"workdir {work}")
     print(f"on disk: reference npy (float64) {size(ref):.0f} MB, npy float32 {size(f32):.0f} MB, store (uncompressed) {size(store_path):.0f} MB")
-    print(f"{args.repeats} repeat(s), sides in ABBA order; warm = each side's files read whole right before its pass, re-read = evicted, "
+    print(f"{args.repeats} repeat(s), sides in ABBA order; warm = each side's files evicted and read whole right before its pass, re-read = evicted, "
           f"then the same pass run once untimed right before, cold = each side's files evicted (posix_fadvise DONTNEED) right before "
           f"its pass; {load_line(args.max_others)}")
     passes = [("write (to disk)", "write", list(writers))] + [(f"{cache} {label}", f"{cache} {what}", list(sides))
