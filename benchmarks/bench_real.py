@@ -118,19 +118,19 @@ def take_features(ds, name: str) -> tuple[np.ndarray, np.ndarray]:
     return context_features(seq.audio, len(seq.frames), ds.fps), np.asarray(seq.frames, np.float64)
 
 
-def linear_control(ds, train_takes: list[str], test_take: str) -> np.ndarray:
+def linear_control(ds, train_takes: list[str], test_features: np.ndarray) -> np.ndarray:
     """Ridge regression from :func:`context_features` to the controls, fitted on ``train_takes``;
-    the prediction for ``test_take``, clipped to the training range."""
+    the prediction for the test take's ``test_features``, clipped to the training range."""
     pairs = [take_features(ds, name) for name in train_takes]
     predict = fit_ridge(np.concatenate([p[0] for p in pairs]), np.concatenate([p[1] for p in pairs]))
-    return predict(take_features(ds, test_take)[0])
+    return predict(test_features)
 
 
-def linear_bounds(ds, test_take: str, folds: int = 5) -> dict:
-    """What a linear map of the same features reaches when it may see the test take itself: fitted on
-    the other contiguous fifths of the take (cross-validated), and fitted on the whole take and scored
-    on the frames it was fitted to (optimistic: it has seen the answers). Per-frame L2 of each."""
-    x, y = take_features(ds, test_take)
+def linear_bounds(x: np.ndarray, y: np.ndarray, folds: int = 5) -> dict:
+    """What a linear map of the same features reaches when it may see the test take itself (features
+    ``x``, frames ``y``): fitted on the other contiguous fifths of the take (cross-validated), and fitted
+    on the whole take and scored on the frames it was fitted to (optimistic: it has seen the answers).
+    Per-frame L2 of each."""
     cross_validated = np.zeros_like(y)
     for block in np.array_split(np.arange(len(y)), folds):
         keep = np.ones(len(y), bool)
@@ -161,8 +161,9 @@ def controls(ds, split: dict) -> dict:
     train_takes = sorted({member.split("@")[0] for member in split["train"]})
     train_frames = np.concatenate([ds.sequence(name).frames for name in train_takes])
     mean_pose = frame_l2(np.repeat(train_frames.mean(axis=0)[None], len(gt), axis=0), gt)
-    linear = linear_control(ds, train_takes, test)
-    bounds = linear_bounds(ds, test)
+    test_features, test_frames = take_features(ds, test)
+    linear = linear_control(ds, train_takes, test_features)
+    bounds = linear_bounds(test_features, test_frames)
     by_channel = error_by_channel(ds, linear, test, train_takes)
     # how much of the gap one channel is: the linear map with its worst channel taken from the truth
     worst = ds.channel_names.index(by_channel[0]["channel"])
