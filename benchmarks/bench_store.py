@@ -3,7 +3,8 @@
 Sides (named the same way in the output):
 
 * **store**: the fdtools zarr store: one flat float32 frames array, uncompressed, chunked along time
-  (about 4 MiB per chunk); a window reads only the chunk files that hold it;
+  (about 32 MiB per chunk, ``--chunk-mib`` adds stores with other sizes); a window reads only the rows it needs
+  from the chunk files that hold it;
 * **npy-f32 mmap** (the headline baseline for random windows): a float32 ``.npy`` per sequence opened
   with ``np.load(mmap_mode="r")`` and the window copied out, so only its pages are read;
 * **npy-f32 load**: the same files, ``np.load`` of the whole file, then sliced;
@@ -47,7 +48,7 @@ import numpy as np
 
 from _timing import NOTE_HEADER, Block, Summary, abba_rounds, format_table, load_line, summarize, timed_block
 from fdtools.formats.base import DatasetDescription, SourceSequence
-from fdtools.store import DatasetWriter, open_store
+from fdtools.store import DatasetWriter, layout, open_store
 
 
 # warm: evicted, then the files read whole before the pass (pages as a sequential read leaves them); re-read: evicted,
@@ -101,13 +102,23 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=5.0)
     ap.add_argument("--windows", type=int, default=64)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--chunk-mib", type=str, default=None,
+                    help="also write and read stores with these frames-chunk sizes, comma-separated MiB (e.g. 16,64); "
+                         f"the side 'store' keeps the format's {layout.FRAME_CHUNK_BYTES >> 20} MiB")
     ap.add_argument("--max-others", type=float, default=0.25, help="flag blocks where other processes used more of the machine")
     ap.add_argument("--workdir", type=Path, default=None)
     args = ap.parse_args()
+    extra_chunk_mib = [float(v) for v in args.chunk_mib.split(",")] if args.chunk_mib else []
+    if any(not (0 < v <= 1024) for v in extra_chunk_mib):
+        ap.error("--chunk-mib: every size must be in (0, 1024] MiB")
     work = Path(args.workdir or tempfile.mkdtemp(prefix="fdtools-bench-"))
     work.mkdir(parents=True, exist_ok=True)
     ref, f32 = work / "vertices_npy", work / "vertices_npy_f32"
     store_path = work / "store.zarr"
+    # side name -> (store path, frames-chunk bytes)
+    stores = {"store": (store_path, layout.FRAME_CHUNK_BYTES)}
+    for mib in extra_chunk_mib:
+        stores[f"store {mib:g} MiB"] = (work / f"store-{mib:g}MiB.zarr", int(mib * (1 << 20)))
     desc = DatasetDescription(kind="vertex", fps=args.fps, units="unknown", source_format="bench", n_vertices=args.vertices, topology_id="bench",
                               templates={f"S{s}": np.zeros((args.vertices, 3), np.float32) for s in range(6)})
     sequences = list(smooth_sequences(args.sequences, args.vertices, args.fps, args.seconds))
@@ -119,26 +130,33 @@ def main() -> None:
         for name, frames in sequences:
             np.save(folder / f"{name}.npy", frames.astype(dtype))  # the float64 layout pays for its conversion
 
-    def write_store() -> None:
-        writer = DatasetWriter(store_path, "bench", desc, provenance={"command": "bench"}, resume_key="bench")
-        for name, frames in sequences:
-            writer.add(SourceSequence(name=name, subject=name.split("_")[0], frames=frames, fps=args.fps, source_file=name, source_sha256="0"))
-        writer.commit()
+    def write_store(path: Path, chunk_bytes: int) -> None:
+        default_bytes, layout.FRAME_CHUNK_BYTES = layout.FRAME_CHUNK_BYTES, chunk_bytes  # the writer sizes chunks from it
+        try:
+            writer = DatasetWriter(path, "bench", desc, provenance={"command": "bench"}, resume_key="bench")
+            for name, frames in sequences:
+                writer.add(SourceSequence(name=name, subject=name.split("_")[0], frames=frames, fps=args.fps, source_file=name, source_sha256="0"))
+            writer.commit()
+        finally:
+            layout.FRAME_CHUNK_BYTES = default_bytes
 
     writers: dict[str, tuple[Path, Callable[[], None]]] = {"reference": (ref, lambda: write_npy(ref, "float64")),
-                                                           "npy-f32": (f32, lambda: write_npy(f32, "float32")), "store": (store_path, write_store)}
+                                                           "npy-f32": (f32, lambda: write_npy(f32, "float32"))}
+    for side, (path, chunk_bytes) in stores.items():
+        writers[side] = (path, lambda path=path, chunk_bytes=chunk_bytes: write_store(path, chunk_bytes))
     for order in abba_rounds(list(writers), args.repeats):
         for side in order:
             path, write = writers[side]
             shutil.rmtree(path, ignore_errors=True)
-            if side != "store":
+            if side not in stores:
                 path.mkdir(parents=True)
             os.sync()  # earlier dirty pages are not this side's to flush
             with timed_block(f"write {side}", blocks, limit=args.max_others):
                 write()
                 os.sync()
 
-    ds = open_store(store_path)["bench"]
+    datasets = {side: open_store(path)["bench"] for side, (path, _) in stores.items()}
+    ds = datasets["store"]
     names = ds.sequences
     rng = np.random.default_rng(1)
     win = int(2 * args.fps)
@@ -149,12 +167,14 @@ def main() -> None:
         picks.append((name, start))
     # side -> (files it reads, sequential reader, window reader)
     sides: dict[str, tuple[Path, Callable[[str], object], Callable[[str, int], object]]] = {
-        "store": (store_path, lambda n: ds.sequence(n).frames, lambda n, s: ds.sequence(n).read_frames(s, s + win)),
+        side: (stores[side][0], lambda n, d=d: d.sequence(n).frames, lambda n, s, d=d: d.sequence(n).read_frames(s, s + win))
+        for side, d in datasets.items()}
+    sides.update({
         "npy-f32 mmap": (f32, lambda n: np.array(np.load(f32 / f"{n}.npy", mmap_mode="r")),
                          lambda n, s: np.array(np.load(f32 / f"{n}.npy", mmap_mode="r")[s:s + win])),  # the copy really reads the pages
         "npy-f32 load": (f32, lambda n: np.load(f32 / f"{n}.npy"), lambda n, s: np.load(f32 / f"{n}.npy")[s:s + win]),
         "reference": (ref, lambda n: np.load(ref / f"{n}.npy").astype(np.float32), lambda n, s: np.load(ref / f"{n}.npy").astype(np.float32)[s:s + win]),
-    }
+    })
     def read_pass(what: str, sequential: Callable[[str], object], window: Callable[[str, int], object]) -> None:
         if what == "sequential":
             for name in names:
@@ -180,6 +200,8 @@ def main() -> None:
     print(f"data: {args.sequences} sequences, {args.vertices} vertices, {mb:.0f} MB of float32 frames (held in memory for the writes); "
           f"workdir {work}")
     print(f"on disk: reference npy (float64) {size(ref):.0f} MB, npy float32 {size(f32):.0f} MB, store (uncompressed) {size(store_path):.0f} MB")
+    for side, d in datasets.items():
+        print(f"{side}: frames chunks of {d._frames.chunks[0]} frames ({stores[side][1] / (1 << 20):g} MiB target)")
     print(f"{args.repeats} repeat(s), sides in ABBA order; warm = each side's files evicted and read whole right before its pass, re-read = evicted, "
           f"then the same pass run once untimed right before, cold = each side's files evicted (posix_fadvise DONTNEED) right before "
           f"its pass; {load_line(args.max_others)}")
@@ -196,13 +218,15 @@ def main() -> None:
             rows.append([title, side, f"{s.wall_s:.3f}", f"{s.cpu_s:.3f}", speed, *s.cells()])
     print(format_table(["pass", "side", "wall s", "CPU s", "MB/s", *NOTE_HEADER], rows, align="llrrrrr"))
     w = {side: summary[f"write {side}"].wall_s for side in writers}
-    print(f"store write time / npy-f32 {w['store'] / w['npy-f32']:.2f}x, / reference {w['store'] / w['reference']:.2f}x")
+    for side in stores:
+        print(f"{side} write time / npy-f32 {w[side] / w['npy-f32']:.2f}x, / reference {w[side] / w['reference']:.2f}x")
     for cache in CACHE_STATES:
         for what in ("sequential", "windows"):
             t = {side: summary[f"{cache} {what} {side}"].wall_s for side in sides}
-            print(f"[{cache}] {what}: store speed {t['npy-f32 mmap'] / t['store']:.2f}x npy-f32 mmap"
-                  f"{' (headline)' if what == 'windows' else ''}, {t['npy-f32 load'] / t['store']:.2f}x npy-f32 load, "
-                  f"{t['reference'] / t['store']:.2f}x reference (float64 load + convert)")
+            for side in stores:
+                print(f"[{cache}] {what}: {side} speed {t['npy-f32 mmap'] / t[side]:.2f}x npy-f32 mmap"
+                      f"{' (headline)' if what == 'windows' and side == 'store' else ''}, {t['npy-f32 load'] / t[side]:.2f}x npy-f32 load, "
+                      f"{t['reference'] / t[side]:.2f}x reference (float64 load + convert)")
     if args.workdir is None:
         shutil.rmtree(work, ignore_errors=True)
 

@@ -54,14 +54,17 @@ FLOAT_COLUMNS = ("fps",)
 TABLE_COLUMNS = STRING_COLUMNS + INT_COLUMNS + FLOAT_COLUMNS
 JSON_COLUMNS = ("labels", "notes")
 
-# Target chunk sizes: ~4 MiB of frames (fewer, larger files write and read faster), 8 s of audio.
-FRAME_CHUNK_BYTES = 4 << 20
+# Target chunk sizes: ~32 MiB of frames, 8 s of audio. A local window read copies only its rows out of
+# each chunk file, so larger chunks cost it nothing but file opens saved: at BIWI size (119 frames per
+# chunk) random 2 s windows read faster than per-sequence .npy memory maps, warm and cold, where 4 MiB
+# chunks did not (docs/benchmarks.md). Remote reads fetch whole chunks, which bounds the size.
+FRAME_CHUNK_BYTES = 32 << 20
 AUDIO_CHUNK_SAMPLES = 8 * AUDIO_SAMPLE_RATE
 MAX_FRAME_CHUNK_ROWS = 8192
 
 
 def frame_chunk_rows(n_channels: int) -> int:
-    """Rows per frames chunk: about 4 MiB, at least one frame."""
+    """Rows per frames chunk: about 32 MiB, at least one frame, at most 8192."""
     return max(1, min(MAX_FRAME_CHUNK_ROWS, FRAME_CHUNK_BYTES // (4 * max(1, n_channels))))
 
 
