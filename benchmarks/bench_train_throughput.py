@@ -21,12 +21,23 @@ projection and layers 0-1 frozen, layers 2-11 trained; the CNN output is cached,
 every step) and ``freeze: all`` (nothing in the encoder trained; its whole output is cached).
 
 Data: the store has the dataset's sizes (BIWI: eight 3-6 s sentences of 23370 vertices at 25 fps;
-BEAT: four 45-60 s takes of 51 ARKit channels at 60 fps, trained at 30). Each pipeline trains on the
-members its split scheme would give: whole sequences, or, where the scheme cuts clips (the paper BEAT
+BEAT: four 45-60 s takes of 51 ARKit channels at 60 fps, trained at 30), with synthetic speech and
+motion that follows it (the synth trees' speech, face and rig models), plus held-out sequences (BIWI
+two sentences, BEAT one take) that only ``--budget`` uses. Each pipeline trains on the members its
+split scheme would give: whole sequences, or, where the scheme cuts clips (the paper BEAT
 pipeline's ``beat-clip``, ``clip_seconds: 10``), 10 s clips of each take with the tail dropped, as the
 reference trains. Whole 45-60 s takes would give four items, and a batch of 8 with ``drop_last``
 none at all; the clips give 20, so every side steps on full batches (checked before timing).
 ``--smoke`` shrinks the store (fewer vertices, shorter sequences, still full batches) for a quick check.
+
+Learning per second (``--budget S``): speed that learns worse does not count, so reference-style and
+the fast pipeline are also trained from their initial weights for the same S wall seconds each
+(``--threads`` threads; the fast pipeline's one-off feature cache is charged to its S; two halves
+per side, run A B B A) and scored on the held-out sequences, cut into the paper pipeline's clips,
+the same for both: the mean squared error, in the data's own units, of the clean frames each model
+predicts at four fixed timesteps with fixed noise. The two pipelines train in different spaces
+(raw against standardised, absolute against template-relative), so their own validation losses
+cannot be compared; this error can. The training mean pose's error is printed beside it.
 
 Timing (the shared harness, benchmarks/_timing.py): the sides run interleaved in one process, in ABBA
 order over ``--rounds`` rounds; a block is as many steps as make up the largest batch (one batched
@@ -45,7 +56,7 @@ epochs (default: the side's pipeline's epoch count) of a dataset of the syntheti
 scales with the dataset exactly as an epoch does, so the amortised figure does not depend on that size.
 
 Usage: ``python benchmarks/bench_train_throughput.py [--dataset biwi beat] [--rounds 3] [--batch 8]
-[--freeze paper all] [--sides ...] [--hubert base] [--threads 2] [--smoke] [--json FILE]``.
+[--freeze paper all] [--sides ...] [--hubert base] [--threads 2] [--budget S] [--smoke] [--json FILE]``.
 """
 
 from __future__ import annotations
@@ -55,6 +66,7 @@ import gc
 import json
 import shutil
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -69,68 +81,86 @@ HUBERT_SIZES = {
 # Paper sizes: stored fps, channels, sequence lengths (s). BIWI sentences are 3-6 s of 23370-vertex
 # meshes at 25 fps; BEAT takes are minutes of 51 ARKit channels at 60 fps (30 fps trained).
 DATASETS = {
-    "biwi": dict(kind="vertex", fps=25.0, n_vertices=23370, seconds=(3.2, 3.8, 4.4, 5.0, 5.6, 4.1, 3.5, 4.8)),
-    "beat": dict(kind="rig", fps=60.0, n_channels=51, seconds=(45.0, 60.0, 50.0, 55.0)),
+    "biwi": dict(kind="vertex", fps=25.0, n_vertices=23370, seconds=(3.2, 3.8, 4.4, 5.0, 5.6, 4.1, 3.5, 4.8), val_seconds=(4.0, 4.6)),
+    "beat": dict(kind="rig", fps=60.0, n_channels=51, seconds=(45.0, 60.0, 50.0, 55.0), val_seconds=(50.0,)),
 }
 # --smoke: small enough for a quick check, large enough for full batches of 8 (8 sentences; 8 clips of 10 s)
-SMOKE = {"biwi": dict(n_vertices=500, seconds=(1.2, 1.4, 1.6, 1.8, 1.3, 1.5, 1.7, 1.9)), "beat": dict(seconds=(20.5, 21.0, 20.5, 21.0))}
+SMOKE = {"biwi": dict(n_vertices=500, seconds=(1.2, 1.4, 1.6, 1.8, 1.3, 1.5, 1.7, 1.9), val_seconds=(1.5, 1.6)),
+         "beat": dict(seconds=(20.5, 21.0, 20.5, 21.0), val_seconds=(20.5,))}
 SIDES = ("reference-style", "batching alone", "caching alone", "fdtools", "fast pipeline")
 
 
 def build_store(work: Path, name: str, spec: dict) -> Path:
-    """A store of random frames and audio with the dataset's sizes (written directly, no synth)."""
+    """A store with the dataset's sizes whose motion follows its audio (the synth trees' speech and face
+    models, written directly), so that the ``--budget`` comparison has something to learn. Sequences
+    listed in ``val_seconds`` are held out for it; throughput trains on ``seconds`` only."""
     from fdtools.formats.base import DatasetDescription, SourceSequence
     from fdtools.rigs.arkit import ARKIT_51
     from fdtools.store import DatasetWriter
+    from fdtools.synth.face_model import procedural_face_model
+    from fdtools.synth.rig_model import RigStyle, arkit_weights
+    from fdtools.synth.signals import SpeakerStyle, perform
 
     rng = np.random.default_rng(0)
     subjects = ("S1", "S2")
+    styles = {s: SpeakerStyle.random(rng) for s in subjects}
     if spec["kind"] == "vertex":
         v = spec["n_vertices"]
-        desc = DatasetDescription(kind="vertex", fps=spec["fps"], units="mm", source_format="bench", n_vertices=v,
-                                  faces=np.array([[i, i + 1, i + 2] for i in range(v - 2)]), topology_id=f"bench_{v}",
-                                  templates={s: rng.normal(size=(v, 3)).astype(np.float32) for s in subjects},
-                                  regions={})
-        n_channels = 3 * v
+        face = procedural_face_model(v)
+        templates = {s: face.subject_template(rng) for s in subjects}
+        desc = DatasetDescription(kind="vertex", fps=spec["fps"], units="unknown", source_format="bench", n_vertices=v,
+                                  faces=face.faces, topology_id=f"bench_{v}", templates=templates, regions={})
     else:
         names = list(ARKIT_51)[: spec["n_channels"]]
+        rig_styles = {s: RigStyle.random(rng) for s in subjects}
         desc = DatasetDescription(kind="rig", fps=spec["fps"], units="unitless", source_format="bench", channel_names=names,
                                   channel_groups={"mouth": names[:10]})
-        n_channels = len(names)
     store = work / "store.zarr"
+    lengths = [(f"{i:02d}", seconds) for i, seconds in enumerate(spec["seconds"])]
+    lengths += [(f"v{i:02d}", seconds) for i, seconds in enumerate(spec.get("val_seconds", ()))]
     with DatasetWriter(store, name, desc, provenance={"command": "bench_train_throughput"}, resume_key="bench") as writer:
-        for i, seconds in enumerate(spec["seconds"]):
-            n = int(seconds * spec["fps"])
-            frames = rng.normal(0, 0.01, (n, n_channels)).astype(np.float32)
+        for i, (sentence, seconds) in enumerate(lengths):
+            subject = subjects[i % 2]
+            perf = perform(seconds, spec["fps"], rng, styles[subject])
             if spec["kind"] == "vertex":
-                frames += desc.templates[subjects[i % 2]].reshape(1, -1)
-            audio = (0.1 * rng.standard_normal(int(round(n * 16000 / spec["fps"])))).astype(np.float32)
-            writer.add(SourceSequence(name=f"{subjects[i % 2]}_{i:02d}", subject=subjects[i % 2], sentence=f"{i:02d}", frames=frames,
-                                      fps=spec["fps"], source_file=f"bench/{i}", source_sha256=f"{i:064x}", audio=audio,
+                frames = face.animate(templates[subject], perf.controls).reshape(perf.n_frames, -1)
+            else:
+                frames = arkit_weights(perf, rig_styles[subject], names)
+            n = len(frames)
+            audio = perf.audio[: int(round(n * 16000 / spec["fps"]))].astype(np.float32)
+            writer.add(SourceSequence(name=f"{subject}_{sentence}", subject=subject, sentence=sentence, frames=frames,
+                                      fps=spec["fps"], source_file=f"bench/{sentence}", source_sha256=f"{i:064x}", audio=audio,
                                       audio_source_rate=16000, labels={},
                                       timestamps=np.arange(n) / spec["fps"] if spec["kind"] == "rig" else None))
     return store
 
 
-def write_bench_split(store: Path, dataset: str, pipe) -> tuple[str, str]:
-    """Split scheme ``bench-<pipeline>``: every sequence for training, cut into the clips the pipeline's
-    own scheme trains on where it has ``clip_seconds`` (beat-clip: the tail under one clip dropped).
-    Returns the scheme and what its members are."""
+def clip_seconds(pipe) -> float | None:
+    return (pipe.split.params or {}).get("clip_seconds")
+
+
+def write_bench_split(store: Path, dataset: str, pipe, val_clip: float | None) -> tuple[str, str]:
+    """Split scheme ``bench-<pipeline>``: the training sequences in ``train``, cut into the clips the
+    pipeline's own scheme trains on where it has ``clip_seconds`` (beat-clip: the tail under one clip
+    dropped), and the held-out ones (sentence ``v..``) in ``val``, cut into ``val_clip`` clips, the same
+    for every side. Returns the scheme and what its training members are."""
     from fdtools.splits.members import format_member
     from fdtools.store import open_store
 
     ds = open_store(store, mode="r+")[dataset]
-    clip = (pipe.split.params or {}).get("clip_seconds")
-    members = []
+    parts: dict[str, list[str]] = {"train": [], "val": []}
     for name in ds.sequences:
+        held_out = ds.row(name)["sentence"].startswith("v")
+        part, clip = (parts["val"], val_clip) if held_out else (parts["train"], clip_seconds(pipe))
         if clip:
             seq = ds.sequence(name)
-            members += [format_member(name, k * clip, (k + 1) * clip) for k in range(seq.n_frames // int(round(clip * seq.fps)))]
+            part += [format_member(name, k * clip, (k + 1) * clip) for k in range(seq.n_frames // int(round(clip * seq.fps)))]
         else:
-            members.append(name)
+            part.append(name)
     scheme = f"bench-{pipe.name}"
-    ds.write_split(scheme, {"train": members}, params={}, seed=None)
-    return scheme, f"{len(members)} {f'{clip:g} s clips' if clip else 'whole sequences'}"
+    ds.write_split(scheme, parts, params={}, seed=None)
+    clip = clip_seconds(pipe)
+    return scheme, f"{len(parts['train'])} {f'{clip:g} s clips' if clip else 'whole sequences'}"
 
 
 def differences(paper, fast) -> list[str]:
@@ -203,7 +233,8 @@ def run_setting(store: Path, work: Path, dataset: str, freeze: str, hub: Path, a
     fast_freeze = fast_pipe.audio.options.get("freeze", "paper")  # the HuBERT encoders' default
     wanted = [s for s in args.sides if s != "fast pipeline" or fast_freeze == freeze]
     common = ["split.val=null", f"audio.encoder=hubert:{hub}", "train.device=cpu", "train.num_workers=0"]
-    scheme, members = write_bench_split(store, dataset, paper_pipe)
+    val_clip = clip_seconds(paper_pipe)  # every side scores the same held-out clips
+    scheme, members = write_bench_split(store, dataset, paper_pipe, val_clip)
     paper = common + [f"split.scheme={scheme}", f"audio.options={{freeze: {freeze}, spec_augment: false}}"]
     blocks, load = [], load_line(args.max_others)
 
@@ -211,7 +242,7 @@ def run_setting(store: Path, work: Path, dataset: str, freeze: str, hub: Path, a
     torch.set_num_threads(args.threads)
     encoder = get_encoder(f"hubert:{hub}", freeze=freeze, spec_augment=False)
     ds = open_store(store, mode="r+")[dataset]
-    dataset_audio_s = sum(ds.sequence(n).duration for n in ds.sequences)
+    dataset_audio_s = sum(ds.sequence(n).duration for n in ds.sequences)  # the cache encodes every sequence, held-out ones too
     with timed_block("feature cache", blocks, limit=args.max_others):
         compute_features(ds, encoder)
     del encoder
@@ -222,7 +253,7 @@ def run_setting(store: Path, work: Path, dataset: str, freeze: str, hub: Path, a
     plan = {"reference-style": (raw, 1, freeze, members), "batching alone": (raw, b, freeze, members),
             "caching alone": (cached, 1, freeze, members), "fdtools": (cached, b, freeze, members)}
     if "fast pipeline" in wanted:
-        fast_scheme, fast_members = write_bench_split(store, dataset, fast_pipe)
+        fast_scheme, fast_members = write_bench_split(store, dataset, fast_pipe, val_clip)
         fast = Trainer(load_pipeline(f"{dataset}-fast", common + [f"split.scheme={fast_scheme}"]), store, work / f"{freeze}-fast")
         # the cache filled above is the one it reads, so the one-off cost amortised for it is the same
         assert fast.feature_key in (None, cached.feature_key), "the fast pipeline's encoder cache differs from the measured one"
@@ -260,8 +291,8 @@ def run_setting(store: Path, work: Path, dataset: str, freeze: str, hub: Path, a
                  "epochs": epochs, "cpu": cpu, "wall": wall,
                  "audio_s_per_cpu_s": 1 / cpu.cpu_s, "audio_s_per_s": 1 / wall.wall_s}
         if side.cached:
-            # one epoch covers about the dataset's audio; the cache is filled once for all epochs
-            entry["amortised_audio_s_per_s"] = epochs * dataset_audio_s / (epochs * dataset_audio_s * wall.wall_s + cache.wall_s)
+            # the cache is filled once for all epochs: its cost per second of audio, spread over them
+            entry["amortised_audio_s_per_s"] = 1 / (wall.wall_s + cache.wall_s / dataset_audio_s / epochs)
         out["sides"][label] = entry
     ref = out["sides"]["reference-style"]
     for entry in out["sides"].values():
@@ -271,7 +302,81 @@ def run_setting(store: Path, work: Path, dataset: str, freeze: str, hub: Path, a
             entry["amortised_vs_reference_wall"] = entry["amortised_audio_s_per_s"] / ref["audio_s_per_s"]
     del sides, plan, cached, raw
     gc.collect()
+    if args.budget:
+        if "fast pipeline" in wanted:
+            fresh = {"reference-style": (paper + ["audio.cache=false"], dataset, 1, freeze, members),
+                     "fast pipeline": (common + [f"split.scheme={fast_scheme}"], f"{dataset}-fast", fast_pipe.train.batch_size, fast_freeze,
+                                       fast_members)}
+            out["budget"] = budget_comparison(store, work, fresh, {"fast pipeline": cache.wall_s}, blocks, args)
+        else:
+            out["budget_skipped"] = "the budget comparison needs the fast pipeline side"
     return out
+
+
+@torch.no_grad()
+def data_space_error(trainer, mean_pose: bool = False) -> float:
+    """Mean squared error, in the data's own units, of the clean frames the model predicts on the held-out
+    clips at four fixed timesteps with fixed noise per clip: the same frames, timesteps and seeds for
+    every side, whatever space (raw, standardised, displacement) its pipeline trains in. ``mean_pose``:
+    instead of the model's prediction, its training mean (the model-space origin of a standardising
+    pipeline), the error of a face that does not move."""
+    from fdtools.train.data import collate
+
+    model = trainer.model
+    model.eval()
+    n_steps = trainer.scheduler.num_train_timesteps
+    timesteps = np.round(np.linspace(0, n_steps - 1, 6)[1:-1]).astype(np.int64)
+    total, count = 0.0, 0
+    for i in range(len(trainer.val_data)):
+        x0, template, batch = trainer._prepare(collate([trainer.val_data[i]]))
+        mask = batch["mask"][..., None].to(x0.dtype)
+        for ts in timesteps:
+            if mean_pose:
+                pred = torch.zeros_like(x0)
+            else:
+                noise = torch.randn(x0.shape[1:], generator=torch.Generator().manual_seed(i * 131 + int(ts)))[None]
+                t = torch.full((1,), int(ts), dtype=torch.long)
+                pred = trainer._forward(trainer.scheduler.add_noise(x0, noise, t), t, batch, template, training=False)
+            err = (model.to_data_space(pred, batch["template"]) - batch["frames"]) ** 2
+            total += float((err * mask).sum())
+            count += int(mask.sum()) * err.shape[-1]
+    model.train()
+    return total / count
+
+
+def budget_comparison(store: Path, work: Path, fresh: dict, charge: dict[str, float], blocks: list, args) -> dict:
+    """Each side trained from its initial weights for ``--budget`` wall seconds on the same data, less
+    the one-off work charged to it (the fast pipeline's feature cache), in two halves run A B B A, then
+    scored by :func:`data_space_error` on the held-out clips."""
+    from fdtools.pipeline import load_pipeline
+    from fdtools.train.loop import Trainer
+
+    torch.set_num_threads(args.threads)
+    sides, result = {}, {}
+    for label, (overrides, pipeline, batch, freeze, members) in fresh.items():
+        trainer = Trainer(load_pipeline(pipeline, overrides + ["split.val=val"]), store, work / f"budget-{label.replace(' ', '-')}")
+        sides[label] = Side(label, trainer, batch, freeze, members)
+        result[label] = {"pipeline": pipeline, "batch": batch, "charged_s": round(charge.get(label, 0.0), 1),
+                         "train_s": 0.0, "steps": 0, "audio_s": 0.0, "val_items": len(trainer.val_data),
+                         "initial_error": data_space_error(trainer)}
+    mean_pose = next((data_space_error(s.trainer, mean_pose=True) for s in sides.values() if s.trainer.model_cfg.normalize == "standardize"), None)
+    for order in abba_rounds(list(sides), 2):
+        for label in order:
+            half = max(0.0, args.budget - charge.get(label, 0.0)) / 2
+            entry = result[label]
+            with timed_block(f"budget {label}", blocks, limit=args.max_others):
+                started = time.perf_counter()
+                while time.perf_counter() - started < half:
+                    entry["audio_s"] += sides[label].run(1)
+                    entry["steps"] += 1
+                entry["train_s"] += time.perf_counter() - started
+    for label, side in sides.items():
+        result[label]["error"] = data_space_error(side.trainer)
+        block = summarize(f"budget {label}", blocks)
+        result[label]["others"] = block.others_median
+    del sides
+    gc.collect()
+    return {"budget_s": args.budget, "threads": args.threads, "mean_pose_error": mean_pose, "sides": result}
 
 
 def main() -> None:
@@ -285,9 +390,14 @@ def main() -> None:
     parser.add_argument("--hubert", choices=sorted(HUBERT_SIZES), default="base")
     parser.add_argument("--threads", type=int, default=2, help="torch threads of the wall-time blocks (CPU-second blocks use 1)")
     parser.add_argument("--max-others", type=float, default=0.25, help="flag blocks where other processes used more of the machine")
+    parser.add_argument("--budget", type=float, default=0.0,
+                        help="also train reference-style and the fast pipeline from scratch for this many wall seconds each and "
+                             "score both on held-out clips (0: off)")
     parser.add_argument("--smoke", action="store_true", help="a small store (fewer vertices, shorter sequences), for a quick check")
     parser.add_argument("--json", type=Path, default=None, help="also write the results, every timed block included, to this file")
     args = parser.parse_args()
+    if not (0 <= args.budget <= 86400):
+        parser.error("--budget must be between 0 and 86400 seconds")
     args.sides = ["reference-style", *(s for s in args.sides if s != "reference-style")]
     import transformers
 
@@ -343,6 +453,21 @@ def _print(result: dict, args) -> None:
         print(f"  headline: fast pipeline vs reference-style {fast['vs_reference_cpu']:.2f}x in CPU s (1 thread){loaded('cpu')}, "
               f"{fast['vs_reference_wall']:.2f}x in wall ({args.threads} thread(s)){loaded('wall')}"
               + (f", {fast['amortised_vs_reference_wall']:.2f}x with the one-off cache amortised" if "amortised_vs_reference_wall" in fast else ""))
+    if "budget" in result:
+        budget = result["budget"]
+        base = budget["mean_pose_error"]
+        print(f"  same wall budget, {budget['budget_s']:g} s per side ({budget['threads']} thread(s), two halves run A B B A; the fast "
+              f"pipeline's one-off cache charged to it), trained from scratch, scored on {next(iter(budget['sides'].values()))['val_items']} "
+              f"held-out clips: mean squared error of the predicted clean frames in data units at 4 fixed timesteps"
+              + (f"; the training mean pose scores {base:.3e}" if base is not None else ""))
+        rows = [[label, side["pipeline"], str(side["batch"]), f"{side['train_s']:.0f}", f"{side['charged_s']:g}", str(side["steps"]),
+                 f"{side['audio_s']:.0f}", f"{side['initial_error']:.3e}", f"{side['error']:.3e}",
+                 f"{side['error'] / base:.3f}" if base else "", "n/a" if side["others"] is None else f"{side['others']:.2f}"]
+                for label, side in budget["sides"].items()]
+        print(format_table(["side", "pipeline", "batch", "trained s", "charged s", "steps", "audio s", "error at start", "error after",
+                            "/ mean pose", "others"], rows, align="lllrrrrrrrr"))
+    if "budget_skipped" in result:
+        print(f"  {result['budget_skipped']}")
     print("JSON " + json.dumps({k: v for k, v in result.items() if k != "blocks"}, default=vars))
 
 
