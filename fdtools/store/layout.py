@@ -55,7 +55,7 @@ TABLE_COLUMNS = STRING_COLUMNS + INT_COLUMNS + FLOAT_COLUMNS
 JSON_COLUMNS = ("labels", "notes")
 
 # Target chunk sizes: ~32 MiB of frames, 8 s of audio. A local window read copies only its rows out of
-# each chunk file, so larger chunks cost it nothing but file opens saved: at BIWI size (119 frames per
+# each chunk file, so larger chunks cost it nothing and save file opens: at BIWI size (119 frames per
 # chunk) random 2 s windows read faster than per-sequence .npy memory maps, warm and cold, where 4 MiB
 # chunks did not (docs/benchmarks.md). Remote reads fetch whole chunks, which bounds the size.
 FRAME_CHUNK_BYTES = 32 << 20
