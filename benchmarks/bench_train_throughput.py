@@ -330,7 +330,7 @@ def data_space_error(trainer, mean_pose: bool = False) -> float:
     for i in range(len(trainer.val_data)):
         x0, template, batch = trainer._prepare(collate([trainer.val_data[i]]))
         mask = batch["mask"][..., None].to(x0.dtype)
-        for ts in timesteps:
+        for ts in timesteps[:1] if mean_pose else timesteps:  # the mean pose does not depend on the timestep
             if mean_pose:
                 pred = torch.zeros_like(x0)
             else:
