@@ -161,9 +161,10 @@ def controls(ds, split: dict) -> dict:
     train_takes = sorted({member.split("@")[0] for member in split["train"]})
     train_frames = np.concatenate([ds.sequence(name).frames for name in train_takes])
     mean_pose = frame_l2(np.repeat(train_frames.mean(axis=0)[None], len(gt), axis=0), gt)
-    test_features, test_frames = take_features(ds, test)
+    test_features = context_features(gt_seq.audio, len(gt), ds.fps)
     linear = linear_control(ds, train_takes, test_features)
-    bounds = linear_bounds(test_features, test_frames)
+    linear_l2 = frame_l2(linear, gt)
+    bounds = linear_bounds(test_features, np.asarray(gt, np.float64))
     by_channel = error_by_channel(ds, linear, test, train_takes)
     # how much of the gap one channel is: the linear map with its worst channel taken from the truth
     worst = ds.channel_names.index(by_channel[0]["channel"])
@@ -172,8 +173,8 @@ def controls(ds, split: dict) -> dict:
     return {"test_take": test, "train_takes": train_takes,
             "loudness_envelope_jaw_r": round(envelope_r, 3), "loudness_envelope_lag_frames": envelope_lag,
             "mean_pose_l2_whole_takes": round(mean_pose, 4),
-            "linear_l2": round(frame_l2(linear, gt), 4), "linear_jaw_r": round(correlation(linear[:, jaw], gt[:, jaw]), 3),
-            "linear_l2_over_mean_pose": round(frame_l2(linear, gt) / mean_pose, 3),
+            "linear_l2": round(linear_l2, 4), "linear_jaw_r": round(correlation(linear[:, jaw], gt[:, jaw]), 3),
+            "linear_l2_over_mean_pose": round(linear_l2 / mean_pose, 3),
             "linear_within_test_take_5fold_l2_over_mean_pose": round(bounds["within_take_5fold"] / mean_pose, 3),
             "linear_fitted_on_test_take_l2_over_mean_pose": round(bounds["fitted_on_the_take"] / mean_pose, 3),
             "linear_l2_over_mean_pose_worst_channel_from_truth": round(frame_l2(worst_from_truth, gt) / mean_pose, 3),
